@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.18)
+project(colmap_lidar VERSION 0.1.0 LANGUAGES CXX)
+
+# Release by default: anything timed must be an optimised build.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(COLMAP_LIDAR_BUILD_TESTS "Build the GoogleTest tests" ON)
+
+# --- Dependencies (all from Debian packages, see scripts/install_deps.sh) ---
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres 2.1 REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 2 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(octomap REQUIRED)
+find_package(opengv REQUIRED)
+find_package(Flann QUIET CONFIG)
+# PCL on Debian 12 pulls in VTK, whose CMake config fails ("VTK::mpi ...
+# MPI::MPI_C not found"). We need no VTK.
+set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
+find_package(PCL 1.12 REQUIRED COMPONENTS common io kdtree search)
+find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
+
+# The `colmap` program is found at run time (tests skip where it is absent);
+# its path is baked in as the default the tests use.
+find_program(COLMAP_EXECUTABLE colmap)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# One library per module; the link lists say who may depend on whom:
+#   colmap_ext  <- stereo_rig <- tools
+#   lidar (no COLMAP formats) <- tools
+add_subdirectory(colmap_ext)
+add_subdirectory(lidar)
+add_subdirectory(stereo_rig)
+add_subdirectory(tools)
+
+if(COLMAP_LIDAR_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

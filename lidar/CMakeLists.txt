@@ -1,0 +1,7 @@
+# lidar: scans, occupancy grids and LiDAR residuals. Plain Eigen containers;
+# no COLMAP formats (PCL and OctoMap will stay behind adapters in here).
+add_library(lidar
+  point_cloud.cc
+)
+target_include_directories(lidar PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(lidar PUBLIC Eigen3::Eigen)

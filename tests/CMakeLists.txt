@@ -1,0 +1,39 @@
+include(GoogleTest)
+
+# colmap_lidar_add_test(NAME SOURCES ... LIBS ...)
+function(colmap_lidar_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} test_support GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    COLMAP_LIDAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    COLMAP_LIDAR_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+    COLMAP_LIDAR_MAPPER_EXE="$<TARGET_FILE:colmap_lidar_mapper>")
+  add_dependencies(${name} colmap_lidar_mapper)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+endfunction()
+
+# Helpers shared by the tests: temporary folders, running programs.
+add_library(test_support STATIC test_support.cc)
+target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(test_support PUBLIC GTest::gtest GTest::gmock)
+
+colmap_lidar_add_test(colmap_ext_test
+  SOURCES rigid3_test.cc camera_models_test.cc database_test.cc sparse_model_test.cc
+  LIBS colmap_ext SQLite::SQLite3)
+
+colmap_lidar_add_test(colmap_interop_test
+  SOURCES colmap_interop_test.cc
+  LIBS colmap_ext demo_images nlohmann_json::nlohmann_json SQLite::SQLite3)
+
+colmap_lidar_add_test(mapper_cli_test
+  SOURCES mapper_cli_test.cc
+  LIBS colmap_ext nlohmann_json::nlohmann_json SQLite::SQLite3)
+
+colmap_lidar_add_test(stereo_rig_test
+  SOURCES rig_config_test.cc
+  LIBS stereo_rig)
+
+colmap_lidar_add_test(lidar_test
+  SOURCES point_cloud_test.cc
+  LIBS lidar)

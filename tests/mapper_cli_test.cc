@@ -1,0 +1,126 @@
+// The colmap_lidar_mapper program, run as a user runs it.
+#include <sqlite3.h>
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+#include "colmap_ext/database.h"
+#include "tests/test_support.h"
+
+namespace colmap_lidar {
+namespace {
+
+using test::RunCommand;
+using test::TempDir;
+
+const std::string kMapper = COLMAP_LIDAR_MAPPER_EXE;
+
+// A small database: 2 cameras, 3 images, keypoints, matches, geometries.
+std::string MakeDatabase(const TempDir& dir) {
+  const std::string path = dir.File("database.db");
+  Database db = Database::Create(path);
+  db.WriteCamera(Camera::FromFocalLength(CameraModelId::kPinhole, 500, 640, 480));
+  db.WriteCamera(Camera::FromFocalLength(CameraModelId::kSimpleRadial, 500, 640, 480));
+  for (uint32_t i = 1; i <= 3; ++i) {
+    db.WriteImage({0, "left/00000" + std::to_string(i) + ".png", i == 3 ? 2u : 1u});
+    db.WriteKeypoints(i, std::vector<Keypoint>(100 * i));
+  }
+  db.WriteMatches(1, 2, FeatureMatches(30));
+  db.WriteMatches(1, 3, FeatureMatches(20));
+  db.WriteMatches(2, 3, FeatureMatches(10));
+  TwoViewGeometry g;
+  g.config = static_cast<int>(TwoViewGeometryConfig::kCalibrated);
+  g.inlier_matches = FeatureMatches(25);
+  db.WriteTwoViewGeometry(1, 2, g);
+  g.config = static_cast<int>(TwoViewGeometryConfig::kPlanar);
+  g.inlier_matches = FeatureMatches(15);
+  db.WriteTwoViewGeometry(1, 3, g);
+  g.config = static_cast<int>(TwoViewGeometryConfig::kUndefined);
+  g.inlier_matches.clear();
+  db.WriteTwoViewGeometry(2, 3, g);
+  return path;
+}
+
+TEST(MapperCli, DatabaseInfoPrintsCountsAsJson) {
+  TempDir dir;
+  const std::string db = MakeDatabase(dir);
+  const auto result = RunCommand(kMapper + " database_info --database_path " + db);
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  const nlohmann::json info = nlohmann::json::parse(result.out);
+  EXPECT_EQ(info["num_cameras"], 2);
+  EXPECT_EQ(info["num_images"], 3);
+  EXPECT_EQ(info["num_keypoints"], 600);
+  EXPECT_EQ(info["num_matched_pairs"], 3);
+  EXPECT_EQ(info["num_matches"], 60);
+  EXPECT_EQ(info["num_verified_pairs"], 2);
+  EXPECT_EQ(info["verified_pairs_by_config"]["CALIBRATED"], 1);
+  EXPECT_EQ(info["verified_pairs_by_config"]["PLANAR"], 1);
+  EXPECT_EQ(info["num_inlier_matches"], 40);
+  EXPECT_EQ(info["database_user_version"], 3800);
+}
+
+// Runs the command and expects a failure whose message names `file` and
+// contains `problem`.
+void ExpectFailure(const std::string& args, const std::string& file,
+                   const std::string& problem) {
+  const auto result = RunCommand(kMapper + " " + args);
+  EXPECT_NE(result.exit_code, 0) << args;
+  EXPECT_LT(result.exit_code, 128) << "crashed: " << args;
+  EXPECT_NE(result.err.find(file), std::string::npos) << result.err;
+  EXPECT_NE(result.err.find(problem), std::string::npos) << result.err;
+  EXPECT_TRUE(result.out.empty()) << result.out;
+}
+
+TEST(MapperCli, BadDatabasesFailWithClearMessages) {
+  TempDir dir;
+  const std::string missing = dir.File("nope.db");
+  ExpectFailure("database_info --database_path " + missing, missing, "does not exist");
+
+  const std::string text = dir.File("text.db");
+  test::WriteStringToFile(text, "SQLite format 3? no, just text");
+  ExpectFailure("database_info --database_path " + text, text, "not a COLMAP database");
+
+  const std::string no_tvg = MakeDatabase(dir);
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open(no_tvg.c_str(), &raw), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(raw, "DROP TABLE two_view_geometries", nullptr, nullptr, nullptr),
+            SQLITE_OK);
+  sqlite3_close(raw);
+  ExpectFailure("database_info --database_path " + no_tvg, no_tvg, "two_view_geometries");
+  ExpectFailure("restore_two_view_geometries --database_path " + no_tvg, no_tvg,
+                "two_view_geometries");
+}
+
+TEST(MapperCli, UsageErrorsExitWithStatusTwo) {
+  auto result = RunCommand(kMapper + " database_info");
+  EXPECT_EQ(result.exit_code, 2);
+  EXPECT_NE(result.err.find("--database_path"), std::string::npos) << result.err;
+  result = RunCommand(kMapper + " no_such_command");
+  EXPECT_EQ(result.exit_code, 2);
+  result = RunCommand(kMapper);
+  EXPECT_EQ(result.exit_code, 2);
+  result = RunCommand(kMapper + " --help");
+  EXPECT_EQ(result.exit_code, 0);
+  EXPECT_NE(result.out.find("database_info"), std::string::npos);
+}
+
+TEST(MapperCli, RestoreUndoesAnUpdate) {
+  TempDir dir;
+  const std::string path = MakeDatabase(dir);
+  {
+    Database db = Database::Open(path, Database::Mode::kReadWrite);
+    db.UpdateTwoViewGeometries({{ImagePairToPairId(1, 2), 1, {}}});
+  }
+  EXPECT_EQ(Database::Open(path).Summary().num_inlier_matches, 15u);
+  const auto result = RunCommand(kMapper + " restore_two_view_geometries --database_path " + path);
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.out.find("restored 1"), std::string::npos) << result.out;
+  const Database db = Database::Open(path);
+  EXPECT_EQ(db.Summary().num_inlier_matches, 40u);
+  EXPECT_EQ(db.ReadTwoViewGeometry(1, 2)->config, 2);
+  EXPECT_FALSE(db.HasTable(Database::kTwoViewGeometriesBackupTable));
+}
+
+}  // namespace
+}  // namespace colmap_lidar

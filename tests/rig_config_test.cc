@@ -1,0 +1,90 @@
+#include "stereo_rig/rig_config.h"
+
+#include <gtest/gtest.h>
+
+#include "tests/test_support.h"
+
+namespace colmap_lidar {
+namespace {
+
+const char* const kStereoRig = R"json([
+  {
+    "cameras": [
+      {"image_prefix": "left/", "ref_sensor": true,
+       "camera_model_name": "PINHOLE", "camera_params": [520, 521, 320, 240]},
+      {"image_prefix": "right/",
+       "cam_from_rig_rotation": [1, 0, 0, 0],
+       "cam_from_rig_translation": [-0.4, 0, 0],
+       "camera_model_name": "OPENCV",
+       "camera_params": [520, 521, 320, 240, -0.01, 0.001, 0, 0]}
+    ],
+    "lidar": {"lidar_from_rig_rotation": [0.5, -0.5, 0.5, -0.5],
+              "lidar_from_rig_translation": [0.1, -0.2, 0.05]}
+  }
+])json";
+
+TEST(RigConfig, ParsesStereoRigWithLidar) {
+  const RigConfig config = ParseRigConfig(kStereoRig, "rig.json");
+  ASSERT_EQ(config.cameras.size(), 2u);
+  EXPECT_EQ(config.RefCamera().image_prefix, "left/");
+  const RigCameraConfig& right = config.cameras[1];
+  EXPECT_FALSE(right.ref_sensor);
+  EXPECT_EQ(right.cam_from_rig.translation, Eigen::Vector3d(-0.4, 0, 0));
+  EXPECT_EQ(*right.camera_model_id, CameraModelId::kOpenCV);
+  EXPECT_EQ(right.camera_params[4], -0.01);
+  ASSERT_TRUE(config.lidar_from_rig.has_value());
+  // w first: (0.5, -0.5, 0.5, -0.5) maps the rig's z (forward) to the
+  // LiDAR's x (forward): x_lidar = R z_rig.
+  const Eigen::Vector3d forward = config.lidar_from_rig->rotation * Eigen::Vector3d::UnitZ();
+  EXPECT_LT((forward - Eigen::Vector3d::UnitX()).norm(), 1e-12);
+  EXPECT_EQ(config.CameraIndexForImage("right/000003.png"), 1);
+  EXPECT_EQ(config.CameraIndexForImage("other/000003.png"), -1);
+}
+
+TEST(RigConfig, WriteThenReadGivesTheSameConfig) {
+  test::TempDir dir;
+  const RigConfig config = ParseRigConfig(kStereoRig, "rig.json");
+  WriteRigConfig(config, dir.File("rig.json"));
+  const RigConfig back = ReadRigConfig(dir.File("rig.json"));
+  ASSERT_EQ(back.cameras.size(), 2u);
+  EXPECT_EQ(back.cameras[1].cam_from_rig.ToParams(), config.cameras[1].cam_from_rig.ToParams());
+  EXPECT_EQ(back.cameras[1].camera_params, config.cameras[1].camera_params);
+  EXPECT_EQ(back.lidar_from_rig->ToParams(), config.lidar_from_rig->ToParams());
+}
+
+void ExpectParseError(const std::string& json, const std::string& needle) {
+  try {
+    ParseRigConfig(json, "my_rig.json");
+    ADD_FAILURE() << "accepted: " << json;
+  } catch (const std::runtime_error& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("my_rig.json"), std::string::npos) << message;
+    EXPECT_NE(message.find(needle), std::string::npos) << message;
+  }
+}
+
+TEST(RigConfig, BadConfigsNameFileAndField) {
+  ExpectParseError("{not json", "not valid JSON");
+  ExpectParseError("[]", "exactly one");
+  ExpectParseError(R"([{"cameras": [{"ref_sensor": true}]}])", "image_prefix");
+  ExpectParseError(R"([{"cameras": [{"image_prefix": "a/"}]}])", "ref_sensor");
+  ExpectParseError(
+      R"([{"cameras": [{"image_prefix": "a/", "ref_sensor": true, "camera_model_name": "NOPE"}]}])",
+      "NOPE");
+  ExpectParseError(
+      R"([{"cameras": [{"image_prefix": "a/", "ref_sensor": true,
+            "camera_model_name": "PINHOLE", "camera_params": [1, 2]}]}])",
+      "camera_params");
+  ExpectParseError(
+      R"([{"cameras": [{"image_prefix": "a/", "ref_sensor": true},
+                       {"image_prefix": "b/", "cam_from_rig_rotation": [0, 0, 0, 0]}]}])",
+      "zero quaternion");
+  ExpectParseError(
+      R"([{"cameras": [{"image_prefix": "cam", "ref_sensor": true},
+                       {"image_prefix": "cam2/"}]}])",
+      "ambiguous");
+  EXPECT_THROW(ReadRigConfig("/nonexistent/rig.json"), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace colmap_lidar

@@ -1,0 +1,27 @@
+// The subcommands of `colmap_lidar_mapper`, as functions a test can call.
+// Each returns the process exit status (0 on success) and writes its result
+// to `out` and problems to `err`; none of them throws.
+#pragma once
+
+#include <iosfwd>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "colmap_ext/database.h"
+
+namespace colmap_lidar {
+
+// JSON of the numbers `database_info` prints.
+nlohmann::json DatabaseSummaryToJson(const DatabaseSummary& summary);
+
+// database_info --database_path DB: counts as JSON.
+int RunDatabaseInfo(const std::string& database_path, std::ostream& out,
+                    std::ostream& err);
+
+// restore_two_view_geometries --database_path DB: puts back the rows that
+// colmap-lidar saved before it changed two_view_geometries.
+int RunRestoreTwoViewGeometries(const std::string& database_path,
+                                std::ostream& out, std::ostream& err);
+
+}  // namespace colmap_lidar
