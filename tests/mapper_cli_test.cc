@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "colmap_ext/database.h"
+#include "colmap_ext/sparse_model.h"
 #include "tests/test_support.h"
 
 namespace colmap_lidar {
@@ -90,6 +91,84 @@ TEST(MapperCli, BadDatabasesFailWithClearMessages) {
   ExpectFailure("database_info --database_path " + no_tvg, no_tvg, "two_view_geometries");
   ExpectFailure("restore_two_view_geometries --database_path " + no_tvg, no_tvg,
                 "two_view_geometries");
+}
+
+// A model of 2 cameras, 3 images and 2 points seen twice and three times.
+std::string MakeModel(const TempDir& dir) {
+  SparseModel model;
+  Camera pinhole = Camera::FromFocalLength(CameraModelId::kPinhole, 500, 640, 480);
+  pinhole.camera_id = 1;
+  Camera opencv = Camera::FromFocalLength(CameraModelId::kOpenCV, 500, 640, 480);
+  opencv.camera_id = 2;
+  model.cameras = {{1, pinhole}, {2, opencv}};
+  for (uint32_t i = 1; i <= 3; ++i) {
+    Image image;
+    image.image_id = i;
+    image.camera_id = i == 3 ? 2 : 1;
+    image.name = "left/00000" + std::to_string(i) + ".png";
+    image.points2D.resize(2);
+    model.images[i] = image;
+  }
+  Point3D a, b;
+  a.error = 0.5;
+  b.error = 1.5;
+  a.track = {{1, 0}, {2, 0}};
+  b.track = {{1, 1}, {2, 1}, {3, 1}};
+  model.points3D = {{10, a}, {11, b}};
+  for (const auto& [id, point] : model.points3D) {
+    for (const TrackElement& el : point.track) {
+      model.images[el.image_id].points2D[el.point2D_idx].point3D_id = id;
+    }
+  }
+  const std::string path = dir.File("model");
+  WriteSparseModel(model, path, ModelFormat::kBinary);
+  return path;
+}
+
+TEST(MapperCli, ModelInfoPrintsCountsAsJson) {
+  TempDir dir;
+  const std::string model = MakeModel(dir);
+  const auto result = RunCommand(kMapper + " model_info --input_path " + model);
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  const nlohmann::json info = nlohmann::json::parse(result.out);
+  EXPECT_EQ(info["num_cameras"], 2);
+  EXPECT_EQ(info["num_images"], 3);
+  EXPECT_EQ(info["num_points2D"], 6);
+  EXPECT_EQ(info["num_points3D"], 2);
+  EXPECT_EQ(info["num_observations"], 5);
+  EXPECT_DOUBLE_EQ(info["mean_track_length"].get<double>(), 2.5);
+  EXPECT_DOUBLE_EQ(info["mean_reprojection_error_px"].get<double>(), 1.0);
+}
+
+TEST(MapperCli, BadModelsFailWithClearMessages) {
+  TempDir dir;
+  const std::string model = MakeModel(dir);
+  // Truncated images.bin.
+  const std::string images = model + "/images.bin";
+  const std::string bytes = test::ReadFileToString(images);
+  test::WriteStringToFile(images, bytes.substr(0, bytes.size() - 20));
+  ExpectFailure("model_info --input_path " + model, images, "truncated");
+  test::WriteStringToFile(images, bytes);
+  // Unknown camera model id 42 in cameras.bin: count u64, camera_id u32, model i32.
+  const std::string cameras = model + "/cameras.bin";
+  std::string camera_bytes = test::ReadFileToString(cameras);
+  camera_bytes[12] = 42;
+  test::WriteStringToFile(cameras, camera_bytes);
+  ExpectFailure("model_info --input_path " + model, cameras, "42");
+  // No model at all.
+  ExpectFailure("model_info --input_path " + dir.path(), dir.path(), "no COLMAP model");
+}
+
+TEST(MapperCli, UnknownCameraModelInDatabaseFails) {
+  TempDir dir;
+  const std::string db = MakeDatabase(dir);
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open(db.c_str(), &raw), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(raw, "UPDATE cameras SET model = 42 WHERE camera_id = 2", nullptr,
+                         nullptr, nullptr),
+            SQLITE_OK);
+  sqlite3_close(raw);
+  ExpectFailure("database_info --database_path " + db, db, "unknown camera model id 42");
 }
 
 TEST(MapperCli, UsageErrorsExitWithStatusTwo) {

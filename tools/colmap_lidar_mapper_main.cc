@@ -13,13 +13,20 @@ int main(int argc, char** argv) {
       "databases (stereo stations + LiDAR scans -> metric COLMAP model)"};
   app.require_subcommand(1);
 
-  std::string database_path;
+  std::string database_path, model_path;
 
   CLI::App* info = app.add_subcommand(
       "database_info",
       "Print, as JSON, the numbers of cameras, images, keypoints, matched "
       "pairs, verified pairs by config and inlier matches of a COLMAP database");
   info->add_option("--database_path", database_path, "COLMAP database (SQLite)")
+      ->required();
+
+  CLI::App* model_info = app.add_subcommand(
+      "model_info",
+      "Print, as JSON, the numbers of cameras, images, points and observations "
+      "of a COLMAP sparse model (binary or text)");
+  model_info->add_option("--input_path", model_path, "folder of a COLMAP sparse model")
       ->required();
 
   CLI::App* restore = app.add_subcommand(
@@ -38,6 +45,9 @@ int main(int argc, char** argv) {
 
   if (info->parsed()) {
     return colmap_lidar::RunDatabaseInfo(database_path, std::cout, std::cerr);
+  }
+  if (model_info->parsed()) {
+    return colmap_lidar::RunModelInfo(model_path, std::cout, std::cerr);
   }
   if (restore->parsed()) {
     return colmap_lidar::RunRestoreTwoViewGeometries(database_path, std::cout, std::cerr);

@@ -5,8 +5,8 @@
 
 namespace colmap_lidar {
 
-nlohmann::json DatabaseSummaryToJson(const DatabaseSummary& s) {
-  nlohmann::json by_config = nlohmann::json::object();
+nlohmann::ordered_json DatabaseSummaryToJson(const DatabaseSummary& s) {
+  nlohmann::ordered_json by_config = nlohmann::ordered_json::object();
   for (const auto& [name, count] : s.verified_pairs_by_config) {
     by_config[name] = count;
   }
@@ -23,10 +23,51 @@ nlohmann::json DatabaseSummaryToJson(const DatabaseSummary& s) {
   };
 }
 
+nlohmann::ordered_json SparseModelSummaryToJson(const SparseModel& model) {
+  size_t num_points2D = 0;
+  for (const auto& [id, image] : model.images) num_points2D += image.points2D.size();
+  const size_t num_observations = model.NumObservations();
+  double error_sum = 0;
+  size_t num_with_error = 0;
+  for (const auto& [id, point] : model.points3D) {
+    if (point.error >= 0) {
+      error_sum += point.error;
+      ++num_with_error;
+    }
+  }
+  auto mean = [](double sum, size_t n) { return n == 0 ? 0.0 : sum / static_cast<double>(n); };
+  return {
+      {"num_cameras", model.cameras.size()},
+      {"num_images", model.images.size()},
+      {"num_points2D", num_points2D},
+      {"num_points3D", model.points3D.size()},
+      {"num_observations", num_observations},
+      {"mean_track_length", mean(static_cast<double>(num_observations), model.points3D.size())},
+      {"mean_observations_per_image",
+       mean(static_cast<double>(num_observations), model.images.size())},
+      {"mean_reprojection_error_px", mean(error_sum, num_with_error)},
+      {"num_rigs", model.rigs.size()},
+      {"num_frames", model.frames.size()},
+  };
+}
+
+int RunModelInfo(const std::string& model_path, std::ostream& out, std::ostream& err) {
+  try {
+    const SparseModel model = ReadSparseModel(model_path);
+    model.CheckConsistency();
+    out << SparseModelSummaryToJson(model).dump(2) << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
 int RunDatabaseInfo(const std::string& database_path, std::ostream& out,
                     std::ostream& err) {
   try {
     const Database database = Database::Open(database_path, Database::Mode::kReadOnly);
+    database.ReadAllCameras();  // validates models and parameter blobs
     out << DatabaseSummaryToJson(database.Summary()).dump(2) << "\n";
     return 0;
   } catch (const std::exception& e) {

@@ -9,15 +9,21 @@
 #include <nlohmann/json.hpp>
 
 #include "colmap_ext/database.h"
+#include "colmap_ext/sparse_model.h"
 
 namespace colmap_lidar {
 
 // JSON of the numbers `database_info` prints.
-nlohmann::json DatabaseSummaryToJson(const DatabaseSummary& summary);
+nlohmann::ordered_json DatabaseSummaryToJson(const DatabaseSummary& summary);
 
 // database_info --database_path DB: counts as JSON.
 int RunDatabaseInfo(const std::string& database_path, std::ostream& out,
                     std::ostream& err);
+
+// model_info --input_path MODEL: counts of a COLMAP sparse model (binary or
+// text) as JSON, the numbers `colmap model_analyzer` prints.
+nlohmann::ordered_json SparseModelSummaryToJson(const SparseModel& model);
+int RunModelInfo(const std::string& model_path, std::ostream& out, std::ostream& err);
 
 // restore_two_view_geometries --database_path DB: puts back the rows that
 // colmap-lidar saved before it changed two_view_geometries.
