@@ -70,7 +70,7 @@ struct Camera {
 
   // Camera of a model with default parameters as COLMAP's
   // InitializeWithFocalLength: focal lengths = focal_length, principal point
-  // at the image centre, distortion zero.
+  // at the image centre, distortion zero (FOV: omega = 0.01, as COLMAP).
   static Camera FromFocalLength(CameraModelId model_id, double focal_length,
                                 uint64_t width, uint64_t height);
 };
