@@ -1,0 +1,30 @@
+// colmap_lidar_eval: compares a COLMAP sparse model (ours or `colmap
+// mapper`'s) with the ground truth of a dataset; see tools/evaluation.h.
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "tools/evaluation.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"colmap_lidar_eval: registration, trajectory (ATE after similarity "
+               "and rigid alignment), rotation and scale errors of a COLMAP sparse "
+               "model against ground truth, and the rig calibration error"};
+  colmap_lidar::EvaluationOptions options;
+  app.add_option("--model_path", options.model_path,
+                 "COLMAP sparse model folder (binary or text)")
+      ->required();
+  app.add_option("--ground_truth_path", options.ground_truth_path,
+                 "DATASET/ground_truth: COLMAP text model of the true poses and rig.json")
+      ->required();
+  app.add_option("--rig_config", options.rig_config_path,
+                 "estimated rig config JSON (default: MODEL/rig.json if it exists)");
+  app.add_option("--output_path", options.output_path, "JSON report to write");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+  return colmap_lidar::RunEvaluation(options, std::cout, std::cerr);
+}
