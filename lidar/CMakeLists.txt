@@ -2,6 +2,7 @@
 # no COLMAP formats (PCL and OctoMap will stay behind adapters in here).
 add_library(lidar
   point_cloud.cc
+  scan_io.cc
 )
 target_include_directories(lidar PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lidar PUBLIC Eigen3::Eigen)

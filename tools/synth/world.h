@@ -1,0 +1,63 @@
+// The synthetic world of a dataset: the scene, the stations' true poses and
+// the true calibration of the stereo + LiDAR rig, built from the generator's
+// options (trajectory, number of stations, seed, ...).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "colmap_ext/camera_models.h"
+#include "colmap_ext/rigid3.h"
+#include "tools/synth/scene.h"
+
+namespace colmap_lidar::synth {
+
+enum class Trajectory {
+  kLoop,      // around a rectangular building, cameras facing its facades
+  kCorridor,  // a straight line along a wall (degenerate for the extrinsic)
+  kSparse,    // the loop with wide spacing: little overlap between stations
+};
+// "loop", "corridor", "sparse"; TrajectoryFromName throws
+// std::invalid_argument naming the unknown trajectory.
+std::string TrajectoryName(Trajectory trajectory);
+Trajectory TrajectoryFromName(const std::string& name);
+
+struct WorldOptions {
+  int num_stations = 20;              // 1 to 100000
+  Trajectory trajectory = Trajectory::kLoop;
+  uint32_t seed = 1;                  // scene, textures and pose jitter
+  double standoff = 4.0;              // metres from the cameras to the facade
+  double station_spacing = 0;         // metres; 0 = 1.0 (loop, corridor), 2.2 (sparse)
+  double pose_jitter = 1.0;           // scale of the random pose perturbation, 0 = none
+  int num_sign_designs = 2;           // distinct repeated signs
+  int sign_instances = 4;             // places each design appears (at most N/4 in all)
+  // Cameras: PINHOLE, or OPENCV with small distortion.
+  int width = 1024;                   // pixels
+  int height = 768;                   // pixels
+  double horizontal_fov_deg = 45;     // degrees
+  double baseline = 0.4;              // metres, right camera along the left's +x
+  bool distortion = false;            // OPENCV k1 = -0.04, k2 = 0.01, p1, p2 = 5e-4
+  bool Check(std::string* error) const;
+  double SpacingOrDefault() const;
+};
+
+struct Station {
+  std::string name;  // "000000", ...: the file name stem of its images and scan
+  Rigid3d rig_from_world;  // rig = left camera
+};
+
+struct World {
+  Scene scene;
+  std::vector<Station> stations;
+  Camera left_camera, right_camera;  // camera_id 1 and 2
+  Rigid3d right_from_left;           // cam_from_rig of the right camera
+  Rigid3d lidar_from_rig;            // the true extrinsic
+  std::vector<int> sign_stations;    // stations that face a sign
+  double spacing = 0;                // station spacing used, metres
+};
+
+// Deterministic: the same options give the same world.
+World BuildWorld(const WorldOptions& options);
+
+}  // namespace colmap_lidar::synth
