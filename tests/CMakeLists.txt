@@ -37,3 +37,15 @@ colmap_lidar_add_test(stereo_rig_test
 colmap_lidar_add_test(lidar_test
   SOURCES point_cloud_test.cc
   LIBS lidar)
+
+colmap_lidar_add_test(kitti_converter_test
+  SOURCES kitti_converter_test.cc
+  LIBS kitti_converter lidar)
+
+colmap_lidar_add_test(synth_test
+  SOURCES synth_test.cc
+  LIBS synth stereo_rig)
+
+colmap_lidar_add_test(evaluation_test
+  SOURCES evaluation_test.cc
+  LIBS evaluation demo_images)

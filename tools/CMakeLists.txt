@@ -20,3 +20,42 @@ add_executable(colmap_lidar_demo_images colmap_lidar_demo_images_main.cc)
 target_link_libraries(colmap_lidar_demo_images PRIVATE demo_images CLI11::CLI11)
 
 install(TARGETS colmap_lidar_mapper colmap_lidar_demo_images RUNTIME DESTINATION bin)
+
+# Synthetic datasets with ground truth (scene, rendering, LiDAR, writer).
+add_library(synth STATIC
+  synth/dataset.cc
+  synth/render.cc
+  synth/scene.cc
+  synth/world.cc
+)
+target_include_directories(synth PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(synth
+  PUBLIC colmap_ext lidar
+  PRIVATE stereo_rig stb_image_write nlohmann_json::nlohmann_json Threads::Threads)
+
+add_executable(colmap_lidar_synth colmap_lidar_synth_main.cc)
+target_link_libraries(colmap_lidar_synth PRIVATE synth CLI11::CLI11)
+install(TARGETS colmap_lidar_synth RUNTIME DESTINATION bin)
+
+# KITTI odometry -> the project's dataset layout.
+add_library(kitti_converter STATIC kitti_converter.cc)
+target_include_directories(kitti_converter PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(kitti_converter PUBLIC colmap_ext stereo_rig)
+add_executable(colmap_lidar_convert_kitti colmap_lidar_convert_kitti_main.cc)
+target_link_libraries(colmap_lidar_convert_kitti PRIVATE kitti_converter CLI11::CLI11)
+install(TARGETS colmap_lidar_convert_kitti RUNTIME DESTINATION bin)
+
+# What COLMAP's matching found on a dataset with ground truth.
+add_library(match_report STATIC match_report.cc)
+target_include_directories(match_report PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(match_report PUBLIC nlohmann_json::nlohmann_json PRIVATE colmap_ext stereo_rig)
+add_executable(colmap_lidar_match_report colmap_lidar_match_report_main.cc)
+target_link_libraries(colmap_lidar_match_report PRIVATE match_report CLI11::CLI11)
+
+# The evaluator: any COLMAP model against a dataset's ground truth.
+add_library(evaluation STATIC evaluation.cc)
+target_include_directories(evaluation PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(evaluation PUBLIC colmap_ext stereo_rig nlohmann_json::nlohmann_json)
+add_executable(colmap_lidar_eval colmap_lidar_eval_main.cc)
+target_link_libraries(colmap_lidar_eval PRIVATE evaluation CLI11::CLI11)
+install(TARGETS colmap_lidar_eval colmap_lidar_match_report RUNTIME DESTINATION bin)

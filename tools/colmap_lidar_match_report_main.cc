@@ -1,0 +1,42 @@
+// colmap_lidar_match_report: what COLMAP's matching found on a dataset with
+// ground truth (tools/match_report.h).
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "tools/match_report.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"colmap_lidar_match_report: features per image, inliers per station pair and "
+               "verified pairs between stations that do not overlap"};
+  std::string database_path, ground_truth_path, output_path;
+  app.add_option("--database_path", database_path, "COLMAP database after matching")
+      ->required();
+  app.add_option("--ground_truth_path", ground_truth_path, "DATASET/ground_truth")->required();
+  app.add_option("--output_path", output_path, "optional JSON file");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+  try {
+    const colmap_lidar::MatchReport report =
+        colmap_lidar::ComputeMatchReport(database_path, ground_truth_path);
+    colmap_lidar::PrintMatchReport(report, std::cout);
+    if (!output_path.empty()) {
+      const std::string temp = output_path + ".tmp";
+      std::ofstream out(temp);
+      out << colmap_lidar::MatchReportToJson(report).dump(2) << "\n";
+      out.close();
+      if (!out) throw std::runtime_error(output_path + ": cannot write");
+      std::filesystem::rename(temp, output_path);
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
