@@ -8,8 +8,10 @@ function(colmap_lidar_add_test name)
   target_compile_definitions(${name} PRIVATE
     COLMAP_LIDAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     COLMAP_LIDAR_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
-    COLMAP_LIDAR_MAPPER_EXE="$<TARGET_FILE:colmap_lidar_mapper>")
-  add_dependencies(${name} colmap_lidar_mapper)
+    COLMAP_LIDAR_MAPPER_EXE="$<TARGET_FILE:colmap_lidar_mapper>"
+    COLMAP_LIDAR_TOOLS_DIR="$<TARGET_FILE_DIR:colmap_lidar_mapper>")
+  add_dependencies(${name} colmap_lidar_mapper colmap_lidar_synth colmap_lidar_eval
+                   colmap_lidar_match_report colmap_lidar_convert_kitti)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endfunction()
 
@@ -49,3 +51,8 @@ colmap_lidar_add_test(synth_test
 colmap_lidar_add_test(evaluation_test
   SOURCES evaluation_test.cc
   LIBS evaluation demo_images)
+
+# The programs of tools/ run as a user runs them.
+colmap_lidar_add_test(tools_cli_test
+  SOURCES tools_cli_test.cc
+  LIBS colmap_ext match_report nlohmann_json::nlohmann_json)

@@ -1,0 +1,119 @@
+// colmap_lidar_synth and colmap_lidar_match_report run as a user runs them,
+// the latter on COLMAP's own matching of a generated scene.
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+#include "colmap_ext/database.h"
+#include "tests/test_support.h"
+#include "tools/match_report.h"
+
+namespace colmap_lidar {
+namespace {
+
+namespace fs = std::filesystem;
+using test::RunCommand;
+using test::TempDir;
+
+const std::string kTools = COLMAP_LIDAR_TOOLS_DIR;
+const std::string kSynth = kTools + "/colmap_lidar_synth";
+
+void ExpectUsageError(const std::string& args, const std::string& needle, int code) {
+  const auto result = RunCommand(kSynth + " " + args);
+  EXPECT_EQ(result.exit_code, code) << args << "\n" << result.err;
+  EXPECT_NE(result.err.find(needle), std::string::npos) << args << "\n" << result.err;
+}
+
+TEST(SynthCli, BadOptionsGiveClearErrors) {
+  TempDir dir;
+  const std::string out = " --output_path " + dir.File("d");
+  ExpectUsageError("--num_stations 0" + out, "num_stations must be between 1", 2);
+  ExpectUsageError("--baseline -0.4" + out, "baseline must be positive", 2);
+  ExpectUsageError("--trajectory spiral" + out, "unknown trajectory 'spiral'", 2);
+  ExpectUsageError("--num_stations 3", "--output_path", 2);
+  ExpectUsageError("--num_stations three" + out, "num_stations", 2);
+  test::WriteStringToFile(dir.File("file"), "x");
+  ExpectUsageError("--num_stations 2 --width 128 --height 96 --output_path " +
+                       dir.File("file/d"),
+                   dir.File("file"), 1);
+  EXPECT_FALSE(fs::exists(dir.File("d")));
+}
+
+TEST(SynthCli, WritesADatasetAndRefusesToOverwriteIt) {
+  TempDir dir;
+  const std::string args = " --num_stations 3 --width 128 --height 96 --lidar_motor_steps 4 "
+                           "--output_path " + dir.File("d");
+  auto result = RunCommand(kSynth + args);
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.out.find("wrote"), std::string::npos) << result.out;
+  EXPECT_TRUE(fs::exists(dir.File("d/lidar/000002.pcd")));
+  result = RunCommand(kSynth + args);
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.err.find("exists"), std::string::npos) << result.err;
+  result = RunCommand(kSynth + args + " --overwrite");
+  EXPECT_EQ(result.exit_code, 0) << result.err;
+}
+
+// COLMAP's SIFT matching on a generated corridor: neighbouring stations
+// match, and the repeated signs produce geometrically verified pairs between
+// stations that see no common surface.
+TEST(SynthCli, RepeatedSignsCauseVerifiedPairsBetweenStationsThatDoNotOverlap) {
+  const std::string colmap = test::ColmapExecutable();
+  if (colmap.empty()) GTEST_SKIP() << "the colmap program is not installed; skipping";
+  TempDir dir;
+  const std::string dataset = dir.File("d");
+  auto result = RunCommand(kSynth + " --num_stations 12 --trajectory corridor --seed 5 "
+                           "--width 640 --height 480 --num_sign_designs 1 "
+                           "--lidar_motor_steps 2 --output_path " + dataset);
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  const std::string db = dataset + "/database.db";
+  // fx = fy = 320 / tan(22.5 deg), principal point at the centre.
+  result = RunCommand(std::string(test::kColmapEnv) + colmap +
+                      " feature_extractor --database_path " + db + " --image_path " + dataset +
+                      "/images --ImageReader.single_camera_per_folder 1"
+                      " --ImageReader.camera_model PINHOLE"
+                      " --ImageReader.camera_params 772.548,772.548,320,240"
+                      " --SiftExtraction.max_num_features 1500"
+                      " --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads 2");
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  result = RunCommand(std::string(test::kColmapEnv) + colmap + " exhaustive_matcher --database_path " +
+                      db + " --SiftMatching.use_gpu 0 --SiftMatching.num_threads 2");
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+
+  const MatchReport report = ComputeMatchReport(db, dataset + "/ground_truth");
+  EXPECT_EQ(report.num_stations, 12u);
+  EXPECT_EQ(report.num_stereo_pairs_verified, 12u);
+  for (const auto& [name, n] : report.keypoints_per_image) {
+    EXPECT_GT(n, 500u) << name;
+  }
+  // Every pair of consecutive stations verifies.
+  int consecutive = 0;
+  for (const StationPairMatches& p : report.pairs) {
+    if (std::stoi(p.station_j) == std::stoi(p.station_i) + 1 && p.overlap > 0) ++consecutive;
+  }
+  EXPECT_EQ(consecutive, 11);
+  // The sign stations (2, 6 and 10 for 12 stations and one design) are 4 m
+  // apart or more; some of those pairs share no surface yet verify through
+  // the sign.
+  ASSERT_FALSE(report.false_pairs.empty());
+  int by_signs = 0;
+  for (const StationPairMatches& p : report.false_pairs) by_signs += p.both_face_signs ? 1 : 0;
+  EXPECT_GE(by_signs, 1);
+
+  // The command prints the same.
+  result = RunCommand(kTools + "/colmap_lidar_match_report --database_path " + db +
+                      " --ground_truth_path " + dataset + "/ground_truth --output_path " +
+                      dir.File("report.json"));
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.out.find("verified pairs between stations that do not overlap: " +
+                            std::to_string(report.false_pairs.size())),
+            std::string::npos)
+      << result.out;
+  const nlohmann::json json = nlohmann::json::parse(test::ReadFileToString(dir.File("report.json")));
+  EXPECT_EQ(json["num_false_station_pairs"], report.false_pairs.size());
+}
+
+}  // namespace
+}  // namespace colmap_lidar
