@@ -15,6 +15,8 @@ PACKAGES=(
   libflann-dev libopengv-dev nlohmann-json3-dev libcli11-dev libstb-dev
   # tests
   libgtest-dev libgmock-dev
+  # benchmarks (peak memory)
+  time
   # GUI check of output models (colmap gui under a virtual X server)
   xvfb imagemagick
 )

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The main job on the built-in default: installs, builds, generates a small
-# textured stereo scene (4 stations, 8 images), runs COLMAP's own feature
-# extraction and matching on it, and reads the resulting database with
-# colmap_lidar_mapper. (The full LiDAR pipeline will run here once it exists.)
+# synthetic scene (a 12-station corridor with repeated signs: 24 images, 12
+# LiDAR scans, ground truth), runs COLMAP's own feature extraction and
+# matching on it, and reports what the matching found against the ground
+# truth. (The LiDAR pipeline stages join this command as they land.)
 # Usage: bash scripts/run_demo.sh [OUTPUT_DIR]   (default: ./colmap_lidar_demo)
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -10,34 +11,28 @@ out=${1:-$PWD/colmap_lidar_demo}
 bash "$root/scripts/install_deps.sh"
 bash "$root/scripts/build.sh" "$root/build"
 bin="$root/build/tools"
+dataset="$out/dataset"
 
-if [[ -e "$out/database.db" ]]; then
-  echo "run_demo: $out/database.db exists; choose another OUTPUT_DIR or remove it" >&2
+if [[ -e "$dataset" ]]; then
+  echo "run_demo: $dataset exists; choose another OUTPUT_DIR or remove it" >&2
   exit 1
 fi
 mkdir -p "$out"
-echo "[1/4] generating stereo images and their true poses in $out"
-params=$("$bin/colmap_lidar_demo_images" --image_path "$out/images" \
-  --ground_truth_path "$out/ground_truth" --num_stations 4 --seed 1)
 
-echo "[2/4] colmap feature_extractor (PINHOLE $params)"
-QT_QPA_PLATFORM=offscreen colmap feature_extractor \
-  --database_path "$out/database.db" --image_path "$out/images" \
-  --ImageReader.single_camera_per_folder 1 --ImageReader.camera_model PINHOLE \
-  --ImageReader.camera_params "$params" --SiftExtraction.use_gpu 0 \
-  > "$out/feature_extractor.log" 2>&1
+echo "[1/4] colmap_lidar_synth: 12-station corridor into $dataset"
+"$bin/colmap_lidar_synth" --output_path "$dataset" --num_stations 12 --trajectory corridor \
+  --seed 1 --width 640 --height 480
 
-echo "[3/4] colmap exhaustive_matcher"
-QT_QPA_PLATFORM=offscreen colmap exhaustive_matcher \
-  --database_path "$out/database.db" --SiftMatching.use_gpu 0 \
-  > "$out/exhaustive_matcher.log" 2>&1
+echo "[2/4] colmap feature_extractor + exhaustive_matcher (colmap_lidar_mapper extract_and_match)"
+"$bin/colmap_lidar_mapper" extract_and_match --dataset_path "$dataset" --max_num_features 2000 \
+  > "$out/database_info.json"
+cat "$out/database_info.json"
 
-echo "[4/4] colmap_lidar_mapper database_info"
-"$bin/colmap_lidar_mapper" database_info --database_path "$out/database.db" \
-  | tee "$out/database_info.json"
+echo "[3/4] what the matching found, against the ground truth"
+"$bin/colmap_lidar_match_report" --database_path "$dataset/database.db" \
+  --ground_truth_path "$dataset/ground_truth" --output_path "$out/match_report.json"
 
+echo "[4/4] the ground truth, written by colmap-lidar as a COLMAP model, as COLMAP reads it:"
+colmap model_analyzer --path "$dataset/ground_truth" 2>&1 | grep -E "Cameras|Images" || true
 echo
-echo "The true poses, written by colmap-lidar as a COLMAP model, as COLMAP reads them:"
-colmap model_analyzer --path "$out/ground_truth" 2>&1 | grep -E "Cameras|Images|Points" || true
-echo
-echo "Done: database $out/database.db, images $out/images, ground truth $out/ground_truth"
+echo "Done: dataset $dataset, database $dataset/database.db, reports in $out"

@@ -69,18 +69,22 @@ TEST(SynthCli, RepeatedSignsCauseVerifiedPairsBetweenStationsThatDoNotOverlap) {
                            "--lidar_motor_steps 2 --output_path " + dataset);
   ASSERT_EQ(result.exit_code, 0) << result.err;
   const std::string db = dataset + "/database.db";
-  // fx = fy = 320 / tan(22.5 deg), principal point at the centre.
-  result = RunCommand(std::string(test::kColmapEnv) + colmap +
-                      " feature_extractor --database_path " + db + " --image_path " + dataset +
-                      "/images --ImageReader.single_camera_per_folder 1"
-                      " --ImageReader.camera_model PINHOLE"
-                      " --ImageReader.camera_params 772.548,772.548,320,240"
-                      " --SiftExtraction.max_num_features 1500"
-                      " --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads 2");
+  result = RunCommand(std::string(COLMAP_LIDAR_MAPPER_EXE) +
+                      " extract_and_match --max_num_features 1500 --colmap_path " + colmap +
+                      " --dataset_path " + dataset);
   ASSERT_EQ(result.exit_code, 0) << result.err;
-  result = RunCommand(std::string(test::kColmapEnv) + colmap + " exhaustive_matcher --database_path " +
-                      db + " --SiftMatching.use_gpu 0 --SiftMatching.num_threads 2");
-  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_EQ(nlohmann::json::parse(result.out)["num_images"], 24);
+  // The rig's intrinsics are in the database.
+  for (const Camera& camera : Database::Open(db).ReadAllCameras()) {
+    EXPECT_EQ(camera.model_id, CameraModelId::kPinhole);
+    EXPECT_NEAR(camera.params[0], 320 / std::tan(22.5 * M_PI / 180), 1e-9);
+    EXPECT_EQ(camera.params[2], 320);
+  }
+  // A second run does not touch the existing database.
+  result = RunCommand(std::string(COLMAP_LIDAR_MAPPER_EXE) + " extract_and_match --dataset_path " +
+                      dataset);
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.err.find("exists"), std::string::npos) << result.err;
 
   const MatchReport report = ComputeMatchReport(db, dataset + "/ground_truth");
   EXPECT_EQ(report.num_stations, 12u);
@@ -99,7 +103,7 @@ TEST(SynthCli, RepeatedSignsCauseVerifiedPairsBetweenStationsThatDoNotOverlap) {
   // the sign.
   ASSERT_FALSE(report.false_pairs.empty());
   int by_signs = 0;
-  for (const StationPairMatches& p : report.false_pairs) by_signs += p.both_face_signs ? 1 : 0;
+  for (const StationPairMatches& p : report.false_pairs) by_signs += p.same_sign_seen ? 1 : 0;
   EXPECT_GE(by_signs, 1);
 
   // The command prints the same.

@@ -13,7 +13,8 @@ int main(int argc, char** argv) {
       "databases (stereo stations + LiDAR scans -> metric COLMAP model)"};
   app.require_subcommand(1);
 
-  std::string database_path, model_path;
+  std::string database_path, model_path, dataset_path;
+  colmap_lidar::ColmapMatchingOptions matching;
 
   CLI::App* info = app.add_subcommand(
       "database_info",
@@ -28,6 +29,21 @@ int main(int argc, char** argv) {
       "of a COLMAP sparse model (binary or text)");
   model_info->add_option("--input_path", model_path, "folder of a COLMAP sparse model")
       ->required();
+
+  CLI::App* extract = app.add_subcommand(
+      "extract_and_match",
+      "Run COLMAP's feature_extractor (one camera per folder, intrinsics from rig.json) and "
+      "exhaustive_matcher on DATASET/images, then print the database's counts");
+  extract->add_option("--dataset_path", dataset_path, "dataset folder (images/, rig.json)")
+      ->required();
+  extract->add_option("--database_path", database_path,
+                      "database to create (default DATASET/database.db)");
+  extract->add_option("--max_num_features", matching.max_num_features,
+                      "SIFT features per image")->capture_default_str();
+  extract->add_option("--num_threads", matching.num_threads, "COLMAP threads, -1 = all cores")
+      ->capture_default_str();
+  extract->add_option("--colmap_path", matching.colmap_path, "the COLMAP program")
+      ->capture_default_str();
 
   CLI::App* restore = app.add_subcommand(
       "restore_two_view_geometries",
@@ -48,6 +64,11 @@ int main(int argc, char** argv) {
   }
   if (model_info->parsed()) {
     return colmap_lidar::RunModelInfo(model_path, std::cout, std::cerr);
+  }
+  if (extract->parsed()) {
+    if (database_path.empty()) database_path = dataset_path + "/database.db";
+    return colmap_lidar::RunExtractAndMatch(dataset_path, database_path, matching, std::cout,
+                                            std::cerr);
   }
   if (restore->parsed()) {
     return colmap_lidar::RunRestoreTwoViewGeometries(database_path, std::cout, std::cerr);

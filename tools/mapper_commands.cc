@@ -76,6 +76,20 @@ int RunDatabaseInfo(const std::string& database_path, std::ostream& out,
   }
 }
 
+int RunExtractAndMatch(const std::string& dataset_path, const std::string& database_path,
+                       const ColmapMatchingOptions& options, std::ostream& out,
+                       std::ostream& err) {
+  try {
+    RunColmapMatching(dataset_path, database_path, options, &err);
+    const Database database = Database::Open(database_path, Database::Mode::kReadOnly);
+    out << DatabaseSummaryToJson(database.Summary()).dump(2) << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
 int RunRestoreTwoViewGeometries(const std::string& database_path,
                                 std::ostream& out, std::ostream& err) {
   try {

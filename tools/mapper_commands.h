@@ -10,6 +10,7 @@
 
 #include "colmap_ext/database.h"
 #include "colmap_ext/sparse_model.h"
+#include "tools/colmap_runner.h"
 
 namespace colmap_lidar {
 
@@ -24,6 +25,13 @@ int RunDatabaseInfo(const std::string& database_path, std::ostream& out,
 // text) as JSON, the numbers `colmap model_analyzer` prints.
 nlohmann::ordered_json SparseModelSummaryToJson(const SparseModel& model);
 int RunModelInfo(const std::string& model_path, std::ostream& out, std::ostream& err);
+
+// extract_and_match --dataset_path DATASET [--database_path DB]: COLMAP's
+// feature extraction and exhaustive matching with the rig's intrinsics
+// (colmap_runner.h), then the database's counts as database_info prints.
+int RunExtractAndMatch(const std::string& dataset_path, const std::string& database_path,
+                       const ColmapMatchingOptions& options, std::ostream& out,
+                       std::ostream& err);
 
 // restore_two_view_geometries --database_path DB: puts back the rows that
 // colmap-lidar saved before it changed two_view_geometries.

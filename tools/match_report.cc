@@ -50,16 +50,32 @@ std::map<std::pair<std::string, std::string>, double> ReadOverlaps(const std::st
   return overlaps;
 }
 
-std::set<std::string> ReadSignStations(const std::string& path) {
-  std::set<std::string> stations;
+// Station -> the repeated sign designs it sees (synth.json's
+// "sign_designs_seen"); empty where the file or the entry is absent.
+std::map<std::string, std::set<int>> ReadSignsSeen(const std::string& path) {
+  std::map<std::string, std::set<int>> seen;
   std::ifstream in(path);
-  if (!in) return stations;
+  if (!in) return seen;
   const nlohmann::json info = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
-  if (info.is_object() && info.contains("sign_stations")) {
-    for (const auto& s : info["sign_stations"]) stations.insert(s.get<std::string>());
+  if (!info.is_object() || !info.contains("sign_designs_seen")) return seen;
+  for (const auto& [station, designs] : info["sign_designs_seen"].items()) {
+    for (const auto& d : designs) seen[station].insert(d.get<int>());
   }
-  return stations;
+  return seen;
 }
+
+bool SeeSameSign(const std::map<std::string, std::set<int>>& seen, const std::string& a,
+                 const std::string& b) {
+  const auto ia = seen.find(a), ib = seen.find(b);
+  if (ia == seen.end() || ib == seen.end()) return false;
+  for (int design : ia->second) {
+    if (ib->second.count(design)) return true;
+  }
+  return false;
+}
+
+// Inliers over a station pair above which a false pair is no chance match.
+constexpr size_t kStrongInliers = 100;
 
 nlohmann::ordered_json PairJson(const StationPairMatches& p) {
   return {{"station_i", p.station_i},
@@ -67,7 +83,7 @@ nlohmann::ordered_json PairJson(const StationPairMatches& p) {
           {"num_verified_image_pairs", p.num_verified_image_pairs},
           {"num_inliers", p.num_inliers},
           {"overlap", p.overlap},
-          {"both_face_signs", p.both_face_signs}};
+          {"same_sign_seen", p.same_sign_seen}};
 }
 
 }  // namespace
@@ -77,8 +93,7 @@ MatchReport ComputeMatchReport(const std::string& database_path,
   namespace fs = std::filesystem;
   const RigConfig rig = ReadRigConfig((fs::path(ground_truth_path) / "rig.json").string());
   const auto overlaps = ReadOverlaps((fs::path(ground_truth_path) / "overlap.csv").string());
-  const std::set<std::string> sign_stations =
-      ReadSignStations((fs::path(ground_truth_path) / "synth.json").string());
+  const auto signs_seen = ReadSignsSeen((fs::path(ground_truth_path) / "synth.json").string());
   const Database db = Database::Open(database_path);
 
   MatchReport report;
@@ -116,7 +131,7 @@ MatchReport ComputeMatchReport(const std::string& database_path,
   for (auto& [key, p] : by_pair) {
     const auto overlap = overlaps.find(key);
     p.overlap = overlap == overlaps.end() ? 0.0 : overlap->second;
-    p.both_face_signs = sign_stations.count(p.station_i) > 0 && sign_stations.count(p.station_j) > 0;
+    p.same_sign_seen = SeeSameSign(signs_seen, p.station_i, p.station_j);
     if (overlap == overlaps.end()) {
       report.false_pairs.push_back(p);
     } else {
@@ -163,12 +178,22 @@ void PrintMatchReport(const MatchReport& report, std::ostream& out) {
     out << "  " << p.station_i << " " << p.station_j << " " << std::fixed << std::setprecision(3)
         << p.overlap << " " << p.num_verified_image_pairs << " " << p.num_inliers << "\n";
   }
+  size_t strong = 0, strong_sign = 0, with_sign = 0;
+  for (const auto& p : report.false_pairs) {
+    with_sign += p.same_sign_seen ? 1 : 0;
+    if (p.num_inliers >= kStrongInliers) {
+      ++strong;
+      strong_sign += p.same_sign_seen ? 1 : 0;
+    }
+  }
   out << "verified pairs between stations that do not overlap: " << report.false_pairs.size()
-      << "\n";
+      << " (" << with_sign << " where both see the same repeated sign); with at least "
+      << kStrongInliers << " inliers: " << strong << " (" << strong_sign
+      << " where both see the same repeated sign)\n";
   for (const auto& p : report.false_pairs) {
     out << "  " << p.station_i << " " << p.station_j << ": " << p.num_verified_image_pairs
         << " image pairs, " << p.num_inliers << " inliers"
-        << (p.both_face_signs ? " (both face a repeated sign)" : "") << "\n";
+        << (p.same_sign_seen ? " (both see the same repeated sign)" : "") << "\n";
   }
 }
 

@@ -3,7 +3,7 @@
 // between stations that see no common surface (false matches, e.g. caused by
 // repeated signs). Reads the database, ground_truth/rig.json (image prefixes),
 // ground_truth/overlap.csv and, if present, ground_truth/synth.json (the
-// stations that face a repeated sign).
+// sign designs each station sees).
 #pragma once
 
 #include <iosfwd>
@@ -20,7 +20,7 @@ struct StationPairMatches {
   int num_verified_image_pairs = 0;   // of the 4 image pairs between them
   size_t num_inliers = 0;             // summed over those image pairs
   double overlap = 0;                 // max of the two overlap fractions
-  bool both_face_signs = false;       // both stations face a repeated sign
+  bool same_sign_seen = false;        // both stations see one repeated sign design
 };
 
 struct MatchReport {

@@ -10,7 +10,9 @@
 #include <iomanip>
 #include <mutex>
 #include <ostream>
+#include <map>
 #include <random>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -80,13 +82,20 @@ SparseModel GroundTruthModel(const World& world) {
 }
 
 // Fraction of the surface points seen by station i (a grid of pixels of
-// both its images) that an image of station j sees too, unoccluded.
+// both its images) that an image of station j sees too, unoccluded, from a
+// direction within kMaxViewAngleDeg and a distance within a factor of
+// kMaxScaleRatio of station i's: surface both could match features on.
+constexpr double kMaxViewAngleDeg = 40;
+constexpr double kMaxScaleRatio = 2;
 struct Overlap {
   int i, j;
   double i_in_j, j_in_i;
 };
 
-std::vector<Overlap> ComputeOverlaps(const World& world, double max_depth) {
+// Also fills `signs_seen`: per station, the sign designs that cover at
+// least 1% of its surface samples.
+std::vector<Overlap> ComputeOverlaps(const World& world, double max_depth,
+                                     std::vector<std::set<uint32_t>>* signs_seen) {
   constexpr int kGridU = 32, kGridV = 24;
   const Camera* cameras[2] = {&world.left_camera, &world.right_camera};
   auto cam_from_world = [&](int station, int side) {
@@ -94,9 +103,14 @@ std::vector<Overlap> ComputeOverlaps(const World& world, double max_depth) {
     return side == 0 ? rig : world.right_from_left * rig;
   };
   const int n = static_cast<int>(world.stations.size());
-  // Surface samples of every station.
-  std::vector<std::vector<Eigen::Vector3d>> samples(static_cast<size_t>(n));
+  // Surface samples of every station, with the centre that saw them.
+  struct Sample {
+    Eigen::Vector3d point, seen_from;
+  };
+  std::vector<std::vector<Sample>> samples(static_cast<size_t>(n));
+  signs_seen->assign(static_cast<size_t>(n), {});
   for (int s = 0; s < n; ++s) {
+    std::map<uint32_t, int> sign_samples;
     for (int side = 0; side < 2; ++side) {
       const Rigid3d world_from_cam = cam_from_world(s, side).Inverse();
       for (int gv = 0; gv < kGridV; ++gv) {
@@ -107,15 +121,28 @@ std::vector<Overlap> ComputeOverlaps(const World& world, double max_depth) {
               world_from_cam.rotation * cameras[side]->CamFromImg(pixel).homogeneous();
           Hit hit;
           if (world.scene.Intersect(world_from_cam.translation, ray, max_depth, nullptr, &hit)) {
-            samples[static_cast<size_t>(s)].push_back(hit.point);
+            samples[static_cast<size_t>(s)].push_back({hit.point, world_from_cam.translation});
+            if (const Decal* decal = world.scene.DecalAt(hit)) ++sign_samples[decal->design];
           }
         }
       }
     }
+    for (const auto& [design, count] : sign_samples) {
+      if (count >= 0.01 * 2 * kGridU * kGridV) (*signs_seen)[static_cast<size_t>(s)].insert(design);
+    }
   }
-  auto seen_by = [&](const Eigen::Vector3d& point, int station) {
+  const double min_cos_angle = std::cos(kMaxViewAngleDeg * M_PI / 180);
+  auto seen_by = [&](const Sample& sample, int station) {
+    const Eigen::Vector3d& point = sample.point;
+    const Eigen::Vector3d from_i = sample.seen_from - point;
     for (int side = 0; side < 2; ++side) {
       const Rigid3d cam = cam_from_world(station, side);
+      const Eigen::Vector3d from_j = cam.Inverse().translation - point;
+      const double ratio = from_j.norm() / from_i.norm();
+      if (ratio > kMaxScaleRatio || ratio < 1 / kMaxScaleRatio ||
+          from_i.dot(from_j) < min_cos_angle * from_i.norm() * from_j.norm()) {
+        continue;
+      }
       const Eigen::Vector3d in_cam = cam * point;
       if (in_cam.z() < 0.1 || in_cam.z() > max_depth) continue;
       const Eigen::Vector2d uv = cameras[side]->ImgFromCam(in_cam.hnormalized());
@@ -143,7 +170,7 @@ std::vector<Overlap> ComputeOverlaps(const World& world, double max_depth) {
         const auto& points = samples[static_cast<size_t>(a)];
         if (points.empty()) return 0.0;
         size_t seen = 0;
-        for (const Eigen::Vector3d& p : points) seen += seen_by(p, b) ? 1 : 0;
+        for (const Sample& p : points) seen += seen_by(p, b) ? 1 : 0;
         return static_cast<double>(seen) / static_cast<double>(points.size());
       };
       const double i_in_j = fraction(i, j), j_in_i = fraction(j, i);
@@ -290,7 +317,9 @@ SynthSummary WriteSynthDataset(const SynthOptions& options, const std::string& o
     WriteSparseModel(GroundTruthModel(world), (temp / "ground_truth").string(),
                      ModelFormat::kText);
 
-    const std::vector<Overlap> overlaps = ComputeOverlaps(world, options.render.max_depth);
+    std::vector<std::set<uint32_t>> signs_seen;
+    const std::vector<Overlap> overlaps =
+        ComputeOverlaps(world, options.render.max_depth, &signs_seen);
     std::ostringstream csv;
     csv << "station_i,station_j,fraction_i_in_j,fraction_j_in_i\n" << std::setprecision(4);
     for (const Overlap& o : overlaps) {
@@ -314,9 +343,16 @@ SynthSummary WriteSynthDataset(const SynthOptions& options, const std::string& o
         {"lidar_perturbation_m", options.lidar_perturbation_m},
         {"lidar_perturbation_deg", options.lidar_perturbation_deg},
         {"sign_stations", nlohmann::json::array()},
+        {"sign_designs_seen", nlohmann::ordered_json::object()},
     };
     for (int s : world.sign_stations) {
       info["sign_stations"].push_back(world.stations[static_cast<size_t>(s)].name);
+    }
+    for (int s = 0; s < n; ++s) {
+      const std::set<uint32_t>& designs = signs_seen[static_cast<size_t>(s)];
+      if (!designs.empty()) {
+        info["sign_designs_seen"][world.stations[static_cast<size_t>(s)].name] = designs;
+      }
     }
     WriteTextFile((temp / "ground_truth" / "synth.json").string(), info.dump(2) + "\n");
 

@@ -5,7 +5,8 @@
 //   DATASET/rig.json                  calibration; the LiDAR extrinsic perturbed
 //   DATASET/ground_truth/             cameras.txt, images.txt, points3D.txt (empty),
 //                                     rig.json (true calibration), overlap.csv,
-//                                     synth.json (the options and the signs)
+//                                     synth.json (the options, the stations facing
+//                                     a sign, the sign designs each station sees)
 // Deterministic: the same options give byte-identical files, whatever the
 // number of threads.
 #pragma once

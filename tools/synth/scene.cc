@@ -207,15 +207,7 @@ bool Scene::Intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dire
 Eigen::Vector3f Scene::Shade(const Hit& hit, double footprint) const {
   const Primitive& p = primitives_.at(static_cast<size_t>(hit.primitive));
   Eigen::Vector3f albedo;
-  const Decal* decal = nullptr;
-  for (const Decal& d : p.decals) {
-    if (hit.uv.x() >= d.u0 && hit.uv.x() <= d.u0 + d.width && hit.uv.y() >= d.v0 &&
-        hit.uv.y() <= d.v0 + d.height) {
-      decal = &d;
-      break;
-    }
-  }
-  if (decal != nullptr) {
+  if (const Decal* decal = DecalAt(hit); decal != nullptr) {
     const Eigen::Vector2d local(hit.uv.x() - decal->u0, hit.uv.y() - decal->v0);
     const double edge = std::min({local.x(), local.y(), decal->width - local.x(),
                                   decal->height - local.y()});
@@ -233,6 +225,16 @@ Eigen::Vector3f Scene::Shade(const Hit& hit, double footprint) const {
   static const Eigen::Vector3d kSun = Eigen::Vector3d(0.3, 0.5, 0.8).normalized();
   const float light = 0.55f + 0.45f * static_cast<float>(std::abs(hit.normal.dot(kSun)));
   return albedo * light;
+}
+
+const Decal* Scene::DecalAt(const Hit& hit) const {
+  for (const Decal& d : primitives_.at(static_cast<size_t>(hit.primitive)).decals) {
+    if (hit.uv.x() >= d.u0 && hit.uv.x() <= d.u0 + d.width && hit.uv.y() >= d.v0 &&
+        hit.uv.y() <= d.v0 + d.height) {
+      return &d;
+    }
+  }
+  return nullptr;
 }
 
 float Scene::Reflectance(const Hit& hit) const {

@@ -89,6 +89,8 @@ class Scene {
   // Colour (linear, [0, 1]) of a surface point, filtered for a footprint of
   // `footprint` metres per pixel (details finer than a few pixels fade out).
   Eigen::Vector3f Shade(const Hit& hit, double footprint) const;
+  // The decal (sign) at a surface point, or null.
+  const Decal* DecalAt(const Hit& hit) const;
   // Reflectance in [0, 1] for LiDAR intensities (mean of the texture colour).
   float Reflectance(const Hit& hit) const;
 
