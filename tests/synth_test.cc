@@ -100,57 +100,87 @@ TEST(Synth, DatasetHasTheDocumentedLayoutAndTrueCalibration) {
               2.0, 1e-9);
 }
 
+// |depth of each LiDAR point in the camera - the rendered depth there|, for
+// the points that fall inside one surface of the view (not on depth edges).
+std::vector<double> DepthErrors(const PointCloud& scan, const Rigid3d& cam_from_lidar,
+                                const Camera& camera, const RenderedView& view) {
+  std::vector<double> errors;
+  for (const Eigen::Vector3d& p : scan.points) {
+    const Eigen::Vector3d in_cam = cam_from_lidar * p;
+    if (in_cam.z() < 0.5) continue;
+    const Eigen::Vector2d uv = camera.ImgFromCam(in_cam.hnormalized());
+    // The four pixel centres around uv (centres at integer + 0.5).
+    const double x = uv.x() - 0.5, y = uv.y() - 0.5;
+    const int u0 = static_cast<int>(std::floor(x)), v0 = static_cast<int>(std::floor(y));
+    if (u0 < 1 || v0 < 1 || u0 + 2 >= view.width || v0 + 2 >= view.height) continue;
+    // Skip depth edges: the 4x4 neighbourhood must be one surface.
+    float lo = 1e9f, hi = 0;
+    for (int dv = -1; dv <= 2; ++dv) {
+      for (int du = -1; du <= 2; ++du) {
+        const float d = view.depth[static_cast<size_t>(v0 + dv) * view.width + u0 + du];
+        lo = std::min(lo, d);
+        hi = std::max(hi, d);
+      }
+    }
+    if (lo <= 0 || hi - lo > 0.05f * hi) continue;
+    // Inverse depth is linear in the image over a plane: interpolate it.
+    auto inv_depth = [&](int du, int dv) {
+      return 1.0 / view.depth[static_cast<size_t>(v0 + dv) * view.width + u0 + du];
+    };
+    const double fx = x - u0, fy = y - v0;
+    const double inv = (1 - fy) * ((1 - fx) * inv_depth(0, 0) + fx * inv_depth(1, 0)) +
+                       fy * ((1 - fx) * inv_depth(0, 1) + fx * inv_depth(1, 1));
+    errors.push_back(std::abs(in_cam.z() - 1.0 / inv));
+  }
+  return errors;
+}
+
 // LiDAR points moved into a camera with the true poses land where the
 // camera's rendered depth says the surface is.
 TEST(Synth, LidarPointsAgreeWithRenderedDepth) {
   for (const Trajectory trajectory : {Trajectory::kLoop, Trajectory::kCorridor, Trajectory::kSparse}) {
     for (const uint32_t seed : {1u, 17u}) {
       WorldOptions options;
-      options.num_stations = 12;
+      options.num_stations = 30;  // loop and sparse differ from 30 stations on
       options.trajectory = trajectory;
       options.seed = seed;
       const World world = BuildWorld(options);
       const Camera camera = Resized(world.left_camera, 512, 384);
       const CameraRays rays(camera);
-      LidarOptions lidar;
-      lidar.range_noise = 0.015;
-      std::vector<double> errors;
-      for (const int s : {0, 5, 11}) {
+      const LidarOptions lidar;
+      std::vector<double> errors, noiseless_errors;
+      for (const int s : {0, 11, 29}) {
         const Station& station = world.stations[static_cast<size_t>(s)];
         const RenderedView view = RenderView(world.scene, rays, station.rig_from_world,
                                              RenderOptions(), 1);
-        const PointCloud scan = SimulateScan(
-            world.scene, world.lidar_from_rig * station.rig_from_world, lidar, 7 + s);
+        const Rigid3d lidar_from_world = world.lidar_from_rig * station.rig_from_world;
         const Rigid3d cam_from_lidar = world.lidar_from_rig.Inverse();
-        for (const Eigen::Vector3d& p : scan.points) {
-          const Eigen::Vector3d in_cam = cam_from_lidar * p;
-          if (in_cam.z() < 0.5) continue;
-          const Eigen::Vector2d uv = camera.ImgFromCam(in_cam.hnormalized());
-          const int u = static_cast<int>(uv.x()), v = static_cast<int>(uv.y());
-          if (u < 1 || v < 1 || u >= view.width - 1 || v >= view.height - 1) continue;
-          // Skip depth edges: the 3x3 neighbourhood must be one surface.
-          float lo = 1e9f, hi = 0;
-          for (int dv = -1; dv <= 1; ++dv) {
-            for (int du = -1; du <= 1; ++du) {
-              const float d = view.depth[static_cast<size_t>(v + dv) * view.width + u + du];
-              lo = std::min(lo, d);
-              hi = std::max(hi, d);
-            }
-          }
-          if (lo <= 0 || hi - lo > 0.05f * hi) continue;
-          errors.push_back(std::abs(in_cam.z() - view.depth[static_cast<size_t>(v) * view.width + u]));
+        for (const auto& [noise, out] : {std::pair(0.015, &errors), std::pair(0.0, &noiseless_errors)}) {
+          LidarOptions with_noise = lidar;
+          with_noise.range_noise = noise;
+          const std::vector<double> e = DepthErrors(
+              SimulateScan(world.scene, lidar_from_world, with_noise, 7 + s), cam_from_lidar,
+              camera, view);
+          out->insert(out->end(), e.begin(), e.end());
         }
       }
       ASSERT_GT(errors.size(), 2000u) << TrajectoryName(trajectory) << " seed " << seed;
       std::sort(errors.begin(), errors.end());
       const double median = errors[errors.size() / 2];
       const double p95 = errors[errors.size() * 95 / 100];
-      // The range noise is 1.5 cm; the pixel's surface point differs from the
-      // beam's by up to half a pixel along slanted surfaces.
-      EXPECT_LT(median, /*max_median_depth_error_m=*/0.015) << TrajectoryName(trajectory);
-      EXPECT_LT(p95, /*max_p95_depth_error_m=*/0.05) << TrajectoryName(trajectory);
-      RecordProperty(TrajectoryName(trajectory) + "_seed" + std::to_string(seed) + "_median_mm",
-                     std::to_string(1000 * median));
+      // The range noise is 1.5 cm along the beam: |N(0, 1.5 cm)| has median
+      // 1.0 cm and 95th percentile 2.9 cm; curved pillars add a little.
+      EXPECT_LT(median, /*max_median_depth_error_m=*/0.013) << TrajectoryName(trajectory);
+      EXPECT_LT(p95, /*max_p95_depth_error_m=*/0.035) << TrajectoryName(trajectory);
+      // Without range noise the two renderings agree to well under a millimetre.
+      std::sort(noiseless_errors.begin(), noiseless_errors.end());
+      const double noiseless_p95 = noiseless_errors[noiseless_errors.size() * 95 / 100];
+      EXPECT_LT(noiseless_p95, /*max_p95_depth_error_m=*/0.001) << TrajectoryName(trajectory);
+      const std::string key = TrajectoryName(trajectory) + "_seed" + std::to_string(seed);
+      RecordProperty(key + "_noiseless_p95_mm", std::to_string(1000 * noiseless_p95));
+      RecordProperty(key + "_median_mm", std::to_string(1000 * median));
+      RecordProperty(key + "_p95_mm", std::to_string(1000 * p95));
+      RecordProperty(key + "_points", std::to_string(errors.size()));
     }
   }
 }
