@@ -245,22 +245,10 @@ TEST_F(ColmapInterop, DatabaseInfoAgreesWithSqlite) {
 // A model with the demo's true poses, two camera models and random points
 // projected into every image that sees them.
 SparseModel MakeModel(const DemoImages& demo, uint32_t seed) {
-  SparseModel model;
-  Camera left = demo.camera;
-  left.camera_id = 1;
-  Camera right = Camera::FromFocalLength(CameraModelId::kOpenCV, 520, 640, 480);
-  right.camera_id = 2;
+  SparseModel model = DemoGroundTruthModel(demo);
+  Camera& right = model.cameras.at(2);
+  right.model_id = CameraModelId::kOpenCV;
   right.params = {520.5, 519.25, 321.125, 239.75, -0.05, 0.01, 0.001, -0.0005};
-  model.cameras = {{1, left}, {2, right}};
-  uint32_t image_id = 1;
-  for (const DemoView& view : demo.views) {
-    Image image;
-    image.image_id = image_id++;
-    image.camera_id = view.name.rfind("left/", 0) == 0 ? 1 : 2;
-    image.name = view.name;
-    image.cam_from_world = view.cam_from_world;
-    model.images[image.image_id] = image;
-  }
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> x(-2, 2), y(-1.5, 1.5), z(-0.5, 0.5);
   uint64_t point_id = 1;

@@ -485,20 +485,7 @@ TEST(Evaluation, ReadsAndScoresColmapMapperModel) {
   demo_options.height = 480;
   const DemoImages demo = WriteDemoImages(demo_options, dir.File("images"));
 
-  SparseModel gt;
-  Camera left = demo.camera, right = demo.camera;
-  left.camera_id = 1;
-  right.camera_id = 2;
-  gt.cameras = {{1, left}, {2, right}};
-  uint32_t image_id = 1;
-  for (const DemoView& view : demo.views) {
-    Image image;
-    image.image_id = image_id++;
-    image.camera_id = view.name.rfind("left/", 0) == 0 ? 1 : 2;
-    image.name = view.name;
-    image.cam_from_world = view.cam_from_world;
-    gt.images[image.image_id] = image;
-  }
+  const SparseModel gt = DemoGroundTruthModel(demo);
   const std::string gt_path = dir.File("ground_truth");
   WriteSparseModel(gt, gt_path, ModelFormat::kText);
 

@@ -123,6 +123,24 @@ bool DemoImagesOptions::Check(std::string* error) const {
   return true;
 }
 
+SparseModel DemoGroundTruthModel(const DemoImages& demo) {
+  SparseModel model;
+  Camera left = demo.camera, right = demo.camera;
+  left.camera_id = 1;
+  right.camera_id = 2;
+  model.cameras = {{1, left}, {2, right}};
+  uint32_t image_id = 1;
+  for (const DemoView& view : demo.views) {
+    Image image;
+    image.image_id = image_id++;
+    image.camera_id = view.name.rfind("left/", 0) == 0 ? 1 : 2;
+    image.name = view.name;
+    image.cam_from_world = view.cam_from_world;
+    model.images[image.image_id] = image;
+  }
+  return model;
+}
+
 DemoImages WriteDemoImages(const DemoImagesOptions& options,
                            const std::string& image_path) {
   std::string error;

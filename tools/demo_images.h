@@ -14,6 +14,7 @@
 
 #include "colmap_ext/camera_models.h"
 #include "colmap_ext/rigid3.h"
+#include "colmap_ext/sparse_model.h"
 
 namespace colmap_lidar {
 
@@ -38,6 +39,10 @@ struct DemoImages {
   Camera camera;  // PINHOLE, shared by left and right
   std::vector<DemoView> views;
 };
+
+// The true poses as a COLMAP model without points: camera 1 for left/ and
+// camera 2 for right/ (both `camera`), image ids 1, 2, ... in view order.
+SparseModel DemoGroundTruthModel(const DemoImages& demo);
 
 // Renders and writes the views into `image_path` (created if missing).
 // Throws std::invalid_argument for bad options, std::runtime_error naming the
