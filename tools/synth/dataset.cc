@@ -109,6 +109,13 @@ std::vector<Overlap> ComputeOverlaps(const World& world, double max_depth,
   };
   std::vector<std::vector<Sample>> samples(static_cast<size_t>(n));
   signs_seen->assign(static_cast<size_t>(n), {});
+  // Rays from a station only meet primitives near it: a point at depth up
+  // to max_depth lies within 2 max_depth for fields of view up to 120 deg.
+  std::vector<std::vector<int>> near(static_cast<size_t>(n));
+  for (int s = 0; s < n; ++s) {
+    near[static_cast<size_t>(s)] =
+        world.scene.PrimitivesNear(cam_from_world(s, 0).Inverse().translation, 2 * max_depth);
+  }
   for (int s = 0; s < n; ++s) {
     std::map<uint32_t, int> sign_samples;
     for (int side = 0; side < 2; ++side) {
@@ -120,7 +127,8 @@ std::vector<Overlap> ComputeOverlaps(const World& world, double max_depth,
           const Eigen::Vector3d ray =
               world_from_cam.rotation * cameras[side]->CamFromImg(pixel).homogeneous();
           Hit hit;
-          if (world.scene.Intersect(world_from_cam.translation, ray, max_depth, nullptr, &hit)) {
+          if (world.scene.Intersect(world_from_cam.translation, ray, max_depth,
+                                    &near[static_cast<size_t>(s)], &hit)) {
             samples[static_cast<size_t>(s)].push_back({hit.point, world_from_cam.translation});
             if (const Decal* decal = world.scene.DecalAt(hit)) ++sign_samples[decal->design];
           }
@@ -153,7 +161,8 @@ std::vector<Overlap> ComputeOverlaps(const World& world, double max_depth,
       const Eigen::Vector3d center = cam.Inverse().translation;
       Hit hit;
       const Eigen::Vector3d direction = point - center;
-      if (world.scene.Intersect(center, direction, 1.0 + 1e-3, nullptr, &hit) &&
+      if (world.scene.Intersect(center, direction, 1.0 + 1e-3,
+                                &near[static_cast<size_t>(station)], &hit) &&
           hit.t > 0.99) {
         return true;
       }
