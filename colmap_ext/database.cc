@@ -723,8 +723,8 @@ size_t Database::NumBackedUpTwoViewGeometries() const {
 
 size_t Database::RestoreTwoViewGeometries() {
   CheckWritable("restore two_view_geometries");
-  const size_t num_rows = NumBackedUpTwoViewGeometries();
   if (!HasTable(kTwoViewGeometriesBackupTable)) return 0;
+  const size_t num_rows = NumBackedUpTwoViewGeometries();
   const std::string backup = kTwoViewGeometriesBackupTable;
   Exec("SAVEPOINT colmap_lidar_restore");
   try {

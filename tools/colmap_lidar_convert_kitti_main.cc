@@ -6,8 +6,7 @@
 #include <string>
 #include <vector>
 
-#include <CLI/CLI.hpp>
-
+#include "tools/cli.h"
 #include "tools/kitti_converter.h"
 
 namespace {
@@ -39,11 +38,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"0", "1"}))
       ->capture_default_str();
   app.add_flag("--overwrite", options.overwrite, "replace an existing dataset");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+  if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {
+    return *exit_code;
   }
   std::string error;
   if (!options.Check(&error)) {

@@ -2,8 +2,7 @@
 // mapper`'s) with the ground truth of a dataset; see tools/evaluation.h.
 #include <iostream>
 
-#include <CLI/CLI.hpp>
-
+#include "tools/cli.h"
 #include "tools/evaluation.h"
 
 int main(int argc, char** argv) {
@@ -20,11 +19,8 @@ int main(int argc, char** argv) {
   app.add_option("--rig_config", options.rig_config_path,
                  "estimated rig config JSON (default: MODEL/rig.json if it exists)");
   app.add_option("--output_path", options.output_path, "JSON report to write");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+  if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {
+    return *exit_code;
   }
   return colmap_lidar::RunEvaluation(options, std::cout, std::cerr);
 }

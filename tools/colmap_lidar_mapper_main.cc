@@ -3,8 +3,7 @@
 #include <iostream>
 #include <string>
 
-#include <CLI/CLI.hpp>
-
+#include "tools/cli.h"
 #include "tools/mapper_commands.h"
 
 int main(int argc, char** argv) {
@@ -52,11 +51,8 @@ int main(int argc, char** argv) {
   restore->add_option("--database_path", database_path, "COLMAP database (SQLite)")
       ->required();
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+  if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {
+    return *exit_code;
   }
 
   if (info->parsed()) {

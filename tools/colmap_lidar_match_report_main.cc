@@ -4,8 +4,7 @@
 #include <fstream>
 #include <iostream>
 
-#include <CLI/CLI.hpp>
-
+#include "tools/cli.h"
 #include "tools/match_report.h"
 
 int main(int argc, char** argv) {
@@ -16,11 +15,8 @@ int main(int argc, char** argv) {
       ->required();
   app.add_option("--ground_truth_path", ground_truth_path, "DATASET/ground_truth")->required();
   app.add_option("--output_path", output_path, "optional JSON file");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+  if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {
+    return *exit_code;
   }
   try {
     const colmap_lidar::MatchReport report =

@@ -2,8 +2,7 @@
 // ground truth (tools/synth/dataset.h, docs/DATASET_FORMAT.md).
 #include <iostream>
 
-#include <CLI/CLI.hpp>
-
+#include "tools/cli.h"
 #include "tools/synth/dataset.h"
 
 int main(int argc, char** argv) {
@@ -64,11 +63,8 @@ int main(int argc, char** argv) {
   app.add_option("--num_threads", options.num_threads, "threads; 0 = all cores")
       ->capture_default_str();
   app.add_flag("--overwrite", options.overwrite, "replace an existing dataset folder");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+  if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {
+    return *exit_code;
   }
   w.distortion = distortion;
   std::string error;
