@@ -56,3 +56,11 @@ colmap_lidar_add_test(evaluation_test
 colmap_lidar_add_test(tools_cli_test
   SOURCES tools_cli_test.cc
   LIBS colmap_ext match_report nlohmann_json::nlohmann_json)
+
+colmap_lidar_add_test(relative_motion_test
+  SOURCES relative_motion_test.cc
+  LIBS stereo_rig)
+
+colmap_lidar_add_test(stations_test
+  SOURCES stations_test.cc
+  LIBS stereo_rig)

@@ -1,6 +1,8 @@
 // The colmap_lidar_mapper program, run as a user runs it.
 #include <sqlite3.h>
 
+#include <filesystem>
+
 #include <nlohmann/json.hpp>
 
 #include <gtest/gtest.h>
@@ -169,6 +171,21 @@ TEST(MapperCli, UnknownCameraModelInDatabaseFails) {
             SQLITE_OK);
   sqlite3_close(raw);
   ExpectFailure("database_info --database_path " + db, db, "unknown camera model id 42");
+}
+
+TEST(MapperCli, RelativeMotionsRefusesARigThatFitsNoImage) {
+  TempDir dir;
+  const std::string db = MakeDatabase(dir);
+  const std::string rig = dir.File("rig.json");
+  test::WriteStringToFile(rig, R"([{"cameras": [{"image_prefix": "cam0/", "ref_sensor": true},
+                                                 {"image_prefix": "cam1/"}]}])");
+  ExpectFailure("relative_motions --database_path " + db + " --rig_config " + rig +
+                    " --output_path " + dir.File("m.csv"),
+                "cam0/", "left/000001.png");
+  EXPECT_FALSE(std::filesystem::exists(dir.File("m.csv")));
+  ExpectFailure("relative_motions --database_path " + dir.File("none.db") + " --rig_config " +
+                    rig + " --output_path " + dir.File("m.csv"),
+                dir.File("none.db"), "does not exist");
 }
 
 TEST(MapperCli, UsageErrorsExitWithStatusTwo) {

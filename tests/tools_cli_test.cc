@@ -1,12 +1,16 @@
 // colmap_lidar_synth and colmap_lidar_match_report run as a user runs them,
 // the latter on COLMAP's own matching of a generated scene.
 #include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include <gtest/gtest.h>
 
 #include "colmap_ext/database.h"
+#include "colmap_ext/sparse_model.h"
 #include "tests/test_support.h"
 #include "tools/match_report.h"
 
@@ -105,6 +109,43 @@ TEST(SynthCli, RepeatedSignsCauseVerifiedPairsBetweenStationsThatDoNotOverlap) {
   int by_signs = 0;
   for (const StationPairMatches& p : report.false_pairs) by_signs += p.same_sign_seen ? 1 : 0;
   EXPECT_GE(by_signs, 1);
+
+  // Relative motions of the station pairs: every pair of consecutive
+  // stations gets a metric motion close to the truth.
+  const std::string motions = dir.File("motions.csv");
+  result = RunCommand(std::string(COLMAP_LIDAR_MAPPER_EXE) + " relative_motions --database_path " +
+                      db + " --rig_config " + dataset + "/rig.json --output_path " + motions);
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.out.find("solved "), std::string::npos) << result.out;
+  const SparseModel truth = ReadSparseModel(dataset + "/ground_truth");
+  std::map<std::string, Rigid3d> left_from_world;
+  for (const auto& [id, image] : truth.images) {
+    if (image.name.rfind("left/", 0) == 0) left_from_world[image.name.substr(5, 6)] = image.cam_from_world;
+  }
+  std::ifstream csv(motions);
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz");
+  int num_consecutive = 0;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string field; std::getline(ss, field, ',');) f.push_back(field);
+    ASSERT_EQ(f.size(), 12u) << line;
+    if (std::stoi(f[1]) != std::stoi(f[0]) + 1) continue;
+    ++num_consecutive;
+    double p[7];
+    for (int k = 0; k < 7; ++k) p[k] = std::stod(f[5 + static_cast<size_t>(k)]);
+    const Rigid3d estimate = Rigid3d::FromParams(p);
+    const Rigid3d actual = left_from_world.at(f[1]) * left_from_world.at(f[0]).Inverse();
+    EXPECT_LT(RotationDistanceDeg(estimate.rotation, actual.rotation), /*max_rotation_deg=*/0.5)
+        << line;
+    EXPECT_LT((estimate.translation - actual.translation).norm(), /*max_translation_m=*/0.05)
+        << line;
+    EXPECT_NEAR(estimate.translation.norm() / actual.translation.norm(), 1.0,
+                /*max_scale_error=*/0.01) << line;
+  }
+  EXPECT_EQ(num_consecutive, 11);
 
   // The command prints the same.
   result = RunCommand(kTools + "/colmap_lidar_match_report --database_path " + db +

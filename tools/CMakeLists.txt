@@ -57,3 +57,6 @@ target_link_libraries(evaluation PUBLIC colmap_ext stereo_rig nlohmann_json::nlo
 add_executable(colmap_lidar_eval colmap_lidar_eval_main.cc)
 target_link_libraries(colmap_lidar_eval PRIVATE evaluation CLI11::CLI11)
 install(TARGETS colmap_lidar_eval colmap_lidar_match_report RUNTIME DESTINATION bin)
+
+add_executable(colmap_lidar_eval_motions colmap_lidar_eval_motions_main.cc)
+target_link_libraries(colmap_lidar_eval_motions PRIVATE colmap_ext CLI11::CLI11)

@@ -14,6 +14,8 @@ int main(int argc, char** argv) {
 
   std::string database_path, model_path, dataset_path;
   colmap_lidar::ColmapMatchingOptions matching;
+  std::string rig_config_path, output_path;
+  colmap_lidar::RelativeMotionsOptions motions;
 
   CLI::App* info = app.add_subcommand(
       "database_info",
@@ -44,6 +46,26 @@ int main(int argc, char** argv) {
   extract->add_option("--colmap_path", matching.colmap_path, "the COLMAP program")
       ->capture_default_str();
 
+  CLI::App* relative = app.add_subcommand(
+      "relative_motions",
+      "Solve the metric relative motion (left_j_from_left_i) of every station pair with "
+      "enough verified matches, from 3-view (stereo triangulation + RANSAC P3P) or 4-view "
+      "(3D-3D registration) correspondences refined on reprojection error; write the CSV");
+  relative->add_option("--database_path", database_path, "COLMAP database after matching")
+      ->required();
+  relative->add_option("--rig_config", rig_config_path, "rig.json (stereo rig)")->required();
+  relative->add_option("--output_path", output_path, "CSV to write")->required();
+  relative->add_option("--min_num_matches", motions.min_num_matches,
+                       "verified matches between two stations to try them")
+      ->capture_default_str();
+  relative->add_option("--max_reprojection_error_px", motions.motion.max_reprojection_error_px,
+                       "inlier threshold, pixels")->capture_default_str();
+  relative->add_option("--min_num_inliers", motions.motion.min_num_inliers,
+                       "fewest inliers for a motion")->capture_default_str();
+  relative->add_option("--num_threads", motions.num_threads, "threads, 0 = all cores")
+      ->capture_default_str();
+  relative->add_option("--seed", motions.motion.random_seed, "RANSAC seed")->capture_default_str();
+
   CLI::App* restore = app.add_subcommand(
       "restore_two_view_geometries",
       "Put back the two_view_geometries rows that colmap-lidar saved before "
@@ -65,6 +87,10 @@ int main(int argc, char** argv) {
     if (database_path.empty()) database_path = dataset_path + "/database.db";
     return colmap_lidar::RunExtractAndMatch(dataset_path, database_path, matching, std::cout,
                                             std::cerr);
+  }
+  if (relative->parsed()) {
+    return colmap_lidar::RunRelativeMotions(database_path, rig_config_path, output_path,
+                                            motions, std::cout, std::cerr);
   }
   if (restore->parsed()) {
     return colmap_lidar::RunRestoreTwoViewGeometries(database_path, std::cout, std::cerr);

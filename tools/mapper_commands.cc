@@ -1,6 +1,7 @@
 #include "tools/mapper_commands.h"
 
 #include <exception>
+#include <map>
 #include <ostream>
 
 namespace colmap_lidar {
@@ -83,6 +84,44 @@ int RunExtractAndMatch(const std::string& dataset_path, const std::string& datab
     RunColmapMatching(dataset_path, database_path, options, &err);
     const Database database = Database::Open(database_path, Database::Mode::kReadOnly);
     out << DatabaseSummaryToJson(database.Summary()).dump(2) << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+int RunRelativeMotions(const std::string& database_path, const std::string& rig_config_path,
+                       const std::string& output_path, const RelativeMotionsOptions& options,
+                       std::ostream& out, std::ostream& err) {
+  try {
+    std::string error;
+    if (!options.Check(&error)) {
+      err << "error: " << error << "\n";
+      return 2;
+    }
+    const RigConfig rig = ReadRigConfig(rig_config_path);
+    const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
+    const StationSet stations = GroupImagesIntoStations(db.ReadAllImages(), rig, "");
+    for (const std::string& warning : stations.warnings) err << "warning: " << warning << "\n";
+    if (!stations.unmatched_images.empty()) {
+      err << "warning: " << stations.unmatched_images.size()
+          << " images match no camera of " << rig_config_path << " (e.g. "
+          << stations.unmatched_images.front() << "); they are not used\n";
+    }
+    const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
+    const RelativeMotionsResult result = SolveRelativeMotions(db, stations, stereo, options, &err);
+    WriteRelativeMotionsCsv(output_path, stations, result.solved);
+    std::map<std::string, int> by_type;
+    for (const StationPairMotion& m : result.solved) ++by_type[ViewTypeName(m.motion.view_type)];
+    out << "solved " << result.solved.size() << " of " << result.num_candidates
+        << " candidate station pairs (";
+    bool first = true;
+    for (const auto& [type, count] : by_type) {
+      out << (first ? "" : ", ") << type << " " << count;
+      first = false;
+    }
+    out << "); " << result.failed.size() << " failed; table: " << output_path << "\n";
     return 0;
   } catch (const std::exception& e) {
     err << "error: " << e.what() << "\n";

@@ -10,6 +10,7 @@
 
 #include "colmap_ext/database.h"
 #include "colmap_ext/sparse_model.h"
+#include "stereo_rig/relative_motions.h"
 #include "tools/colmap_runner.h"
 
 namespace colmap_lidar {
@@ -32,6 +33,13 @@ int RunModelInfo(const std::string& model_path, std::ostream& out, std::ostream&
 int RunExtractAndMatch(const std::string& dataset_path, const std::string& database_path,
                        const ColmapMatchingOptions& options, std::ostream& out,
                        std::ostream& err);
+
+// relative_motions --database_path DB --rig_config rig.json --output_path
+// motions.csv: the metric relative motion of every candidate station pair
+// (stereo_rig/relative_motions.h); warnings, progress and failures to `err`.
+int RunRelativeMotions(const std::string& database_path, const std::string& rig_config_path,
+                       const std::string& output_path, const RelativeMotionsOptions& options,
+                       std::ostream& out, std::ostream& err);
 
 // restore_two_view_geometries --database_path DB: puts back the rows that
 // colmap-lidar saved before it changed two_view_geometries.
