@@ -152,7 +152,10 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
       StationPairMotion& result = results[c];
       result.station_i = candidates[c].station_a;
       result.station_j = candidates[c].station_b;
-      result.motion = EstimateRelativeMotionBestType(rig, correspondences, motion_options);
+      result.motion =
+          options.four_view_only
+              ? EstimateRelativeMotion(rig, ViewType::kFourView, correspondences, motion_options)
+              : EstimateRelativeMotionBestType(rig, correspondences, motion_options);
       const size_t finished = ++done;
       if (log) {
         std::lock_guard<std::mutex> lock(log_mutex);

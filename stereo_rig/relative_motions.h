@@ -26,6 +26,9 @@ struct RelativeMotionsOptions {
   // Candidate pairs: verified inlier matches summed over the four image
   // pairs between the two stations, count. >= 1.
   int min_num_matches = 30;
+  // Use 4-view correspondences only (the standard stereo treatment), for
+  // comparison with the paper's relaxation to 3-view ones.
+  bool four_view_only = false;
   // Worker threads; 0 = all cores.
   int num_threads = 0;
   bool Check(std::string* error) const;

@@ -56,15 +56,21 @@ int main(int argc, char** argv) {
         left_from_world[stem] = image.cam_from_world;
       }
     }
+    // Without overlap.csv (real data) every pair counts as overlapping.
+    const std::string overlap_path = ground_truth_path + "/overlap.csv";
+    const bool has_overlap = std::ifstream(overlap_path).good();
     std::map<std::pair<std::string, std::string>, double> overlap;
-    for (const auto& r : ReadCsv(ground_truth_path + "/overlap.csv",
-                                 "station_i,station_j,fraction_i_in_j,fraction_j_in_i")) {
-      overlap[{r.at(0), r.at(1)}] = std::max(std::stod(r.at(2)), std::stod(r.at(3)));
+    if (has_overlap) {
+      for (const auto& r :
+           ReadCsv(overlap_path, "station_i,station_j,fraction_i_in_j,fraction_j_in_i")) {
+        overlap[{r.at(0), r.at(1)}] = std::max(std::stod(r.at(2)), std::stod(r.at(3)));
+      }
     }
     const auto rows = ReadCsv(
         motions_path,
         "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz");
     int correct[2] = {0, 0}, total[2] = {0, 0};
+    int consecutive = 0, consecutive_correct = 0;
     double max_rot = 0, max_trans = 0, max_scale = 0;
     std::cout << "station_i station_j view_type overlap rotation_deg translation_m scale_error\n";
     for (const auto& r : rows) {
@@ -76,23 +82,31 @@ int main(int argc, char** argv) {
       const double trans = (estimate.translation - actual.translation).norm();
       const double scale = estimate.translation.norm() / actual.translation.norm() - 1;
       const auto o = overlap.find({r[0], r[1]});
-      const int overlapping = o != overlap.end() ? 1 : 0;
+      const int overlapping = !has_overlap || o != overlap.end() ? 1 : 0;
       ++total[overlapping];
       const bool ok = rot < max_rotation_deg && trans < max_translation_m;
       correct[overlapping] += ok ? 1 : 0;
+      if (std::stoi(r[1]) == std::stoi(r[0]) + 1) {
+        ++consecutive;
+        consecutive_correct += ok ? 1 : 0;
+      }
       if (overlapping) {
         max_rot = std::max(max_rot, rot);
         max_trans = std::max(max_trans, trans);
         max_scale = std::max(max_scale, std::abs(scale));
       }
       std::cout << r[0] << " " << r[1] << " " << r[2] << " " << std::fixed << std::setprecision(3)
-                << (overlapping ? o->second : 0.0) << " " << std::setprecision(4) << rot << " "
+                << (o != overlap.end() ? o->second : 0.0) << " " << std::setprecision(4) << rot << " "
                 << trans << " " << scale << (ok ? "" : "  WRONG") << "\n";
     }
-    std::cout << "overlapping pairs: " << total[1] << " solved of " << overlap.size() << ", "
+    std::cout << "overlapping pairs: " << total[1] << " solved"
+              << (has_overlap ? " of " + std::to_string(overlap.size()) : std::string(" (no overlap.csv)"))
+              << ", "
               << correct[1] << " within " << max_rotation_deg << " deg and " << max_translation_m
               << " m; worst rotation " << max_rot << " deg, translation " << max_trans
               << " m, |scale error| " << max_scale << "\n";
+    std::cout << "consecutive station pairs solved: " << consecutive << ", " << consecutive_correct
+              << " within the bounds\n";
     std::cout << "non-overlapping pairs solved: " << total[0] << ", of them " << correct[0]
               << " (by chance) within the bounds\n";
     return 0;

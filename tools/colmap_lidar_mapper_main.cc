@@ -65,6 +65,8 @@ int main(int argc, char** argv) {
   relative->add_option("--num_threads", motions.num_threads, "threads, 0 = all cores")
       ->capture_default_str();
   relative->add_option("--seed", motions.motion.random_seed, "RANSAC seed")->capture_default_str();
+  relative->add_flag("--four_view_only", motions.four_view_only,
+                     "use 4-view correspondences only (no 3-view relaxation)");
 
   CLI::App* restore = app.add_subcommand(
       "restore_two_view_geometries",
