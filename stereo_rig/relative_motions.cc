@@ -10,8 +10,8 @@
 #include <mutex>
 #include <ostream>
 #include <stdexcept>
-#include <thread>
 
+#include "colmap_ext/parallel.h"
 #include "stereo_rig/station_tracks.h"
 
 namespace colmap_lidar {
@@ -125,59 +125,51 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
   }
 
   std::vector<StationPairMotion> results(candidates.size());
-  std::atomic<size_t> next{0}, done{0};
+  std::atomic<size_t> done{0};
   std::mutex log_mutex;
-  auto work = [&] {
-    for (size_t c = next++; c < candidates.size(); c = next++) {
-      const Station& a = stations.stations[static_cast<size_t>(candidates[c].station_a)];
-      const Station& b = stations.stations[static_cast<size_t>(candidates[c].station_b)];
-      const std::array<std::optional<uint32_t>, kNumStationViews> image_ids = {
-          a.left_image_id, a.right_image_id, b.left_image_id, b.right_image_id};
-      const StationPairTracks tracks = BuildStationPairTracks(
-          image_ids, [&](uint32_t id1, uint32_t id2) { return geometries.Get(id1, id2); });
-      std::vector<StationCorrespondence> correspondences;
-      correspondences.reserve(tracks.tracks.size());
-      for (const StationTrack& track : tracks.tracks) {
-        StationCorrespondence correspondence;
-        for (int v = 0; v < kNumStationViews; ++v) {
-          if (!track.point2D_idx[v]) continue;
-          const Keypoint& k = keypoints.at(*image_ids[v]).at(*track.point2D_idx[v]);
-          correspondence.pixels[v] = Eigen::Vector2d(k.x, k.y);
-        }
-        correspondences.push_back(correspondence);
+  ParallelFor(candidates.size(), options.num_threads, [&](size_t c) {
+    const Station& a = stations.stations[static_cast<size_t>(candidates[c].station_a)];
+    const Station& b = stations.stations[static_cast<size_t>(candidates[c].station_b)];
+    const std::array<std::optional<uint32_t>, kNumStationViews> image_ids = {
+        a.left_image_id, a.right_image_id, b.left_image_id, b.right_image_id};
+    const StationPairTracks tracks = BuildStationPairTracks(
+        image_ids, [&](uint32_t id1, uint32_t id2) { return geometries.Get(id1, id2); });
+    std::vector<StationCorrespondence> correspondences;
+    correspondences.reserve(tracks.tracks.size());
+    for (const StationTrack& track : tracks.tracks) {
+      StationCorrespondence correspondence;
+      for (int v = 0; v < kNumStationViews; ++v) {
+        if (!track.point2D_idx[v]) continue;
+        const Keypoint& k = keypoints.at(*image_ids[v]).at(*track.point2D_idx[v]);
+        correspondence.pixels[v] = Eigen::Vector2d(k.x, k.y);
       }
-      RelativeMotionOptions motion_options = options.motion;
-      // Reproducible whatever the threads: the seed depends on the pair.
-      motion_options.random_seed = options.motion.random_seed * 1000003u + c;
-      StationPairMotion& result = results[c];
-      result.station_i = candidates[c].station_a;
-      result.station_j = candidates[c].station_b;
-      result.motion =
-          options.four_view_only
-              ? EstimateRelativeMotion(rig, ViewType::kFourView, correspondences, motion_options)
-              : EstimateRelativeMotionBestType(rig, correspondences, motion_options);
-      const size_t finished = ++done;
-      if (log) {
-        std::lock_guard<std::mutex> lock(log_mutex);
-        if (!result.motion.success) {
-          *log << "[relative_motions] " << a.name << "-" << b.name
-               << ": failed: " << result.motion.failure_reason << "\n";
-        }
-        if (finished == candidates.size() || finished % std::max<size_t>(1, candidates.size() / 10) == 0) {
-          *log << "[relative_motions] " << finished << "/" << candidates.size()
-               << " station pairs (" << std::fixed << std::setprecision(1)
-               << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()
-               << " s)\n";
-        }
+      correspondences.push_back(correspondence);
+    }
+    RelativeMotionOptions motion_options = options.motion;
+    // Reproducible whatever the threads: the seed depends on the pair.
+    motion_options.random_seed = options.motion.random_seed * 1000003u + c;
+    StationPairMotion& result = results[c];
+    result.station_i = candidates[c].station_a;
+    result.station_j = candidates[c].station_b;
+    result.motion =
+        options.four_view_only
+            ? EstimateRelativeMotion(rig, ViewType::kFourView, correspondences, motion_options)
+            : EstimateRelativeMotionBestType(rig, correspondences, motion_options);
+    const size_t finished = ++done;
+    if (log) {
+      std::lock_guard<std::mutex> lock(log_mutex);
+      if (!result.motion.success) {
+        *log << "[relative_motions] " << a.name << "-" << b.name
+             << ": failed: " << result.motion.failure_reason << "\n";
+      }
+      if (finished == candidates.size() || finished % std::max<size_t>(1, candidates.size() / 10) == 0) {
+        *log << "[relative_motions] " << finished << "/" << candidates.size()
+             << " station pairs (" << std::fixed << std::setprecision(1)
+             << std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()
+             << " s)\n";
       }
     }
-  };
-  const int num_threads = options.num_threads > 0
-                              ? options.num_threads
-                              : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  std::vector<std::thread> threads;
-  for (int t = 0; t < num_threads; ++t) threads.emplace_back(work);
-  for (std::thread& t : threads) t.join();
+  });
 
   RelativeMotionsResult out;
   out.num_candidates = static_cast<int>(candidates.size());

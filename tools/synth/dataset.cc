@@ -15,11 +15,11 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 #include <stb_image_write.h>
 
+#include "colmap_ext/parallel.h"
 #include "colmap_ext/sparse_model.h"
 #include "lidar/scan_io.h"
 #include "stereo_rig/rig_config.h"
@@ -275,46 +275,31 @@ SynthSummary WriteSynthDataset(const SynthOptions& options, const std::string& o
     const CameraRays left_rays(world.left_camera), right_rays(world.right_camera);
     stbi_write_png_compression_level = 6;
 
-    std::atomic<int> next{0}, done{0};
+    std::atomic<int> done{0};
     std::atomic<size_t> num_points{0};
     std::mutex mutex;
-    std::string worker_error;
-    auto work = [&] {
-      try {
-        for (int s = next++; s < n; s = next++) {
-          const Station& station = world.stations[static_cast<size_t>(s)];
-          const Rigid3d right_from_world = world.right_from_left * station.rig_from_world;
-          WritePng((temp / "images/left" / (station.name + ".png")).string(),
-                   RenderView(world.scene, left_rays, station.rig_from_world, options.render,
-                              Hash(options.world.seed, 0x1e57, s)));
-          WritePng((temp / "images/right" / (station.name + ".png")).string(),
-                   RenderView(world.scene, right_rays, right_from_world, options.render,
-                              Hash(options.world.seed, 0x7157, s)));
-          const PointCloud scan =
-              SimulateScan(world.scene, world.lidar_from_rig * station.rig_from_world,
-                           options.lidar, Hash(options.world.seed, 0x11da, s));
-          WritePcd((temp / "lidar" / (station.name + ".pcd")).string(), scan);
-          num_points += scan.size();
-          const int finished = ++done;
-          if (log && (finished == n || finished % std::max(1, n / 10) == 0)) {
-            std::lock_guard<std::mutex> lock(mutex);
-            *log << "[synth] rendered " << finished << "/" << n << " stations ("
-                 << std::setprecision(1) << elapsed() << " s)\n";
-          }
-        }
-      } catch (const std::exception& e) {
+    ParallelFor(static_cast<size_t>(n), options.num_threads, [&](size_t index) {
+      const int s = static_cast<int>(index);
+      const Station& station = world.stations[static_cast<size_t>(s)];
+      const Rigid3d right_from_world = world.right_from_left * station.rig_from_world;
+      WritePng((temp / "images/left" / (station.name + ".png")).string(),
+               RenderView(world.scene, left_rays, station.rig_from_world, options.render,
+                          Hash(options.world.seed, 0x1e57, s)));
+      WritePng((temp / "images/right" / (station.name + ".png")).string(),
+               RenderView(world.scene, right_rays, right_from_world, options.render,
+                          Hash(options.world.seed, 0x7157, s)));
+      const PointCloud scan =
+          SimulateScan(world.scene, world.lidar_from_rig * station.rig_from_world,
+                       options.lidar, Hash(options.world.seed, 0x11da, s));
+      WritePcd((temp / "lidar" / (station.name + ".pcd")).string(), scan);
+      num_points += scan.size();
+      const int finished = ++done;
+      if (log && (finished == n || finished % std::max(1, n / 10) == 0)) {
         std::lock_guard<std::mutex> lock(mutex);
-        if (worker_error.empty()) worker_error = e.what();
-        next = n;  // stop the others
+        *log << "[synth] rendered " << finished << "/" << n << " stations ("
+             << std::setprecision(1) << elapsed() << " s)\n";
       }
-    };
-    const int num_threads = options.num_threads > 0
-                                ? options.num_threads
-                                : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    std::vector<std::thread> threads;
-    for (int t = 0; t < num_threads; ++t) threads.emplace_back(work);
-    for (std::thread& t : threads) t.join();
-    if (!worker_error.empty()) throw std::runtime_error(worker_error);
+    });
 
     WriteRigConfig(MakeRigConfig(world, PerturbedExtrinsic(world.lidar_from_rig,
                                                            options.lidar_perturbation_m,
