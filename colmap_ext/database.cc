@@ -247,6 +247,7 @@ TwoViewGeometry Inverted(TwoViewGeometry g) {
 
 const char* const Database::kTwoViewGeometriesBackupTable =
     "colmap_lidar_two_view_geometries_backup";
+const char* const Database::kCamerasBackupTable = "colmap_lidar_cameras_backup";
 
 uint64_t ImagePairToPairId(uint32_t image_id1, uint32_t image_id2) {
   if (image_id1 > image_id2) std::swap(image_id1, image_id2);
@@ -669,28 +670,51 @@ void Database::WriteTwoViewGeometry(uint32_t image_id1, uint32_t image_id2,
   stmt.Step();
 }
 
+void Database::SaveOriginalRow(const std::string& table, const std::string& backup,
+                               const std::string& key_column, int64_t key) {
+  // The backup has the columns of the user's table, whatever the version,
+  // and one row per key: only the first original is kept.
+  Exec("CREATE TABLE IF NOT EXISTS " + backup + " AS SELECT * FROM " + table + " WHERE 0");
+  Exec("CREATE UNIQUE INDEX IF NOT EXISTS " + backup + "_" + key_column + " ON " + backup +
+       "(" + key_column + ")");
+  Statement save(db_, path_,
+                 "INSERT OR IGNORE INTO " + backup + " SELECT * FROM " + table + " WHERE " +
+                     key_column + " = ?");
+  save.BindInt64(1, key);
+  save.Step();
+}
+
+size_t Database::RestoreFromBackup(const std::string& table, const std::string& backup) {
+  if (!HasTable(backup)) return 0;
+  size_t num_rows = 0;
+  {
+    Statement count(db_, path_, "SELECT COUNT(*) FROM " + backup);
+    if (count.Step()) num_rows = static_cast<size_t>(count.Int64(0));
+  }
+  Exec("SAVEPOINT colmap_lidar_restore");
+  try {
+    Exec("INSERT OR REPLACE INTO " + table + " SELECT * FROM " + backup);
+    Exec("DROP TABLE " + backup);
+    Exec("RELEASE colmap_lidar_restore");
+  } catch (...) {
+    Exec("ROLLBACK TO colmap_lidar_restore");
+    Exec("RELEASE colmap_lidar_restore");
+    throw;
+  }
+  return num_rows;
+}
+
 void Database::UpdateTwoViewGeometries(
     const std::vector<TwoViewGeometryUpdate>& updates) {
   CheckWritable("update two_view_geometries");
-  const std::string backup = kTwoViewGeometriesBackupTable;
   Exec("SAVEPOINT colmap_lidar_update");
   try {
-    // The backup has the columns of the user's table, whatever the version,
-    // and one row per pair: only the first original of each pair is kept.
-    Exec("CREATE TABLE IF NOT EXISTS " + backup +
-         " AS SELECT * FROM two_view_geometries WHERE 0");
-    Exec("CREATE UNIQUE INDEX IF NOT EXISTS " + backup + "_pair_id ON " +
-         backup + "(pair_id)");
-    Statement save(db_, path_,
-                   "INSERT OR IGNORE INTO " + backup +
-                       " SELECT * FROM two_view_geometries WHERE pair_id = ?");
     Statement update(db_, path_,
                      "UPDATE two_view_geometries SET config = ?, rows = ?, "
                      "cols = 2, data = ? WHERE pair_id = ?");
     for (const TwoViewGeometryUpdate& u : updates) {
-      save.Reset();
-      save.BindInt64(1, static_cast<int64_t>(u.pair_id));
-      save.Step();
+      SaveOriginalRow("two_view_geometries", kTwoViewGeometriesBackupTable, "pair_id",
+                      static_cast<int64_t>(u.pair_id));
       const std::vector<uint32_t> data = FlattenMatches(u.inlier_matches);
       update.Reset();
       update.BindInt64(1, u.config);
@@ -714,6 +738,27 @@ void Database::UpdateTwoViewGeometries(
   }
 }
 
+void Database::UpdateCamerasWithBackup(const std::vector<Camera>& cameras) {
+  CheckWritable("update cameras");
+  Exec("SAVEPOINT colmap_lidar_update");
+  try {
+    for (const Camera& camera : cameras) {
+      SaveOriginalRow("cameras", kCamerasBackupTable, "camera_id", camera.camera_id);
+      UpdateCamera(camera);
+    }
+    Exec("RELEASE colmap_lidar_update");
+  } catch (...) {
+    Exec("ROLLBACK TO colmap_lidar_update");
+    Exec("RELEASE colmap_lidar_update");
+    throw;
+  }
+}
+
+size_t Database::RestoreCameras() {
+  CheckWritable("restore cameras");
+  return RestoreFromBackup("cameras", kCamerasBackupTable);
+}
+
 size_t Database::NumBackedUpTwoViewGeometries() const {
   if (!HasTable(kTwoViewGeometriesBackupTable)) return 0;
   Statement stmt(db_, path_,
@@ -723,20 +768,7 @@ size_t Database::NumBackedUpTwoViewGeometries() const {
 
 size_t Database::RestoreTwoViewGeometries() {
   CheckWritable("restore two_view_geometries");
-  if (!HasTable(kTwoViewGeometriesBackupTable)) return 0;
-  const size_t num_rows = NumBackedUpTwoViewGeometries();
-  const std::string backup = kTwoViewGeometriesBackupTable;
-  Exec("SAVEPOINT colmap_lidar_restore");
-  try {
-    Exec("INSERT OR REPLACE INTO two_view_geometries SELECT * FROM " + backup);
-    Exec("DROP TABLE " + backup);
-    Exec("RELEASE colmap_lidar_restore");
-  } catch (...) {
-    Exec("ROLLBACK TO colmap_lidar_restore");
-    Exec("RELEASE colmap_lidar_restore");
-    throw;
-  }
-  return num_rows;
+  return RestoreFromBackup("two_view_geometries", kTwoViewGeometriesBackupTable);
 }
 
 void Database::BeginTransaction() { Exec("BEGIN TRANSACTION"); }

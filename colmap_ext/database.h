@@ -9,10 +9,11 @@
 //   id is "image 1" of a pair and stored match columns follow that order.
 //   ReadMatches / ReadTwoViewGeometry take the ids in the caller's order and
 //   swap the columns when needed, as COLMAP does.
-// - Updating `two_view_geometries` first saves each row it changes, once, into
-//   the table `colmap_lidar_two_view_geometries_backup` (same columns), in the
-//   same transaction as the update. RestoreTwoViewGeometries() puts the saved
-//   rows back and drops the backup table (docs/DATABASE.md).
+// - Updating `two_view_geometries` (or `cameras`) first saves each row it
+//   changes, once, into the table `colmap_lidar_two_view_geometries_backup`
+//   (`colmap_lidar_cameras_backup`), same columns, in the same transaction
+//   as the update. RestoreTwoViewGeometries() (RestoreCameras()) puts the
+//   saved rows back and drops the backup table (docs/DATABASE.md).
 //
 // Errors: DatabaseError (a std::runtime_error) whose message starts with the
 // database path and names the table, the record and the problem.
@@ -188,16 +189,32 @@ class Database {
   // transaction. Returns the number of rows restored.
   size_t RestoreTwoViewGeometries();
 
+  // Replaces model, size and params of existing cameras, saving each
+  // original row first (once) in `colmap_lidar_cameras_backup`, all in one
+  // transaction. Throws (changing nothing) if a camera does not exist.
+  void UpdateCamerasWithBackup(const std::vector<Camera>& cameras);
+  // Puts the saved camera rows back and drops their backup table; returns
+  // the number of rows restored.
+  size_t RestoreCameras();
+
   void BeginTransaction();
   void CommitTransaction();
   void RollbackTransaction();
 
-  // Name of the backup table.
+  // Names of the backup tables.
   static const char* const kTwoViewGeometriesBackupTable;
+  static const char* const kCamerasBackupTable;
 
  private:
   Database(std::string path, sqlite3* db, Mode mode);
   void Exec(const std::string& sql) const;
+  // Saves the row of `table` whose `key_column` is `key` into `backup`
+  // (created with the table's columns if missing) unless a row of that key
+  // is saved already. Call inside a savepoint.
+  void SaveOriginalRow(const std::string& table, const std::string& backup,
+                       const std::string& key_column, int64_t key);
+  // Puts every row of `backup` back into `table` and drops `backup`.
+  size_t RestoreFromBackup(const std::string& table, const std::string& backup);
   void CheckWritable(const char* what) const;
 
   std::string path_;

@@ -267,6 +267,38 @@ TEST(Database, UpdateKeepsTheOriginalRowsForRestore) {
   EXPECT_EQ(db.RestoreTwoViewGeometries(), 0u);  // nothing left to restore
 }
 
+TEST(Database, CameraUpdatesKeepTheOriginalRowsForRestore) {
+  TempDir dir;
+  std::mt19937 rng(8);
+  const std::string path = dir.File("db.db");
+  {
+    Database db = Database::Create(path);
+    FillSampleDatabase(&db, rng);
+  }
+  Database db = Database::Open(path, Database::Mode::kReadWrite);
+  const std::vector<Camera> original = db.ReadAllCameras();
+  Camera changed = original[1];
+  changed.model_id = CameraModelId::kPinhole;
+  changed.params = {600, 601, 320, 240};
+  db.UpdateCamerasWithBackup({changed});
+  EXPECT_EQ(db.ReadAllCameras()[1].params, changed.params);
+  // Changing it again keeps the first original; an unknown camera changes nothing.
+  changed.params = {700, 701, 320, 240};
+  Camera unknown = changed;
+  unknown.camera_id = 99;
+  EXPECT_THROW(db.UpdateCamerasWithBackup({changed, unknown}), DatabaseError);
+  EXPECT_EQ(db.ReadAllCameras()[1].params, (std::vector<double>{600, 601, 320, 240}));
+  EXPECT_EQ(db.RestoreCameras(), 1u);
+  const std::vector<Camera> restored = db.ReadAllCameras();
+  ASSERT_EQ(restored.size(), original.size());
+  for (size_t i = 0; i < original.size(); ++i) {
+    EXPECT_EQ(restored[i].model_id, original[i].model_id);
+    EXPECT_EQ(restored[i].params, original[i].params);
+  }
+  EXPECT_FALSE(db.HasTable(Database::kCamerasBackupTable));
+  EXPECT_EQ(db.RestoreCameras(), 0u);
+}
+
 TEST(Database, ReadOnlyRefusesWrites) {
   TempDir dir;
   const std::string path = dir.File("db.db");

@@ -188,6 +188,36 @@ TEST(MapperCli, RelativeMotionsRefusesARigThatFitsNoImage) {
                 dir.File("none.db"), "does not exist");
 }
 
+TEST(MapperCli, ApplyRigWritesIntrinsicsAndRestoreDatabaseUndoesIt) {
+  TempDir dir;
+  const std::string db = MakeDatabase(dir);
+  const std::string rig = dir.File("rig.json");
+  test::WriteStringToFile(rig, R"([{"cameras": [
+      {"image_prefix": "left/", "ref_sensor": true,
+       "camera_model_name": "PINHOLE", "camera_params": [610, 611, 320, 240]},
+      {"image_prefix": "right/", "cam_from_rig_translation": [-0.4, 0, 0]}]}])");
+  const std::vector<Camera> before = Database::Open(db).ReadAllCameras();
+  auto result = RunCommand(kMapper + " apply_rig --database_path " + db + " --rig_config " + rig);
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.out.find("2 cameras set"), std::string::npos) << result.out;
+  for (const Camera& camera : Database::Open(db).ReadAllCameras()) {
+    EXPECT_EQ(camera.model_id, CameraModelId::kPinhole);
+    EXPECT_EQ(camera.params, (std::vector<double>{610, 611, 320, 240}));
+  }
+  // Nothing left to change the second time.
+  result = RunCommand(kMapper + " apply_rig --database_path " + db + " --rig_config " + rig);
+  EXPECT_NE(result.out.find(": 0 cameras set"), std::string::npos) << result.out;
+  result = RunCommand(kMapper + " restore_database --database_path " + db);
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.out.find("2 cameras rows"), std::string::npos) << result.out;
+  const std::vector<Camera> after = Database::Open(db).ReadAllCameras();
+  ASSERT_EQ(after.size(), before.size());
+  for (size_t i = 0; i < before.size(); ++i) {
+    EXPECT_EQ(after[i].model_id, before[i].model_id);
+    EXPECT_EQ(after[i].params, before[i].params);
+  }
+}
+
 TEST(MapperCli, UsageErrorsExitWithStatusTwo) {
   auto result = RunCommand(kMapper + " database_info");
   EXPECT_EQ(result.exit_code, 2);

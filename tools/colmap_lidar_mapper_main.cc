@@ -68,6 +68,21 @@ int main(int argc, char** argv) {
   relative->add_flag("--four_view_only", motions.four_view_only,
                      "use 4-view correspondences only (no 3-view relaxation)");
 
+  CLI::App* apply_rig = app.add_subcommand(
+      "apply_rig",
+      "Write the rig's intrinsics (rig.json) into the database cameras of its images where "
+      "they differ, as COLMAP's rig_configurator does; the original rows are kept");
+  apply_rig->add_option("--database_path", database_path, "COLMAP database (SQLite)")
+      ->required();
+  apply_rig->add_option("--rig_config", rig_config_path, "rig.json")->required();
+
+  CLI::App* restore_all = app.add_subcommand(
+      "restore_database",
+      "Put back every row colmap-lidar changed (two_view_geometries, cameras) and drop the "
+      "saved copies");
+  restore_all->add_option("--database_path", database_path, "COLMAP database (SQLite)")
+      ->required();
+
   CLI::App* restore = app.add_subcommand(
       "restore_two_view_geometries",
       "Put back the two_view_geometries rows that colmap-lidar saved before "
@@ -93,6 +108,12 @@ int main(int argc, char** argv) {
   if (relative->parsed()) {
     return colmap_lidar::RunRelativeMotions(database_path, rig_config_path, output_path,
                                             motions, std::cout, std::cerr);
+  }
+  if (apply_rig->parsed()) {
+    return colmap_lidar::RunApplyRig(database_path, rig_config_path, std::cout, std::cerr);
+  }
+  if (restore_all->parsed()) {
+    return colmap_lidar::RunRestoreDatabase(database_path, std::cout, std::cerr);
   }
   if (restore->parsed()) {
     return colmap_lidar::RunRestoreTwoViewGeometries(database_path, std::cout, std::cerr);

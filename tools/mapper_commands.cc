@@ -129,6 +129,50 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
   }
 }
 
+int RunApplyRig(const std::string& database_path, const std::string& rig_config_path,
+                std::ostream& out, std::ostream& err) {
+  try {
+    const RigConfig rig = ReadRigConfig(rig_config_path);
+    Database db = Database::Open(database_path, Database::Mode::kReadWrite);
+    const std::vector<Camera> cameras = db.ReadAllCameras();
+    const std::vector<IntrinsicsMismatch> mismatches =
+        CheckRigIntrinsicsAgainstDatabase(cameras, db.ReadAllImages(), rig);
+    std::vector<Camera> updated;
+    for (const IntrinsicsMismatch& m : mismatches) {
+      const RigCameraConfig& config = rig.cameras[static_cast<size_t>(m.rig_camera_index)];
+      for (Camera camera : cameras) {
+        if (camera.camera_id != m.camera_id) continue;
+        camera.model_id = *config.camera_model_id;
+        camera.params = config.camera_params;
+        camera.has_prior_focal_length = true;
+        updated.push_back(camera);
+        out << "camera " << camera.camera_id << ": " << m.description << "\n";
+      }
+    }
+    db.UpdateCamerasWithBackup(updated);
+    out << database_path << ": " << updated.size()
+        << " cameras set to the rig's intrinsics (originals kept; restore_database undoes it)\n";
+    return 0;
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+int RunRestoreDatabase(const std::string& database_path, std::ostream& out, std::ostream& err) {
+  try {
+    Database database = Database::Open(database_path, Database::Mode::kReadWrite);
+    const size_t geometries = database.RestoreTwoViewGeometries();
+    const size_t cameras = database.RestoreCameras();
+    out << database_path << ": restored " << geometries << " two_view_geometries rows and "
+        << cameras << " cameras rows\n";
+    return 0;
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
 int RunRestoreTwoViewGeometries(const std::string& database_path,
                                 std::ostream& out, std::ostream& err) {
   try {

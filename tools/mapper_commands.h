@@ -41,6 +41,17 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
                        const std::string& output_path, const RelativeMotionsOptions& options,
                        std::ostream& out, std::ostream& err);
 
+// apply_rig --database_path DB --rig_config rig.json: writes the rig's
+// intrinsics into the database cameras of its images where they differ, as
+// COLMAP's rig_configurator does, keeping the original rows (restore with
+// restore_database).
+int RunApplyRig(const std::string& database_path, const std::string& rig_config_path,
+                std::ostream& out, std::ostream& err);
+
+// restore_database --database_path DB: puts back every row colmap-lidar
+// changed (two_view_geometries and cameras) and drops the backup tables.
+int RunRestoreDatabase(const std::string& database_path, std::ostream& out, std::ostream& err);
+
 // restore_two_view_geometries --database_path DB: puts back the rows that
 // colmap-lidar saved before it changed two_view_geometries.
 int RunRestoreTwoViewGeometries(const std::string& database_path,
