@@ -34,18 +34,6 @@ constexpr double kHuberLossPx = 1.0;
 // Rounds of refinement (each after re-selecting the inliers).
 constexpr int kNumRefinementRounds = 2;
 
-using ViewMask = std::array<bool, kNumViews>;
-
-ViewMask ViewsOf(ViewType type) {
-  switch (type) {
-    case ViewType::kIJK: return {true, true, true, false};
-    case ViewType::kIJL: return {true, true, false, true};
-    case ViewType::kIKL: return {true, false, true, true};
-    case ViewType::kJKL: return {false, true, true, true};
-    case ViewType::kFourView: return {true, true, true, true};
-  }
-  throw std::invalid_argument("unknown view type");
-}
 
 int MinNumCorrespondences(ViewType type, const RelativeMotionOptions& options) {
   const int sample_size =
@@ -534,6 +522,17 @@ RelativeMotion Failure(RelativeMotion result, const std::string& reason) {
 
 }  // namespace
 
+std::array<bool, 4> ViewsOf(ViewType type) {
+  switch (type) {
+    case ViewType::kIJK: return {true, true, true, false};
+    case ViewType::kIJL: return {true, true, false, true};
+    case ViewType::kIKL: return {true, false, true, true};
+    case ViewType::kJKL: return {false, true, true, true};
+    case ViewType::kFourView: return {true, true, true, true};
+  }
+  throw std::invalid_argument("unknown view type");
+}
+
 std::string ViewTypeName(ViewType type) {
   switch (type) {
     case ViewType::kIJK: return "3view_ijk";
@@ -554,7 +553,7 @@ const std::array<ViewType, 5>& AllViewTypes() {
 
 std::optional<ViewType> ViewTypeOf(const StationCorrespondence& correspondence) {
   for (ViewType type : AllViewTypes()) {
-    const ViewMask views = ViewsOf(type);
+    const std::array<bool, 4> views = ViewsOf(type);
     bool match = true;
     for (int view = 0; view < kNumViews; ++view) {
       match = match && views[view] == correspondence.pixels[view].has_value();
@@ -638,7 +637,7 @@ RelativeMotion EstimateRelativeMotion(
 
   // 1. Stereo triangulation in the station(s) holding both views, each in
   // that station's left frame.
-  const ViewMask views = ViewsOf(type);
+  const std::array<bool, 4> views = ViewsOf(type);
   const bool station_i_stereo = views[0] && views[1];
   const bool station_j_stereo = views[2] && views[3];
   const auto triangulate_in_station = [&](const Track& track, int left_view) {

@@ -86,6 +86,9 @@ enum class ViewType { kIJK, kIJL, kIKL, kJKL, kFourView };
 // are written to CSV files; keep them exactly.
 std::string ViewTypeName(ViewType type);
 
+// Which of the views i, j, k, l (indices 0 to 3) a view type observes.
+std::array<bool, 4> ViewsOf(ViewType type);
+
 // All view types, in enum order.
 const std::array<ViewType, 5>& AllViewTypes();
 

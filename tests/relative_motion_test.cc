@@ -48,16 +48,6 @@ Rigid3d RandomStationMotion(std::mt19937* rng) {
   return Rigid3d(rotation, -(rotation * center_j_in_i));
 }
 
-std::array<bool, 4> ViewsOf(ViewType type) {
-  switch (type) {
-    case ViewType::kIJK: return {true, true, true, false};
-    case ViewType::kIJL: return {true, true, false, true};
-    case ViewType::kIKL: return {true, false, true, true};
-    case ViewType::kJKL: return {false, true, true, true};
-    case ViewType::kFourView: return {true, true, true, true};
-  }
-  return {};
-}
 
 struct Scene {
   StereoRig rig = MakeRig();
