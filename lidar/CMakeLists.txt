@@ -1,6 +1,7 @@
 # lidar: scans, occupancy grids and LiDAR residuals. Plain Eigen containers;
 # no COLMAP formats (PCL and OctoMap will stay behind adapters in here).
 add_library(lidar
+  occupancy_grid.cc
   point_cloud.cc
   scan_io.cc
 )
