@@ -3,6 +3,7 @@
 # refined with Ceres). Reads COLMAP data via colmap_ext.
 add_library(stereo_rig
   rig_config.cc
+  cycle_check.cc
   relative_motion.cc
   relative_motions.cc
   station_tracks.cc

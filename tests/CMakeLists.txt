@@ -65,3 +65,7 @@ colmap_lidar_add_test(relative_motion_test
 colmap_lidar_add_test(stations_test
   SOURCES stations_test.cc
   LIBS stereo_rig)
+
+colmap_lidar_add_test(cycle_check_test
+  SOURCES cycle_check_test.cc
+  LIBS stereo_rig)
