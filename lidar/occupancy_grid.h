@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <unordered_map>
 #include <vector>
 
@@ -20,7 +21,17 @@ enum class CellState : int8_t { kUnknown = -1, kFree = 0, kOccupied = 1 };
 
 using CellKey = Eigen::Matrix<int32_t, 3, 1>;
 
-class VoxelGrid {
+// What the consistency ratio needs of a grid.
+class OccupancyGrid {
+ public:
+  virtual ~OccupancyGrid() = default;
+  virtual CellState StateAt(const Eigen::Vector3d& point) const = 0;
+  // Centres of the occupied cells (in no particular order).
+  virtual std::vector<Eigen::Vector3d> OccupiedCenters() const = 0;
+};
+
+// Cells set one by one (hand-made grids, tests).
+class VoxelGrid : public OccupancyGrid {
  public:
   // Throws std::invalid_argument unless resolution > 0.
   explicit VoxelGrid(double resolution);
@@ -31,10 +42,10 @@ class VoxelGrid {
 
   void Set(const CellKey& key, CellState state);
   CellState StateOf(const CellKey& key) const;
-  CellState StateAt(const Eigen::Vector3d& point) const { return StateOf(KeyOf(point)); }
-
-  // Centres of the occupied cells (in no particular order).
-  std::vector<Eigen::Vector3d> OccupiedCenters() const;
+  CellState StateAt(const Eigen::Vector3d& point) const override {
+    return StateOf(KeyOf(point));
+  }
+  std::vector<Eigen::Vector3d> OccupiedCenters() const override;
   size_t NumCells(CellState state) const;
 
  private:
@@ -43,6 +54,38 @@ class VoxelGrid {
   };
   double resolution_;
   std::unordered_map<CellKey, CellState, KeyHash> cells_;
+};
+
+// The grid of one scan, in the scan's frame with the sensor at the origin:
+// a cell is occupied if a point falls in it; free if it lies along a
+// measured beam, i.e. the scan measured a longer range in the cell centre's
+// direction (a spherical range image of the scan, bins of about the angle a
+// cell subtends at max_range, stands in for casting every ray); unknown
+// otherwise (behind surfaces, beyond max_range, directions with no return).
+struct ScanGridOptions {
+  double resolution = 0.1;          // metres, cell side
+  double max_range = 30.0;          // metres; farther points are ignored
+  double angular_resolution_deg = 0.5;  // range-image bin, degrees
+  bool Check(std::string* error) const;
+};
+
+class ScanOccupancyGrid : public OccupancyGrid {
+ public:
+  // Throws std::invalid_argument for bad options.
+  ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_in_scan,
+                    const ScanGridOptions& options);
+  CellState StateAt(const Eigen::Vector3d& point) const override;
+  std::vector<Eigen::Vector3d> OccupiedCenters() const override {
+    return occupied_.OccupiedCenters();
+  }
+  size_t NumOccupied() const { return occupied_.NumCells(CellState::kOccupied); }
+
+ private:
+  int BinOf(const Eigen::Vector3d& direction) const;
+  ScanGridOptions options_;
+  VoxelGrid occupied_;
+  int num_azimuth_bins_ = 0, num_elevation_bins_ = 0;
+  std::vector<float> max_range_;  // per bin; 0 where nothing returned
 };
 
 struct ConsistencyRatio {
@@ -55,7 +98,7 @@ struct ConsistencyRatio {
 //   r_c = sum I(G_t(R c + t) = 1) / sum I(G_t(R c + t) != -1),
 // with (R, t) = target_from_source. Unknown target cells count in neither
 // sum.
-ConsistencyRatio ComputeConsistencyRatio(const VoxelGrid& source, const VoxelGrid& target,
+ConsistencyRatio ComputeConsistencyRatio(const OccupancyGrid& source, const OccupancyGrid& target,
                                          const Eigen::Isometry3d& target_from_source);
 
 }  // namespace colmap_lidar

@@ -94,3 +94,63 @@ TEST(VoxelGrid, StatesAreSetAndCounted) {
 
 }  // namespace
 }  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+// A scan of the wall x = 5.03 (|y|, |z| <= 2, world frame; off the cell
+// boundaries, as real surfaces are) from a sensor at
+// `sensor` (axes aligned with the world), in the sensor's frame.
+std::vector<Eigen::Vector3d> WallScan(const Eigen::Vector3d& sensor) {
+  std::vector<Eigen::Vector3d> points;
+  for (double az = -60; az <= 60; az += 0.2) {
+    for (double el = -40; el <= 40; el += 0.2) {
+      const double a = az * M_PI / 180, e = el * M_PI / 180;
+      const Eigen::Vector3d d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
+      const double t = (5.03 - sensor.x()) / d.x();
+      const Eigen::Vector3d hit = sensor + t * d;
+      if (std::abs(hit.y()) <= 2 && std::abs(hit.z()) <= 2) points.push_back(hit - sensor);
+    }
+  }
+  return points;
+}
+
+TEST(ScanOccupancyGrid, CellsAreOccupiedFreeOrUnknownAsTheBeamsSay) {
+  const ScanOccupancyGrid grid(WallScan(Eigen::Vector3d::Zero()), ScanGridOptions());
+  EXPECT_GT(grid.NumOccupied(), 1000u);
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(5.0, 0.0, 0.0)), CellState::kOccupied);
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(2.5, 0.0, 0.0)), CellState::kFree);
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(3.0, 1.0, 0.5)), CellState::kFree);
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(7.0, 0.0, 0.0)), CellState::kUnknown);   // behind
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(0.0, 5.0, 0.0)), CellState::kUnknown);   // no return
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(-3.0, 0.0, 0.0)), CellState::kUnknown);
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(40.0, 0.0, 0.0)), CellState::kUnknown);  // out of range
+  ScanGridOptions bad;
+  bad.resolution = 0;
+  EXPECT_THROW(ScanOccupancyGrid({}, bad), std::invalid_argument);
+  // An empty scan knows nothing.
+  const ScanOccupancyGrid empty({}, ScanGridOptions());
+  EXPECT_EQ(empty.StateAt(Eigen::Vector3d(1, 0, 0)), CellState::kUnknown);
+}
+
+// Two scans of the wall from sensors 1 m apart agree under the true motion
+// and disagree under a wrong one, in both directions.
+TEST(ScanOccupancyGrid, ConsistencyRatioSeparatesTrueAndWrongMotions) {
+  const Eigen::Vector3d sensor_a(0, 0, 0), sensor_b(0.37, 1.0, 0.1);
+  const ScanOccupancyGrid a(WallScan(sensor_a), ScanGridOptions());
+  const ScanOccupancyGrid b(WallScan(sensor_b), ScanGridOptions());
+  Eigen::Isometry3d b_from_a = Eigen::Isometry3d::Identity();
+  b_from_a.translation() = sensor_a - sensor_b;
+  const double ab = ComputeConsistencyRatio(a, b, b_from_a).ratio;
+  const double ba = ComputeConsistencyRatio(b, a, b_from_a.inverse()).ratio;
+  EXPECT_GT(ab, 0.9);
+  EXPECT_GT(ba, 0.9);
+  // Half a metre too far towards the wall: a's wall lands in b's free space.
+  Eigen::Isometry3d wrong = b_from_a;
+  wrong.translation().x() -= 0.5;
+  EXPECT_LT(ComputeConsistencyRatio(a, b, wrong).ratio, 0.3);
+  EXPECT_LT(ComputeConsistencyRatio(b, a, wrong.inverse()).ratio, 0.3);
+}
+
+}  // namespace
+}  // namespace colmap_lidar
