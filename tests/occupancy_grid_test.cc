@@ -1,4 +1,5 @@
 #include "lidar/occupancy_grid.h"
+#include "lidar/octomap_grid.h"
 
 #include <cmath>
 
@@ -150,6 +151,46 @@ TEST(ScanOccupancyGrid, ConsistencyRatioSeparatesTrueAndWrongMotions) {
   wrong.translation().x() -= 0.5;
   EXPECT_LT(ComputeConsistencyRatio(a, b, wrong).ratio, 0.3);
   EXPECT_LT(ComputeConsistencyRatio(b, a, wrong.inverse()).ratio, 0.3);
+}
+
+}  // namespace
+}  // namespace colmap_lidar
+
+
+namespace colmap_lidar {
+namespace {
+
+// The fast grid against a plain OctoMap build of the same scans: the same
+// verdicts on the true and a wrong motion, and mostly the same cell states.
+TEST(ScanOccupancyGrid, AgreesWithAPlainOctomapBuild) {
+  const Eigen::Vector3d sensor_a(0, 0, 0), sensor_b(0.37, 1.0, 0.1);
+  const std::vector<Eigen::Vector3d> scan_a = WallScan(sensor_a), scan_b = WallScan(sensor_b);
+  const ScanGridOptions options;
+  const ScanOccupancyGrid fast_a(scan_a, options), fast_b(scan_b, options);
+  const OctomapGrid octo_a(scan_a, options.resolution, options.max_range);
+  const OctomapGrid octo_b(scan_b, options.resolution, options.max_range);
+  Eigen::Isometry3d b_from_a = Eigen::Isometry3d::Identity();
+  b_from_a.translation() = sensor_a - sensor_b;
+  Eigen::Isometry3d wrong = b_from_a;
+  wrong.translation().x() -= 0.5;
+  for (const Eigen::Isometry3d& motion : {b_from_a, wrong}) {
+    const double fast = ComputeConsistencyRatio(fast_a, fast_b, motion).ratio;
+    const double octo = ComputeConsistencyRatio(octo_a, octo_b, motion).ratio;
+    EXPECT_EQ(fast > 0.6, octo > 0.6) << "fast " << fast << ", octomap " << octo;
+    EXPECT_NEAR(fast, octo, /*max_ratio_difference=*/0.15);
+  }
+  // Cell states on a lattice through the scanned volume.
+  int same = 0, total = 0;
+  for (double x = 0.55; x < 8; x += 0.3) {
+    for (double y = -3; y < 3; y += 0.3) {
+      for (double z = -2.5; z < 2.5; z += 0.3) {
+        const Eigen::Vector3d p(x, y, z);
+        ++total;
+        same += fast_a.StateAt(p) == octo_a.StateAt(p) ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_GT(static_cast<double>(same) / total, /*min_agreement=*/0.9) << same << "/" << total;
 }
 
 }  // namespace
