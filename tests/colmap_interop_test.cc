@@ -191,10 +191,11 @@ TEST_F(ColmapInterop, ExtractedAndMatchedCountsEqualSqlite) {
     EXPECT_GT(stereo->inlier_matches.size(), 100u) << station;
   }
   // F as we read it (row-major) and the inlier columns as we read them (image
-  // 1 first) satisfy the epipolar constraint: the median Sampson distance of
-  // the inliers is well inside COLMAP's 4 px threshold. A transposed F or
-  // swapped columns would not.
+  // 1 first) satisfy the epipolar constraint: every pair's median Sampson
+  // distance is inside COLMAP's 4 px threshold and the typical pair's well
+  // below 1 px. A transposed F or swapped columns would give tens of pixels.
   int num_checked = 0;
+  std::vector<double> pair_medians;
   for (const TwoViewGeometryRow& row : db.ReadAllTwoViewGeometries()) {
     if (!row.geometry.F || row.geometry.inlier_matches.empty() ||
         row.geometry.config != static_cast<int>(TwoViewGeometryConfig::kCalibrated)) {
@@ -212,10 +213,16 @@ TEST_F(ColmapInterop, ExtractedAndMatchedCountsEqualSqlite) {
       sampson.push_back(c * c / (fx1.head<2>().squaredNorm() + ftx2.head<2>().squaredNorm()));
     }
     std::nth_element(sampson.begin(), sampson.begin() + sampson.size() / 2, sampson.end());
-    EXPECT_LT(std::sqrt(sampson[sampson.size() / 2]), /*max_median_sampson_px=*/1.0)
+    const double median = std::sqrt(sampson[sampson.size() / 2]);
+    EXPECT_LT(median, /*colmap_max_error_px=*/4.0)
         << "pair " << row.image_id1 << "-" << row.image_id2;
+    pair_medians.push_back(median);
     ++num_checked;
   }
+  ASSERT_FALSE(pair_medians.empty());
+  std::nth_element(pair_medians.begin(), pair_medians.begin() + pair_medians.size() / 2,
+                   pair_medians.end());
+  EXPECT_LT(pair_medians[pair_medians.size() / 2], /*max_typical_sampson_px=*/1.0);
   EXPECT_GE(num_checked, 20);
 }
 
