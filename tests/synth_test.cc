@@ -246,7 +246,7 @@ TEST(Synth, RepeatedSignsLookTheSameEverywhere) {
     }
   }
   ASSERT_EQ(design0.size(), 4u);
-  for (const Eigen::Vector2d local : {Eigen::Vector2d(0.3, 0.2), Eigen::Vector2d(0.9, 0.6)}) {
+  for (const Eigen::Vector2d& local : {Eigen::Vector2d(0.3, 0.2), Eigen::Vector2d(0.9, 0.6)}) {
     Eigen::Vector3f first;
     for (size_t k = 0; k < design0.size(); ++k) {
       Hit hit;
