@@ -21,10 +21,8 @@ namespace {
 // no database connection.
 class GeometryCache {
  public:
-  explicit GeometryCache(const Database& db) {
-    for (TwoViewGeometryRow& row : db.ReadAllTwoViewGeometries()) {
-      rows_.emplace(row.pair_id, std::move(row.geometry));
-    }
+  explicit GeometryCache(const std::vector<TwoViewGeometryRow>& rows) {
+    for (const TwoViewGeometryRow& row : rows) rows_.emplace(row.pair_id, row.geometry);
   }
   // Columns in the order asked, as Database::ReadTwoViewGeometry gives them.
   std::optional<TwoViewGeometry> Get(uint32_t image_id1, uint32_t image_id2) const {
@@ -108,9 +106,11 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
   std::string error;
   if (!options.Check(&error)) throw std::invalid_argument(error);
   const auto start = std::chrono::steady_clock::now();
+  // One read of the two-view geometries serves the candidates and the cache.
+  const std::vector<TwoViewGeometryRow> rows = db.ReadAllTwoViewGeometries();
   const std::vector<StationPairCandidate> candidates =
-      CandidateStationPairs(db, stations, options.min_num_matches);
-  const GeometryCache geometries(db);
+      CandidateStationPairs(rows, stations, options.min_num_matches);
+  const GeometryCache geometries(rows);
   // Keypoints of every station image, read once.
   std::map<uint32_t, std::vector<Keypoint>> keypoints;
   for (const Station& s : stations.stations) {

@@ -139,8 +139,13 @@ StationPairTracks BuildStationPairTracks(const Database& db, const Station& a, c
 std::vector<StationPairCandidate> CandidateStationPairs(const Database& db,
                                                         const StationSet& stations,
                                                         int min_matches) {
+  return CandidateStationPairs(db.ReadAllTwoViewGeometries(), stations, min_matches);
+}
+
+std::vector<StationPairCandidate> CandidateStationPairs(
+    const std::vector<TwoViewGeometryRow>& rows, const StationSet& stations, int min_matches) {
   std::map<std::pair<int, int>, int> inliers_of_pair;
-  for (const TwoViewGeometryRow& row : db.ReadAllTwoViewGeometries()) {
+  for (const TwoViewGeometryRow& row : rows) {
     if (!IsUsableTwoViewGeometry(row.geometry)) continue;
     const auto first = stations.station_of_image.find(row.image_id1);
     const auto second = stations.station_of_image.find(row.image_id2);

@@ -91,5 +91,8 @@ struct StationPairCandidate {
 std::vector<StationPairCandidate> CandidateStationPairs(const Database& db,
                                                         const StationSet& stations,
                                                         int min_matches);
+// The same from rows already read (Database::ReadAllTwoViewGeometries).
+std::vector<StationPairCandidate> CandidateStationPairs(
+    const std::vector<TwoViewGeometryRow>& rows, const StationSet& stations, int min_matches);
 
 }  // namespace colmap_lidar
