@@ -3,10 +3,14 @@
 // made by the real `colmap mapper` (skipped where `colmap` is absent).
 #include "tools/evaluation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <random>
 #include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -251,6 +255,8 @@ void ExpectUndetermined(const ModelEvaluation& e, const std::string& reason) {
   EXPECT_EQ(json["alignment_failure"], e.alignment_failure);
   EXPECT_FALSE(json.contains("similarity"));
   EXPECT_NE(EvaluationTable(e).find(e.alignment_failure), std::string::npos);
+  EXPECT_FALSE(e.robust.has_value());
+  EXPECT_TRUE(json["num_wrong_registrations"].is_null());
 }
 
 TEST(Evaluation, TooFewRegisteredImagesLeaveAlignmentUndetermined) {
@@ -289,6 +295,473 @@ TEST(Evaluation, CollinearOrCoincidentCentresLeaveAlignmentUndetermined) {
   const SparseModel model = SubsetWithCenters({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}});
   ExpectUndetermined(EvaluateModel(model, gt, {}, {}),
                      "camera centres of the ground truth are collinear");
+}
+
+// ---------------------------------------------------------------------------
+// Wrong registrations (robust alignment).
+
+RigConfig TrueRig();  // below
+
+// A corridor as the generator makes it: stations 1 m apart along x, the
+// left camera facing the wall (+y) with jittered position and orientation,
+// the right camera 0.4 m to its right (+x); names left/000000.png, ...,
+// right/000000.png, ... Centres nearly collinear, as on a real corridor.
+SparseModel CorridorGroundTruth(int num_stations) {
+  SparseModel model;
+  for (const uint32_t id : {1u, 2u}) {
+    Camera camera = Camera::FromFocalLength(CameraModelId::kPinhole, 500, 640, 480);
+    camera.camera_id = id;
+    model.cameras[id] = camera;
+  }
+  Eigen::Matrix3d facing_wall;  // rows: camera x (right), y (down), z (forward) in the world
+  facing_wall << 1, 0, 0, 0, 0, -1, 0, 1, 0;
+  const Eigen::Quaterniond base(facing_wall);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  uint32_t id = 1;
+  for (int k = 0; k < num_stations; ++k) {
+    const Eigen::Vector3d left_center(k * 1.0, 0.15 * u(rng), 1.5 + 0.1 * u(rng));
+    const Eigen::Quaterniond rotation =
+        (AxisAngle(3 * u(rng), Eigen::Vector3d::UnitX()) *
+         AxisAngle(4 * u(rng), Eigen::Vector3d::UnitY()) * base)
+            .normalized();
+    for (const bool right : {false, true}) {
+      Image image;
+      image.image_id = id++;
+      image.camera_id = right ? 2 : 1;
+      char name[32];
+      std::snprintf(name, sizeof(name), "%s/%06d.png", right ? "right" : "left", k);
+      image.name = name;
+      // The right camera 0.4 m along the left camera's x axis.
+      const Eigen::Vector3d center =
+          left_center + (right ? 0.4 : 0.0) * (rotation.conjugate() * Eigen::Vector3d::UnitX());
+      image.cam_from_world = PoseFromCenter(rotation, center);
+      model.images[image.image_id] = image;
+    }
+  }
+  return model;
+}
+
+const Image& ImageNamed(const SparseModel& model, const std::string& name) {
+  for (const auto& [id, image] : model.images) {
+    if (image.name == name) return image;
+  }
+  throw std::runtime_error("no image " + name);
+}
+Image& ImageNamed(SparseModel& model, const std::string& name) {
+  return const_cast<Image&>(ImageNamed(static_cast<const SparseModel&>(model), name));
+}
+
+// The similarity under which the corridor tests see their model.
+Sim3d CorridorModelFromGt() {
+  Sim3d model_from_gt;
+  model_from_gt.scale = 0.37;  // COLMAP's arbitrary scale
+  model_from_gt.rotation = AxisAngle(110, Eigen::Vector3d(0.2, -1, 0.4));
+  model_from_gt.translation = Eigen::Vector3d(-3, 0.5, 7);
+  return model_from_gt;
+}
+
+// gt_from_model equals the inverse of model_from_gt.
+void ExpectRecovers(const Sim3d& gt_from_model, const Sim3d& model_from_gt, double tolerance) {
+  EXPECT_NEAR(gt_from_model.scale * model_from_gt.scale, 1.0, tolerance);
+  EXPECT_LT(RotationDistanceDeg(gt_from_model.rotation, model_from_gt.rotation.conjugate()),
+            tolerance);
+  // gt_from_model maps the model images of gt points back onto them.
+  for (const Eigen::Vector3d& point :
+       {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(10, 1, 2), Eigen::Vector3d(-4, 3, -1)}) {
+    EXPECT_LT((gt_from_model * (model_from_gt * point) - point).norm(), tolerance);
+  }
+}
+
+TEST(WrongRegistrations, PerfectModelHasNone) {
+  for (const SparseModel& gt : {GridGroundTruth(), CorridorGroundTruth(20)}) {
+    const Sim3d model_from_gt = CorridorModelFromGt();
+    const ModelEvaluation e = EvaluateModel(Transformed(gt, model_from_gt), gt, {}, {});
+    ASSERT_TRUE(e.robust.has_value()) << e.robust_failure;
+    EXPECT_EQ(e.robust->NumWrong(), 0u);
+    EXPECT_EQ(e.robust->num_inliers, gt.images.size());
+    EXPECT_TRUE(e.robust->wrong_images.empty());
+    EXPECT_LT(e.robust->inlier_ate_max_m, /*max_ate_m=*/1e-9);
+    EXPECT_LT(e.robust->inlier_rotation_max_deg, /*max_rotation_deg=*/1e-7);
+    ExpectRecovers(e.robust->gt_from_model, model_from_gt, 1e-9);
+    EXPECT_EQ(e.robust->position_threshold_m, 0.25);
+    EXPECT_EQ(e.robust->rotation_threshold_deg, 5.0);
+    const nlohmann::ordered_json json = EvaluationToJson(e);
+    EXPECT_EQ(json["num_wrong_registrations"], 0);
+    EXPECT_TRUE(json["wrong_registrations"].empty());
+    EXPECT_EQ(json["images"][0]["wrong"], false);
+  }
+}
+
+// COLMAP folding the corridor onto itself at a repeated sign: the images of
+// the last 5 stations (10 images) placed, with their true orientation, onto
+// the mirror image of their station in the first half (x -> 19 - x: station
+// 15 onto station 4, ..., 19 onto 0), metres away from the truth. Exactly
+// those 10 are wrong, and the robust alignment is the true similarity,
+// while the least-squares similarity is corrupted: it puts right images off
+// by more than the threshold too.
+TEST(WrongRegistrations, CorridorFoldedOntoItsFirstHalfCountsTheFoldedImages) {
+  const SparseModel gt = CorridorGroundTruth(20);
+  SparseModel folded_gt = gt;  // the folded model, still in the ground-truth frame
+  std::vector<std::string> folded_names;
+  for (auto& [id, image] : folded_gt.images) {
+    const int station = std::stoi(image.name.substr(image.name.find('/') + 1, 6));
+    if (station < 15) continue;
+    Eigen::Vector3d center = Center(image);
+    center.x() = 19.0 - center.x();
+    image.cam_from_world = PoseFromCenter(image.cam_from_world.rotation, center);
+    folded_names.push_back(image.name);
+  }
+  std::sort(folded_names.begin(), folded_names.end());
+  ASSERT_EQ(folded_names.size(), 10u);
+  const Sim3d model_from_gt = CorridorModelFromGt();
+  const ModelEvaluation e = EvaluateModel(Transformed(folded_gt, model_from_gt), gt, {}, {});
+  ASSERT_TRUE(e.robust.has_value()) << e.robust_failure;
+  EXPECT_EQ(e.num_registered, 40u);
+  EXPECT_EQ(e.robust->NumWrong(), 10u);
+  EXPECT_EQ(e.robust->num_inliers, 30u);
+  std::vector<std::string> wrong_names;
+  for (const ImageError& w : e.robust->wrong_images) {
+    wrong_names.push_back(w.name);
+    // Station k folded onto 19 - k: off by |2 x - 19| >= 11 m - jitter.
+    EXPECT_GT(w.position_error_m, 10.0) << w.name;
+    EXPECT_LT(w.rotation_error_deg, 1e-7) << w.name;
+  }
+  EXPECT_EQ(wrong_names, folded_names);
+  ExpectRecovers(e.robust->gt_from_model, model_from_gt, 1e-9);
+  EXPECT_LT(e.robust->inlier_ate_max_m, 1e-9);
+
+  // Least squares is dragged by the folded images.
+  ASSERT_TRUE(e.similarity.has_value());
+  size_t right_but_off = 0;
+  for (size_t i = 0; i < e.similarity->images.size(); ++i) {
+    if (!e.robust->wrong[i] && e.similarity->images[i].position_error_m > 0.25) ++right_but_off;
+  }
+  EXPECT_GT(right_but_off, 10u);
+
+  const nlohmann::ordered_json json = EvaluationToJson(e);
+  EXPECT_EQ(json["num_wrong_registrations"], 10);
+  EXPECT_EQ(json["wrong_position_threshold_m"], 0.25);
+  EXPECT_EQ(json["wrong_rotation_threshold_deg"], 5.0);
+  EXPECT_EQ(json["wrong_registrations"].get<std::vector<std::string>>(), folded_names);
+  EXPECT_EQ(json["robust"]["num_inliers"], 30);
+  EXPECT_EQ(json["robust"]["wrong_images"].size(), 10u);
+  // The existing fields are still there, with their meaning.
+  EXPECT_EQ(json["num_registered"], 40);
+  EXPECT_EQ(json["images"].size(), 40u);
+  EXPECT_TRUE(json["images"][0].contains("similarity_position_error_m"));
+  size_t flagged = 0;
+  for (const auto& image : json["images"]) flagged += image["wrong"].get<bool>() ? 1 : 0;
+  EXPECT_EQ(flagged, 10u);
+  const std::string table = EvaluationTable(e);
+  EXPECT_NE(table.find("wrong registrations       10 of 40"), std::string::npos) << table;
+  EXPECT_NE(table.find("wrong: left/000015.png"), std::string::npos) << table;
+  EXPECT_NE(table.find("position > 0.250 m or rotation > 5.000 deg"), std::string::npos) << table;
+}
+
+// Images registered at another instance of a repeated sign: the left image
+// of stations 3, 11 and 14 each placed at the pose of the station 4 (or 8)
+// stations away, as a PnP on the sign's points would put them: 3 wrong, the
+// rest right, the similarity recovered.
+TEST(WrongRegistrations, ImagesPlacedAtAnotherSignInstanceAreWrong) {
+  const SparseModel gt = CorridorGroundTruth(20);
+  SparseModel misplaced = gt;
+  const std::vector<std::pair<std::string, std::string>> moves = {
+      {"left/000003.png", "left/000007.png"},
+      {"left/000011.png", "left/000019.png"},
+      {"left/000014.png", "left/000010.png"}};
+  for (const auto& [image, onto] : moves) {
+    ImageNamed(misplaced, image).cam_from_world = ImageNamed(gt, onto).cam_from_world;
+  }
+  const Sim3d model_from_gt = CorridorModelFromGt();
+  const ModelEvaluation e = EvaluateModel(Transformed(misplaced, model_from_gt), gt, {}, {});
+  ASSERT_TRUE(e.robust.has_value()) << e.robust_failure;
+  ASSERT_EQ(e.robust->NumWrong(), 3u);
+  EXPECT_EQ(e.robust->wrong_images[0].name, "left/000003.png");
+  EXPECT_EQ(e.robust->wrong_images[1].name, "left/000011.png");
+  EXPECT_EQ(e.robust->wrong_images[2].name, "left/000014.png");
+  for (size_t i = 0; i < moves.size(); ++i) {
+    const double true_offset =
+        (Center(ImageNamed(gt, moves[i].first)) - Center(ImageNamed(gt, moves[i].second))).norm();
+    EXPECT_NEAR(e.robust->wrong_images[i].position_error_m, true_offset, 1e-9);
+  }
+  ExpectRecovers(e.robust->gt_from_model, model_from_gt, 1e-9);
+}
+
+// More pairs and triples than max_hypotheses: drawn with the fixed seed.
+// 60 stations (120 images, 7140 pairs, 280840 triples), the right images of
+// 12 stations moved 3 m along the corridor: exactly 12 wrong, the same
+// result on every run.
+TEST(WrongRegistrations, DrawnHypothesesOnLongCorridorAreDeterministic) {
+  const SparseModel gt = CorridorGroundTruth(60);
+  SparseModel model = gt;
+  std::vector<std::string> moved;
+  for (int k = 2; k < 60; k += 5) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "right/%06d.png", k);
+    Image& image = ImageNamed(model, name);
+    image.cam_from_world =
+        PoseFromCenter(image.cam_from_world.rotation, Center(image) + Eigen::Vector3d(3, 0, 0));
+    moved.push_back(name);
+  }
+  ASSERT_EQ(moved.size(), 12u);
+  const Sim3d model_from_gt = CorridorModelFromGt();
+  const SparseModel transformed = Transformed(model, model_from_gt);
+  RobustAlignmentOptions options;
+  options.max_hypotheses = 500;
+  const ModelEvaluation e = EvaluateModel(transformed, gt, {}, {}, options);
+  ASSERT_TRUE(e.robust.has_value()) << e.robust_failure;
+  EXPECT_EQ(e.robust->num_hypotheses, 500u + 500u);  // pairs + triples
+  ASSERT_EQ(e.robust->NumWrong(), 12u);
+  for (size_t i = 0; i < moved.size(); ++i) {
+    EXPECT_EQ(e.robust->wrong_images[i].name, moved[i]);
+    EXPECT_NEAR(e.robust->wrong_images[i].position_error_m, 3.0, 1e-9);
+  }
+  ExpectRecovers(e.robust->gt_from_model, model_from_gt, 1e-9);
+  const ModelEvaluation again = EvaluateModel(transformed, gt, {}, {}, options);
+  ASSERT_TRUE(again.robust.has_value());
+  EXPECT_EQ(again.robust->gt_from_model.scale, e.robust->gt_from_model.scale);
+  EXPECT_EQ(again.robust->gt_from_model.translation, e.robust->gt_from_model.translation);
+  EXPECT_EQ(again.robust->gt_from_model.rotation.coeffs(),
+            e.robust->gt_from_model.rotation.coeffs());
+}
+
+// The centre image of the grid displaced by just under / just over the
+// position threshold, and another image turned by just under / just over
+// the rotation threshold, for the defaults and for other thresholds. The
+// image near a threshold is outside the consensus core (half the
+// thresholds), so the alignment is exact and its error is the perturbation
+// itself: equality is right, a micrometre (or microdegree) more is wrong.
+TEST(WrongRegistrations, ThresholdsAreRespectedAtTheBoundary) {
+  const SparseModel gt = GridGroundTruth();
+  const Sim3d model_from_gt = CorridorModelFromGt();
+  const Eigen::Vector3d direction = Eigen::Vector3d(0.6, -0.3, 0.8).normalized();
+  for (const auto& [p, r] : {std::pair{0.25, 5.0}, std::pair{0.1, 2.0}, std::pair{0.6, 12.0}}) {
+    RobustAlignmentOptions options;
+    options.position_threshold_m = p;
+    options.rotation_threshold_deg = r;
+    for (const double delta : {-1e-6, 1e-6}) {
+      SCOPED_TRACE("p " + std::to_string(p) + ", r " + std::to_string(r) + ", delta " +
+                   std::to_string(delta));
+      SparseModel displaced = gt;
+      Image& centre = displaced.images.at(kCentreImage + 1);
+      centre.cam_from_world = PoseFromCenter(centre.cam_from_world.rotation,
+                                             Center(centre) + (p + delta) * direction);
+      const ModelEvaluation by_position =
+          EvaluateModel(Transformed(displaced, model_from_gt), gt, {}, {}, options);
+      ASSERT_TRUE(by_position.robust.has_value());
+      EXPECT_EQ(by_position.robust->NumWrong(), delta > 0 ? 1u : 0u);
+      EXPECT_NEAR(by_position.robust->images[kCentreImage].position_error_m, p + delta, 1e-10);
+      EXPECT_EQ(by_position.robust->wrong[kCentreImage], delta > 0);
+      ExpectRecovers(by_position.robust->gt_from_model, model_from_gt, 1e-9);
+
+      SparseModel rotated = gt;
+      Image& turned = rotated.images.at(5);
+      turned.cam_from_world = PoseFromCenter(
+          turned.cam_from_world.rotation *
+              AxisAngle(r + 1e-6 * (delta > 0 ? 1 : -1), Eigen::Vector3d(0.3, 1, -0.2)),
+          Center(turned));
+      const ModelEvaluation by_rotation =
+          EvaluateModel(Transformed(rotated, model_from_gt), gt, {}, {}, options);
+      ASSERT_TRUE(by_rotation.robust.has_value());
+      EXPECT_EQ(by_rotation.robust->NumWrong(), delta > 0 ? 1u : 0u);
+      EXPECT_NEAR(by_rotation.robust->images[4].rotation_error_deg,
+                  r + 1e-6 * (delta > 0 ? 1 : -1), 1e-8);
+      EXPECT_LT(by_rotation.robust->images[4].position_error_m, 1e-9);
+    }
+  }
+}
+
+// Thresholds as the options change them: one image 0.4 m off is wrong with
+// the default 0.25 m, right with 0.5 m; one turned by 8 degrees is wrong
+// with 5, right with 10.
+TEST(WrongRegistrations, ThresholdOptionsDecide) {
+  const SparseModel gt = CorridorGroundTruth(20);
+  SparseModel model = gt;
+  Image& shifted = ImageNamed(model, "left/000005.png");
+  shifted.cam_from_world =
+      PoseFromCenter(shifted.cam_from_world.rotation, Center(shifted) + Eigen::Vector3d(0, 0, 0.4));
+  Image& turned = ImageNamed(model, "right/000012.png");
+  turned.cam_from_world = PoseFromCenter(
+      turned.cam_from_world.rotation * AxisAngle(8, Eigen::Vector3d::UnitZ()), Center(turned));
+  RobustAlignmentOptions wide;
+  wide.position_threshold_m = 0.5;
+  wide.rotation_threshold_deg = 10;
+  const ModelEvaluation defaults = EvaluateModel(model, gt, {}, {});
+  ASSERT_TRUE(defaults.robust.has_value());
+  ASSERT_EQ(defaults.robust->NumWrong(), 2u);
+  EXPECT_EQ(defaults.robust->wrong_images[0].name, "left/000005.png");
+  EXPECT_NEAR(defaults.robust->wrong_images[0].position_error_m, 0.4, 1e-9);
+  EXPECT_EQ(defaults.robust->wrong_images[1].name, "right/000012.png");
+  EXPECT_NEAR(defaults.robust->wrong_images[1].rotation_error_deg, 8.0, 1e-9);
+  const ModelEvaluation widened = EvaluateModel(model, gt, {}, {}, wide);
+  ASSERT_TRUE(widened.robust.has_value());
+  EXPECT_EQ(widened.robust->NumWrong(), 0u);
+  const nlohmann::ordered_json json = EvaluationToJson(widened);
+  EXPECT_EQ(json["wrong_position_threshold_m"], 0.5);
+  EXPECT_EQ(json["wrong_rotation_threshold_deg"], 10.0);
+
+  RobustAlignmentOptions bad;
+  bad.position_threshold_m = 0;
+  std::string error;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_NE(error.find("--wrong_position_threshold_m"), std::string::npos) << error;
+  bad = RobustAlignmentOptions();
+  bad.rotation_threshold_deg = -1;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_NE(error.find("--wrong_rotation_threshold_deg"), std::string::npos) << error;
+  EXPECT_THROW(EvaluateModel(model, gt, {}, {}, bad), std::invalid_argument);
+}
+
+// With 3 registered images: 3 pairs and 1 triple (the whole model); 0
+// wrong for a similarity copy.
+TEST(WrongRegistrations, SmallestModelsAreHandled) {
+  const SparseModel gt = GridGroundTruth();
+  SparseModel three;
+  three.cameras = gt.cameras;
+  for (const uint32_t id : {1u, 5u, 27u}) three.images[id] = gt.images.at(id);
+  const ModelEvaluation e = EvaluateModel(Transformed(three, CorridorModelFromGt()), gt, {}, {});
+  ASSERT_TRUE(e.robust.has_value()) << e.robust_failure;
+  EXPECT_EQ(e.robust->num_hypotheses, 4u);
+  EXPECT_EQ(e.robust->NumWrong(), 0u);
+  ExpectRecovers(e.robust->gt_from_model, CorridorModelFromGt(), 1e-9);
+}
+
+// What `colmap mapper` did on a generated corridor (/tmp notes): a small
+// model whose images, from stations all along the corridor, all look at one
+// instance of a repeated sign and were all put in front of it. Here: both
+// images of station 6 right, the left images of stations 2, 10, 14 and 18
+// (other instances of the sign) within 5 cm of station 6's left camera, with
+// its orientation. No similarity brings two of those 4 together onto their
+// true places (4 m and more apart) with the images of station 6, so exactly
+// those 4 are wrong, and the alignment is the true one.
+TEST(WrongRegistrations, ModelCollapsedOntoOneSignInstanceKeepsOneStation) {
+  const SparseModel gt = CorridorGroundTruth(20);
+  SparseModel collapsed;
+  collapsed.cameras = gt.cameras;
+  for (const std::string name : {"left/000006.png", "right/000006.png"}) {
+    const Image& image = ImageNamed(gt, name);
+    collapsed.images[image.image_id] = image;
+  }
+  const Image& anchor = ImageNamed(gt, "left/000006.png");
+  const std::vector<std::pair<std::string, Eigen::Vector3d>> placed = {
+      {"left/000002.png", {0.03, 0.01, 0.0}},
+      {"left/000010.png", {-0.02, 0.0, 0.04}},
+      {"left/000014.png", {0.0, -0.03, -0.02}},
+      {"left/000018.png", {0.04, 0.02, 0.01}}};
+  for (const auto& [name, offset] : placed) {
+    Image image = ImageNamed(gt, name);
+    image.cam_from_world =
+        PoseFromCenter(anchor.cam_from_world.rotation, Center(anchor) + offset);
+    collapsed.images[image.image_id] = image;
+  }
+  const Sim3d model_from_gt = CorridorModelFromGt();
+  const ModelEvaluation e = EvaluateModel(Transformed(collapsed, model_from_gt), gt, {}, {});
+  ASSERT_TRUE(e.robust.has_value()) << e.robust_failure;
+  ASSERT_EQ(e.robust->NumWrong(), 4u);
+  for (size_t i = 0; i < placed.size(); ++i) {
+    EXPECT_EQ(e.robust->wrong_images[i].name, placed[i].first);
+  }
+  EXPECT_EQ(e.robust->num_inliers, 2u);
+  ExpectRecovers(e.robust->gt_from_model, model_from_gt, 1e-9);
+  EXPECT_GT(e.robust->gt_from_model.scale, 0.0);
+}
+
+// A folder of models as `colmap mapper` writes them: each evaluated, with
+// the totals; a non-numbered subfolder is ignored.
+TEST(WrongRegistrations, ProgramEvaluatesEveryNumberedModelOfAFolder) {
+  TempDir dir("evaluation_models");
+  const SparseModel gt = CorridorGroundTruth(20);
+  const std::string gt_path = dir.File("ground_truth");
+  WriteSparseModel(gt, gt_path, ModelFormat::kText);
+  WriteRigConfig(TrueRig(), gt_path + "/rig.json");
+  // Model 0: stations 0-11 with 2 images misplaced by 4 m.
+  SparseModel model0, model1, model2;
+  model0.cameras = model1.cameras = model2.cameras = gt.cameras;
+  for (const auto& [id, image] : gt.images) {
+    const int station = std::stoi(image.name.substr(image.name.find('/') + 1, 6));
+    if (station <= 11) model0.images[id] = image;
+    if (station >= 11 && station <= 17) model1.images[id] = image;  // 11 in both
+    if (station == 19) model2.images[id] = image;
+  }
+  for (const std::string name : {"left/000002.png", "right/000009.png"}) {
+    ImageNamed(model0, name).cam_from_world =
+        PoseFromCenter(ImageNamed(model0, name).cam_from_world.rotation,
+                       Center(ImageNamed(model0, name)) + Eigen::Vector3d(4, 0, 0));
+  }
+  // Model 1: one image turned around.
+  Image& turned = ImageNamed(model1, "left/000016.png");
+  turned.cam_from_world = PoseFromCenter(
+      turned.cam_from_world.rotation * AxisAngle(180, Eigen::Vector3d::UnitY()), Center(turned));
+  const std::string sparse = dir.File("sparse");
+  WriteSparseModel(Transformed(model0, CorridorModelFromGt()), sparse + "/0", ModelFormat::kBinary);
+  WriteSparseModel(model1, sparse + "/1", ModelFormat::kText);
+  WriteSparseModel(model2, sparse + "/2", ModelFormat::kBinary);  // 2 images: unevaluated
+  fs::create_directories(sparse + "/notes");
+  test::WriteStringToFile(sparse + "/notes/readme.txt", "not a model");
+  fs::create_directories(sparse + "/10");  // numbered but no model
+  EXPECT_EQ(NumberedModelFolders(sparse),
+            (std::vector<std::string>{sparse + "/0", sparse + "/1", sparse + "/2"}));
+  EXPECT_TRUE(NumberedModelFolders(sparse + "/0").empty());
+
+  EvaluationOptions options;
+  options.model_path = sparse;
+  options.ground_truth_path = gt_path;
+  options.output_path = dir.File("eval.json");
+  std::ostringstream out, err;
+  ASSERT_EQ(RunEvaluation(options, out, err), 0) << err.str();
+  const std::string table = out.str();
+  EXPECT_NE(table.find("=== model 0 (" + sparse + "/0)"), std::string::npos) << table;
+  EXPECT_NE(table.find("=== model 2 (" + sparse + "/2)"), std::string::npos) << table;
+  EXPECT_NE(table.find("=== all 3 model(s)"), std::string::npos) << table;
+  EXPECT_NE(table.find("wrong registrations       3\n"), std::string::npos) << table;
+  EXPECT_NE(table.find("registered (sum)          40\n"), std::string::npos) << table;
+
+  const nlohmann::json json = nlohmann::json::parse(test::ReadFileToString(options.output_path));
+  EXPECT_EQ(json["multi_model"], true);
+  EXPECT_EQ(json["model_path"], sparse);
+  EXPECT_EQ(json["num_models"], 3);
+  EXPECT_EQ(json["num_ground_truth_images"], 40);
+  EXPECT_EQ(json["num_registered"], 24 + 14 + 2);
+  EXPECT_EQ(json["num_distinct_registered"], 24 + 12 + 2);
+  EXPECT_EQ(json["num_wrong_registrations"], 3);
+  EXPECT_EQ(json["num_registered_unevaluated"], 2);
+  EXPECT_EQ(json["missing_images"],
+            nlohmann::json::array({"left/000018.png", "right/000018.png"}));
+  ASSERT_EQ(json["models"].size(), 3u);
+  const nlohmann::json& m0 = json["models"][0];
+  EXPECT_EQ(m0["name"], "0");
+  EXPECT_EQ(m0["model_path"], sparse + "/0");
+  EXPECT_EQ(m0["num_registered"], 24);
+  EXPECT_EQ(m0["num_wrong_registrations"], 2);
+  EXPECT_EQ(m0["wrong_registrations"],
+            nlohmann::json::array({"left/000002.png", "right/000009.png"}));
+  EXPECT_NEAR(m0["robust"]["scale"].get<double>(), 1 / 0.37, 1e-9);
+  EXPECT_EQ(json["models"][1]["num_wrong_registrations"], 1);
+  EXPECT_EQ(json["models"][1]["wrong_registrations"], nlohmann::json::array({"left/000016.png"}));
+  EXPECT_NEAR(json["models"][1]["robust"]["wrong_images"][0]["rotation_error_deg"].get<double>(),
+              180.0, 1e-6);
+  EXPECT_TRUE(json["models"][2]["num_wrong_registrations"].is_null());
+  EXPECT_EQ(json["models"][2]["alignment_determined"], false);
+  EXPECT_TRUE(json["models"][2]["estimated_rig_path"].is_null());
+  EXPECT_EQ(json["true_rig_path"], gt_path + "/rig.json");
+  EXPECT_TRUE(json["models"][0]["rig"].is_null());
+
+  // One model of the folder named directly: the single-model report.
+  options.model_path = sparse + "/1";
+  options.robust.rotation_threshold_deg = 179;  // the turned image is off by 180
+  out.str("");
+  ASSERT_EQ(RunEvaluation(options, out, err), 0) << err.str();
+  const nlohmann::json single = nlohmann::json::parse(test::ReadFileToString(options.output_path));
+  EXPECT_FALSE(single.contains("multi_model"));
+  EXPECT_EQ(single["num_wrong_registrations"], 1);
+  EXPECT_EQ(single["wrong_rotation_threshold_deg"], 179.0);
+
+  // Bad thresholds are usage errors.
+  options.robust.position_threshold_m = -1;
+  err.str("");
+  EXPECT_EQ(RunEvaluation(options, out, err), 2);
+  EXPECT_NE(err.str().find("--wrong_position_threshold_m"), std::string::npos) << err.str();
 }
 
 RigConfig TrueRig() {
@@ -526,6 +999,8 @@ TEST(Evaluation, ReadsAndScoresColmapMapperModel) {
   EXPECT_LT(sim["rotation_max_deg"].get<double>(), /*max_rotation_deg=*/0.5) << table;
   // COLMAP's scale is arbitrary: only checked to be positive.
   EXPECT_GT(sim["scale"].get<double>(), 0.0) << table;
+  // No wrong registration on this easy scene.
+  EXPECT_EQ(json["num_wrong_registrations"], 0) << table;
   EXPECT_TRUE(json["rig"].is_null());
   RecordProperty("similarity_ate_rmse_m", std::to_string(sim["ate_rmse_m"].get<double>()));
   RecordProperty("similarity_rotation_median_deg",
