@@ -2,10 +2,32 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
 namespace colmap_lidar {
+namespace {
+
+// floor(point / resolution) per coordinate; the caller makes sure each fits
+// in int32.
+CellKey FloorKey(const Eigen::Vector3d& point, double resolution) {
+  return (point / resolution).array().floor().cast<int32_t>().matrix();
+}
+
+// False if a cell index of `point` does not fit in int32 (or is NaN).
+bool FitsInt32Key(const Eigen::Vector3d& point, double resolution) {
+  const Eigen::Array3d index = (point / resolution).array().floor();
+  return (index >= static_cast<double>(std::numeric_limits<int32_t>::min())).all() &&
+         (index <= static_cast<double>(std::numeric_limits<int32_t>::max())).all();
+}
+
+Eigen::Vector3d CenterOfKey(const CellKey& key, double resolution) {
+  return (key.cast<double>() + Eigen::Vector3d::Constant(0.5)) * resolution;
+}
+
+}  // namespace
 
 VoxelGrid::VoxelGrid(double resolution) : resolution_(resolution) {
   if (!(resolution > 0) || !std::isfinite(resolution)) {
@@ -22,13 +44,17 @@ size_t VoxelGrid::KeyHash::operator()(const CellKey& k) const {
 }
 
 CellKey VoxelGrid::KeyOf(const Eigen::Vector3d& point) const {
-  return CellKey(static_cast<int32_t>(std::floor(point.x() / resolution_)),
-                 static_cast<int32_t>(std::floor(point.y() / resolution_)),
-                 static_cast<int32_t>(std::floor(point.z() / resolution_)));
+  if (!FitsInt32Key(point, resolution_)) {
+    std::ostringstream message;
+    message << "point (" << point.transpose() << ") has no cell key: an index is beyond int32 at "
+            << "resolution " << resolution_ << " m";
+    throw std::out_of_range(message.str());
+  }
+  return FloorKey(point, resolution_);
 }
 
 Eigen::Vector3d VoxelGrid::CenterOf(const CellKey& key) const {
-  return (key.cast<double>() + Eigen::Vector3d::Constant(0.5)) * resolution_;
+  return CenterOfKey(key, resolution_);
 }
 
 void VoxelGrid::Set(const CellKey& key, CellState state) {
@@ -42,6 +68,11 @@ void VoxelGrid::Set(const CellKey& key, CellState state) {
 CellState VoxelGrid::StateOf(const CellKey& key) const {
   const auto it = cells_.find(key);
   return it == cells_.end() ? CellState::kUnknown : it->second;
+}
+
+CellState VoxelGrid::StateAt(const Eigen::Vector3d& point) const {
+  if (!FitsInt32Key(point, resolution_)) return CellState::kUnknown;
+  return StateOf(FloorKey(point, resolution_));
 }
 
 std::vector<Eigen::Vector3d> VoxelGrid::OccupiedCenters() const {
@@ -61,6 +92,187 @@ size_t VoxelGrid::NumCells(CellState state) const {
   return n;
 }
 
+namespace {
+
+// A key's coordinates biased to [0, 2^21) when in range; out-of-range ones
+// wrap to 2^21 or more (unsigned arithmetic).
+struct BiasedKey {
+  explicit BiasedKey(const CellKey& key)
+      : x(static_cast<uint32_t>(key.x()) - static_cast<uint32_t>(CellKeySet::kMinCoordinate)),
+        y(static_cast<uint32_t>(key.y()) - static_cast<uint32_t>(CellKeySet::kMinCoordinate)),
+        z(static_cast<uint32_t>(key.z()) - static_cast<uint32_t>(CellKeySet::kMinCoordinate)) {}
+  bool InRange() const { return ((x | y | z) >> 21) == 0; }
+  // Block coordinates (18 bits each) packed: x in bits 0-17, y 18-35, z 36-53.
+  uint64_t BlockKey() const {
+    return static_cast<uint64_t>(x >> 3) | (static_cast<uint64_t>(y >> 3) << 18) |
+           (static_cast<uint64_t>(z >> 3) << 36);
+  }
+  unsigned BitInBlock() const { return (x & 7u) | ((y & 7u) << 3) | ((z & 7u) << 6); }
+  uint32_t x, y, z;
+};
+
+}  // namespace
+
+bool CellKeySet::InRange(const CellKey& key) { return BiasedKey(key).InRange(); }
+
+CellKeySet::CellKeySet() { Rehash(16); }
+
+size_t CellKeySet::FindSlot(uint64_t block_key) const {
+  // splitmix64's finaliser spreads neighbouring blocks over the table; the
+  // top bits pick the slot.
+  uint64_t h = block_key;
+  h = (h ^ (h >> 30)) * 0xbf58476d1ce4e5b9ull;
+  h = (h ^ (h >> 27)) * 0x94d049bb133111ebull;
+  h ^= h >> 31;
+  const size_t mask = slots_.size() - 1;
+  for (size_t i = static_cast<size_t>(h >> hash_shift_);; i = (i + 1) & mask) {
+    if (slots_[i].block_key == block_key || slots_[i].block_key == kEmpty) return i;
+  }
+}
+
+void CellKeySet::Rehash(size_t num_slots) {
+  std::vector<Slot> old_slots(num_slots);
+  old_slots.swap(slots_);
+  hash_shift_ = 64;
+  for (size_t n = num_slots; n > 1; n >>= 1) --hash_shift_;
+  for (const Slot& slot : old_slots) {
+    if (slot.block_key != kEmpty) slots_[FindSlot(slot.block_key)] = slot;
+  }
+}
+
+bool CellKeySet::Insert(const CellKey& key) {
+  const BiasedKey biased(key);
+  if (!biased.InRange()) {
+    std::ostringstream message;
+    message << "cell key (" << key.transpose() << ") is outside the key set's range ["
+            << kMinCoordinate << ", " << kMaxCoordinate << "] per coordinate";
+    throw std::out_of_range(message.str());
+  }
+  const uint64_t block_key = biased.BlockKey();
+  size_t i = FindSlot(block_key);
+  if (slots_[i].block_key != block_key) {
+    if (2 * (masks_.size() + 1) > slots_.size()) {
+      Rehash(2 * slots_.size());
+      i = FindSlot(block_key);
+    }
+    slots_[i] = {block_key, static_cast<uint32_t>(masks_.size())};
+    masks_.emplace_back();
+    block_origins_.emplace_back(key.x() & ~7, key.y() & ~7, key.z() & ~7);
+  }
+  const unsigned bit = biased.BitInBlock();
+  uint64_t& word = masks_[slots_[i].block].words[bit >> 6];
+  const uint64_t flag = uint64_t{1} << (bit & 63);
+  if ((word & flag) != 0) return false;
+  word |= flag;
+  ++size_;
+  return true;
+}
+
+bool CellKeySet::Contains(const CellKey& key) const {
+  const BiasedKey biased(key);
+  if (!biased.InRange()) return false;
+  const uint64_t block_key = biased.BlockKey();
+  const Slot& slot = slots_[FindSlot(block_key)];
+  if (slot.block_key != block_key) return false;
+  const unsigned bit = biased.BitInBlock();
+  return ((masks_[slot.block].words[bit >> 6] >> (bit & 63)) & 1) != 0;
+}
+
+std::vector<CellKey> CellKeySet::Keys() const {
+  std::vector<CellKey> keys;
+  keys.reserve(size_);
+  for (size_t block = 0; block < masks_.size(); ++block) {
+    for (unsigned w = 0; w < 8; ++w) {
+      for (uint64_t word = masks_[block].words[w]; word != 0; word &= word - 1) {
+        const unsigned bit = 64 * w + static_cast<unsigned>(__builtin_ctzll(word));
+        keys.push_back(block_origins_[block] + CellKey(bit & 7, (bit >> 3) & 7, bit >> 6));
+      }
+    }
+  }
+  return keys;
+}
+
+RangeImageBinning::RangeImageBinning(double angular_resolution_deg) {
+  if (!(angular_resolution_deg > 0 && angular_resolution_deg <= 45)) {
+    throw std::invalid_argument("range-image angular resolution must be in (0, 45] degrees, got " +
+                                std::to_string(angular_resolution_deg));
+  }
+  // The tolerance keeps 45 / 0.5 = 90 steps from becoming 91 by rounding.
+  steps_per_octant_ = static_cast<int>(std::ceil(45.0 / angular_resolution_deg - 1e-9));
+  const int n = steps_per_octant_;
+  const double step = M_PI / 4 / n;  // radians
+  // Edge k at tan(k step), k = 0..n (tan(45 degrees) = 1 exactly), then a
+  // sentinel.
+  std::vector<double> edges(static_cast<size_t>(n) + 2);
+  for (int k = 0; k < n; ++k) edges[k] = std::tan(k * step);
+  edges[n] = 1;
+  edges[n + 1] = std::numeric_limits<double>::infinity();
+  // Edges lie at least `step` apart in t (the derivative of tan is >= 1),
+  // so with cells narrower than that a cell holds at most one edge.
+  const int num_cells = static_cast<int>(std::ceil(1.0 / step)) + 1;
+  step_cells_.resize(static_cast<size_t>(num_cells));
+  int k = 0;
+  for (int cell = 0; cell < num_cells; ++cell) {
+    const double t = static_cast<double>(cell) / num_cells;
+    while (t >= edges[k + 1]) ++k;
+    step_cells_[cell] = {edges[k], edges[k + 1], k};
+  }
+}
+
+int RangeImageBinning::EdgesUpTo(double t) const {
+  const int num_cells = static_cast<int>(step_cells_.size());
+  const StepCell& cell = step_cells_[std::min(num_cells - 1, static_cast<int>(t * num_cells))];
+  // t * num_cells may round into a neighbouring cell: the guess is off by
+  // at most one edge either way. Without branches: which way is data.
+  return cell.step + static_cast<int>(t >= cell.upper_edge) -
+         static_cast<int>(t < cell.lower_edge);
+}
+
+int RangeImageBinning::FloorSteps(double t) const { return EdgesUpTo(t + kEdgeTolerance); }
+
+int RangeImageBinning::CeilSteps(double t) const {
+  return t > kEdgeTolerance ? 1 + EdgesUpTo(t - kEdgeTolerance) : 0;
+}
+
+int RangeImageBinning::BinOf(const Eigen::Vector3d& direction) const {
+  const int n = steps_per_octant_;
+  const double x = direction.x(), y = direction.y(), z = direction.z();
+  const double abs_x = std::abs(x), abs_y = std::abs(y), abs_z = std::abs(z);
+  // Azimuth bins count from -180 degrees, n per octant. In an octant the
+  // azimuth grows or shrinks with the angle to the nearer of the x and y
+  // axes (tangent t): steps are added to the octant's lower edge or taken
+  // from its upper one.
+  int azimuth;
+  if (abs_x >= abs_y) {
+    const double t = abs_x > 0 ? abs_y / abs_x : 0.0;
+    if (x >= 0) {
+      azimuth = y >= 0 ? 4 * n + FloorSteps(t) : 4 * n - CeilSteps(t);  // around 0 degrees
+    } else {
+      azimuth = y >= 0 ? 8 * n - CeilSteps(t) : FloorSteps(t);  // around +-180 degrees
+    }
+  } else {
+    const double t = abs_x / abs_y;
+    if (y >= 0) {
+      azimuth = x >= 0 ? 6 * n - CeilSteps(t) : 6 * n + FloorSteps(t);  // around +90 degrees
+    } else {
+      azimuth = x >= 0 ? 2 * n + FloorSteps(t) : 2 * n - CeilSteps(t);  // around -90 degrees
+    }
+  }
+  azimuth = std::min(azimuth, 8 * n - 1);  // +180 degrees
+  // Elevation bins count from -90 degrees, n per 45 degrees.
+  const double horizontal = std::sqrt(x * x + y * y);
+  int elevation;
+  if (abs_z <= horizontal) {
+    const double t = horizontal > 0 ? abs_z / horizontal : 0.0;  // tan |elevation|
+    elevation = z >= 0 ? 2 * n + FloorSteps(t) : 2 * n - CeilSteps(t);
+  } else {
+    const double t = horizontal / abs_z;  // tan(90 degrees - |elevation|)
+    elevation = z >= 0 ? 4 * n - CeilSteps(t) : FloorSteps(t);
+  }
+  elevation = std::min(elevation, 4 * n - 1);  // +90 degrees
+  return elevation * NumAzimuthBins() + azimuth;
+}
+
 bool ScanGridOptions::Check(std::string* error) const {
   auto fail = [error](const char* message) {
     if (error) *error = message;
@@ -68,61 +280,99 @@ bool ScanGridOptions::Check(std::string* error) const {
   };
   if (!(resolution > 0)) return fail("grid resolution must be positive");
   if (!(max_range > resolution)) return fail("grid max_range must exceed the resolution");
+  if (!(max_range / resolution < CellKeySet::kMaxCoordinate)) {
+    return fail("grid max_range / resolution must stay below 1048575 cells");
+  }
   if (!(angular_resolution_deg > 0 && angular_resolution_deg <= 10)) {
     return fail("grid angular_resolution_deg must be in (0, 10]");
   }
   return true;
 }
 
-ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_in_scan,
-                                     const ScanGridOptions& options)
-    : options_(options), occupied_(options.resolution > 0 ? options.resolution : 1.0) {
+namespace {
+
+const ScanGridOptions& CheckedOptions(const ScanGridOptions& options) {
   std::string error;
   if (!options.Check(&error)) throw std::invalid_argument(error);
-  num_azimuth_bins_ = static_cast<int>(std::ceil(360.0 / options.angular_resolution_deg));
-  num_elevation_bins_ = static_cast<int>(std::ceil(180.0 / options.angular_resolution_deg));
-  max_range_.assign(static_cast<size_t>(num_azimuth_bins_) * num_elevation_bins_, 0.f);
-  for (const Eigen::Vector3d& p : points_in_scan) {
-    const double range = p.norm();
-    if (!std::isfinite(range) || range > options.max_range || range < 1e-6) continue;
-    occupied_.Set(occupied_.KeyOf(p), CellState::kOccupied);
-    float& bin = max_range_[static_cast<size_t>(BinOf(p / range))];
-    bin = std::max(bin, static_cast<float>(range));
-  }
+  return options;
 }
 
-int ScanOccupancyGrid::BinOf(const Eigen::Vector3d& direction) const {
-  const double azimuth = std::atan2(direction.y(), direction.x()) + M_PI;          // [0, 2 pi]
-  const double elevation = std::asin(std::clamp(direction.z(), -1.0, 1.0)) + M_PI / 2;  // [0, pi]
-  const int a = std::min(num_azimuth_bins_ - 1,
-                         static_cast<int>(azimuth / (2 * M_PI) * num_azimuth_bins_));
-  const int e = std::min(num_elevation_bins_ - 1,
-                         static_cast<int>(elevation / M_PI * num_elevation_bins_));
-  return e * num_azimuth_bins_ + a;
+}  // namespace
+
+ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_in_scan,
+                                     const ScanGridOptions& options)
+    : options_(CheckedOptions(options)),
+      max_known_distance_sq_((options.max_range + 2 * options.resolution) *
+                             (options.max_range + 2 * options.resolution)),
+      binning_(options.angular_resolution_deg),
+      max_range_(static_cast<size_t>(binning_.NumBins()), 0.f) {
+  for (const Eigen::Vector3d& p : points_in_scan) {
+    const double range = p.norm();
+    if (!std::isfinite(range) || range > options_.max_range || range < 1e-6) continue;
+    // |p| <= max_range keeps the key within the set's range (Check()).
+    occupied_.Insert(FloorKey(p, options_.resolution));
+    float& bin = max_range_[static_cast<size_t>(binning_.BinOf(p))];
+    bin = std::max(bin, static_cast<float>(range));
+  }
+  occupied_centers_.reserve(occupied_.size());
+  for (const CellKey& key : occupied_.Keys()) {
+    occupied_centers_.push_back(CenterOfKey(key, options_.resolution));
+  }
 }
 
 CellState ScanOccupancyGrid::StateAt(const Eigen::Vector3d& point) const {
-  const CellKey key = occupied_.KeyOf(point);
-  if (occupied_.StateOf(key) == CellState::kOccupied) return CellState::kOccupied;
-  const Eigen::Vector3d center = occupied_.CenterOf(key);
+  // Far points (and non-finite ones, which fail the comparison) are unknown;
+  // the rest have keys within range.
+  if (!(point.squaredNorm() <= max_known_distance_sq_)) return CellState::kUnknown;
+  const CellKey key = FloorKey(point, options_.resolution);
+  if (occupied_.Contains(key)) return CellState::kOccupied;
+  // A cell centre is never at the sensor: |centre| >= resolution * sqrt(3) / 2.
+  const Eigen::Vector3d center = CenterOfKey(key, options_.resolution);
+  const float measured = max_range_[static_cast<size_t>(binning_.BinOf(center))];
   const double distance = center.norm();
-  if (distance > options_.max_range || distance < 1e-6) return CellState::kUnknown;
+  if (distance > options_.max_range) return CellState::kUnknown;
   // Free if a beam in this direction went on beyond the whole cell.
-  const float measured = max_range_[static_cast<size_t>(BinOf(center / distance))];
   return measured > distance + options_.resolution ? CellState::kFree : CellState::kUnknown;
 }
 
-ConsistencyRatio ComputeConsistencyRatio(const OccupancyGrid& source, const OccupancyGrid& target,
-                                         const Eigen::Isometry3d& target_from_source) {
+namespace {
+
+// Flattened: the scan grid's look-ups (key set, range-image bin) are inlined
+// into the loop, worth some 10% of the pair check.
+template <typename TargetState>
+[[gnu::flatten]] ConsistencyRatio CountAgreement(
+    const std::vector<Eigen::Vector3d>& source_centers,
+    const Eigen::Isometry3d& target_from_source, const TargetState& target_state) {
   ConsistencyRatio r;
-  for (const Eigen::Vector3d& center : source.OccupiedCenters()) {
-    const CellState state = target.StateAt(target_from_source * center);
-    if (state == CellState::kUnknown) continue;
-    ++r.known;
-    if (state == CellState::kOccupied) ++r.confirmed;
+  for (const Eigen::Vector3d& center : source_centers) {
+    // Counted without branches: whether a cell is known is data, and
+    // mispredicting it costs more than the additions.
+    const CellState state = target_state(target_from_source * center);
+    r.known += state != CellState::kUnknown ? 1 : 0;
+    r.confirmed += state == CellState::kOccupied ? 1 : 0;
   }
   r.ratio = r.known == 0 ? 0.0 : static_cast<double>(r.confirmed) / static_cast<double>(r.known);
   return r;
+}
+
+}  // namespace
+
+ConsistencyRatio ComputeConsistencyRatio(const OccupancyGrid& source, const OccupancyGrid& target,
+                                         const Eigen::Isometry3d& target_from_source) {
+  const auto* scan_source = dynamic_cast<const ScanOccupancyGrid*>(&source);
+  const auto* scan_target = dynamic_cast<const ScanOccupancyGrid*>(&target);
+  std::vector<Eigen::Vector3d> copied_centers;
+  if (scan_source == nullptr) copied_centers = source.OccupiedCenters();
+  const std::vector<Eigen::Vector3d>& centers =
+      scan_source != nullptr ? scan_source->occupied_centers() : copied_centers;
+  if (scan_target != nullptr) {
+    // ScanOccupancyGrid is final: a direct call the compiler can inline.
+    return CountAgreement(centers, target_from_source, [scan_target](const Eigen::Vector3d& p) {
+      return scan_target->StateAt(p);
+    });
+  }
+  return CountAgreement(centers, target_from_source,
+                        [&target](const Eigen::Vector3d& p) { return target.StateAt(p); });
 }
 
 }  // namespace colmap_lidar

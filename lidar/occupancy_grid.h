@@ -37,14 +37,15 @@ class VoxelGrid : public OccupancyGrid {
   explicit VoxelGrid(double resolution);
 
   double resolution() const { return resolution_; }
+  // Throws std::out_of_range if the cell index of a coordinate does not fit
+  // in int32 (or the point is not finite).
   CellKey KeyOf(const Eigen::Vector3d& point) const;
   Eigen::Vector3d CenterOf(const CellKey& key) const;
 
   void Set(const CellKey& key, CellState state);
   CellState StateOf(const CellKey& key) const;
-  CellState StateAt(const Eigen::Vector3d& point) const override {
-    return StateOf(KeyOf(point));
-  }
+  // Unknown for points beyond the int32 key range: no cell can be set there.
+  CellState StateAt(const Eigen::Vector3d& point) const override;
   std::vector<Eigen::Vector3d> OccupiedCenters() const override;
   size_t NumCells(CellState state) const;
 
@@ -56,36 +57,133 @@ class VoxelGrid : public OccupancyGrid {
   std::unordered_map<CellKey, CellState, KeyHash> cells_;
 };
 
+// A set of cell keys with coordinates in [kMinCoordinate, kMaxCoordinate]
+// (+-2^20 cells: +-104 km at 0.1 m). Cells are grouped into blocks of
+// 8 x 8 x 8; a block is a 512-bit mask (one cache line) found through one
+// flat open-addressing table of packed 64-bit block keys (linear probing, at
+// most half full). Neighbouring cells share a block, so a run of nearby
+// look-ups, such as the cells of one surface, stays in cache.
+class CellKeySet {
+ public:
+  static constexpr int32_t kMinCoordinate = -(1 << 20);
+  static constexpr int32_t kMaxCoordinate = (1 << 20) - 1;
+  static bool InRange(const CellKey& key);
+
+  CellKeySet();
+  // True if the key was not in the set. Throws std::out_of_range for a key
+  // outside the coordinate range.
+  bool Insert(const CellKey& key);
+  // False for keys outside the coordinate range (they cannot be inserted).
+  bool Contains(const CellKey& key) const;
+  size_t size() const { return size_; }
+  // All keys, block by block in the order the blocks were first inserted:
+  // neighbouring cells come together.
+  std::vector<CellKey> Keys() const;
+
+ private:
+  static constexpr uint64_t kEmpty = ~uint64_t{0};  // no block key has bit 63 set
+  struct alignas(64) BlockMask {
+    uint64_t words[8] = {};  // bit (x & 7) + 8 (y & 7) + 64 (z & 7) of the biased key
+  };
+  struct Slot {
+    uint64_t block_key = kEmpty;
+    uint32_t block = 0;  // index into masks_
+  };
+  // The slot holding `block_key`, or the empty slot where it would go.
+  size_t FindSlot(uint64_t block_key) const;
+  void Rehash(size_t num_slots);
+
+  std::vector<Slot> slots_;  // a power of two of them
+  std::vector<BlockMask> masks_;
+  std::vector<CellKey> block_origins_;  // per block: the key of its cell 0
+  int hash_shift_ = 0;  // 64 - log2(slots_.size())
+  size_t size_ = 0;     // cells
+};
+
+// The bins of a scan's range image over the directions from the sensor:
+// azimuth atan2(y, x) in [-180, 180] degrees and elevation asin(z / |d|) in
+// [-90, 90] degrees, each cut into equal steps of at most
+// `angular_resolution_deg` (a whole number of steps per 45 degrees; 0.5
+// gives 720 x 360 bins), bin floor(angle / step) with +180 and +90 degrees
+// in the last bins. A direction on a bin edge, to within 1e-12 rad (beams
+// fired at whole multiples of the step, cell centres on the plane x = y),
+// goes to the bin that starts there whatever the rounding. The bins are
+// found without trigonometric functions: in each 45-degree octant the
+// tangent of the angle, a ratio of coordinates, is compared with the
+// tabulated tangents of the step edges.
+class RangeImageBinning {
+ public:
+  // Throws std::invalid_argument unless 0 < angular_resolution_deg <= 45.
+  explicit RangeImageBinning(double angular_resolution_deg);
+
+  int NumAzimuthBins() const { return 8 * steps_per_octant_; }
+  int NumElevationBins() const { return 4 * steps_per_octant_; }
+  int NumBins() const { return NumAzimuthBins() * NumElevationBins(); }
+  // Bin elevation_bin * NumAzimuthBins() + azimuth_bin of a direction, any
+  // finite vector in the sensor's frame (it need not be a unit one; the
+  // zero vector gets the bin of +x).
+  int BinOf(const Eigen::Vector3d& direction) const;
+
+ private:
+  static constexpr double kEdgeTolerance = 1e-12;  // in t; about as many radians
+  // The number of edges k step, k = 1..steps_per_octant_, with
+  // tan(k step) <= t, for t >= 0.
+  int EdgesUpTo(double t) const;
+  // floor(a / step) and ceil(a / step) for a = atan(t) in [0, 45] degrees,
+  // an angle within the tolerance of an edge taken as on it.
+  int FloorSteps(double t) const;
+  int CeilSteps(double t) const;
+
+  // t in [0, 1] is cut into cells narrower than a step: a cell holds the
+  // count of edges at its start, off by at most one anywhere in the cell,
+  // and the tangents of the edges around it.
+  struct StepCell {
+    double lower_edge = 0;  // tan(step * angular step)
+    double upper_edge = 0;  // tan((step + 1) * angular step); 1 at 45 degrees
+    int step = 0;
+  };
+  int steps_per_octant_ = 0;
+  std::vector<StepCell> step_cells_;
+};
+
 // The grid of one scan, in the scan's frame with the sensor at the origin:
 // a cell is occupied if a point falls in it; free if it lies along a
 // measured beam, i.e. the scan measured a longer range in the cell centre's
-// direction (a spherical range image of the scan, bins of about the angle a
-// cell subtends at max_range, stands in for casting every ray); unknown
-// otherwise (behind surfaces, beyond max_range, directions with no return).
+// direction, past the whole cell (max range in the centre's bin >
+// centre distance + resolution; the range image of RangeImageBinning stands
+// in for casting every ray); unknown otherwise (behind surfaces, beyond
+// max_range, directions with no return).
 struct ScanGridOptions {
   double resolution = 0.1;          // metres, cell side
   double max_range = 30.0;          // metres; farther points are ignored
   double angular_resolution_deg = 0.5;  // range-image bin, degrees
+  // Also requires max_range / resolution below CellKeySet::kMaxCoordinate.
   bool Check(std::string* error) const;
 };
 
-class ScanOccupancyGrid : public OccupancyGrid {
+class ScanOccupancyGrid final : public OccupancyGrid {
  public:
   // Throws std::invalid_argument for bad options.
   ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_in_scan,
                     const ScanGridOptions& options);
   CellState StateAt(const Eigen::Vector3d& point) const override;
-  std::vector<Eigen::Vector3d> OccupiedCenters() const override {
-    return occupied_.OccupiedCenters();
-  }
-  size_t NumOccupied() const { return occupied_.NumCells(CellState::kOccupied); }
+  std::vector<Eigen::Vector3d> OccupiedCenters() const override { return occupied_centers_; }
+  // The same centres without a copy, in CellKeySet::Keys() order: the
+  // consistency check visits neighbouring cells one after the other, so
+  // its look-ups in the other grid mostly hit the cache.
+  const std::vector<Eigen::Vector3d>& occupied_centers() const { return occupied_centers_; }
+  size_t NumOccupied() const { return occupied_.size(); }
 
  private:
-  int BinOf(const Eigen::Vector3d& direction) const;
   ScanGridOptions options_;
-  VoxelGrid occupied_;
-  int num_azimuth_bins_ = 0, num_elevation_bins_ = 0;
-  std::vector<float> max_range_;  // per bin; 0 where nothing returned
+  // Every cell is unknown beyond this distance from the sensor (squared,
+  // m^2): max_range plus two cell sides, past any cell with a point or
+  // with its centre within max_range.
+  double max_known_distance_sq_ = 0;
+  CellKeySet occupied_;
+  std::vector<Eigen::Vector3d> occupied_centers_;
+  RangeImageBinning binning_;
+  std::vector<float> max_range_;  // metres, per bin; 0 where nothing returned
 };
 
 struct ConsistencyRatio {
@@ -97,7 +195,8 @@ struct ConsistencyRatio {
 // Equation (1): over the occupied cells c of `source`,
 //   r_c = sum I(G_t(R c + t) = 1) / sum I(G_t(R c + t) != -1),
 // with (R, t) = target_from_source. Unknown target cells count in neither
-// sum.
+// sum. Scan grids are read in place (no copy of the centres, no virtual
+// calls); any other grid through the OccupancyGrid interface.
 ConsistencyRatio ComputeConsistencyRatio(const OccupancyGrid& source, const OccupancyGrid& target,
                                          const Eigen::Isometry3d& target_from_source);
 

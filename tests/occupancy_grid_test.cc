@@ -1,7 +1,13 @@
 #include "lidar/occupancy_grid.h"
 #include "lidar/octomap_grid.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
+#include <random>
+#include <set>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -191,6 +197,380 @@ TEST(ScanOccupancyGrid, AgreesWithAPlainOctomapBuild) {
     }
   }
   EXPECT_GT(static_cast<double>(same) / total, /*min_agreement=*/0.9) << same << "/" << total;
+}
+
+}  // namespace
+}  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+using Key3 = std::array<int32_t, 3>;
+
+CellKey ToCellKey(const Key3& k) { return CellKey(k[0], k[1], k[2]); }
+
+// The key set against std::set on keys clustered around a few centres
+// (many duplicates, neighbours sharing and straddling blocks, negative
+// coordinates, the ends of the range) and spread over the whole range.
+TEST(CellKeySet, AgreesWithAStdSetOnRandomKeys) {
+  std::mt19937 rng(7);
+  const int32_t lo = CellKeySet::kMinCoordinate, hi = CellKeySet::kMaxCoordinate;
+  const std::vector<Key3> centres = {{0, 0, 0},
+                                     {-3, -17, 5},
+                                     {lo + 4, hi - 4, -9000},
+                                     {hi - 6, lo + 2, hi - 3},
+                                     {-40000, 123, 77}};
+  std::uniform_int_distribution<int> centre_index(0, static_cast<int>(centres.size()) - 1);
+  std::uniform_int_distribution<int32_t> offset(-12, 12), anywhere(lo, hi);
+  auto random_key = [&]() -> Key3 {
+    if (rng() % 4 == 0) return {anywhere(rng), anywhere(rng), anywhere(rng)};
+    Key3 k = centres[static_cast<size_t>(centre_index(rng))];
+    for (int32_t& c : k) c = std::clamp(c + offset(rng), lo, hi);
+    return k;
+  };
+  CellKeySet set;
+  std::set<Key3> reference;
+  for (int i = 0; i < 60000; ++i) {
+    const Key3 k = random_key();
+    ASSERT_EQ(set.Insert(ToCellKey(k)), reference.insert(k).second) << i;
+  }
+  EXPECT_EQ(set.size(), reference.size());
+  EXPECT_LT(reference.size(), 50000u);  // the clusters gave duplicates
+  size_t found = 0;
+  for (int i = 0; i < 60000; ++i) {
+    const Key3 k = random_key();
+    const bool expected = reference.count(k) == 1;
+    ASSERT_EQ(set.Contains(ToCellKey(k)), expected) << k[0] << " " << k[1] << " " << k[2];
+    found += expected ? 1 : 0;
+  }
+  EXPECT_GT(found, 10000u);
+  for (const Key3& k : reference) ASSERT_TRUE(set.Contains(ToCellKey(k)));
+  // Keys(): every key once, the keys of one 8 x 8 x 8 block in one run.
+  const std::vector<CellKey> keys = set.Keys();
+  ASSERT_EQ(keys.size(), reference.size());
+  std::set<Key3> listed, finished_blocks;
+  auto block_of = [](const CellKey& k) {
+    return Key3{k.x() >> 3, k.y() >> 3, k.z() >> 3};  // arithmetic shift: floor(k / 8)
+  };
+  for (size_t i = 0; i < keys.size(); ++i) {
+    listed.insert({keys[i].x(), keys[i].y(), keys[i].z()});
+    if (i > 0 && block_of(keys[i]) != block_of(keys[i - 1])) {
+      ASSERT_TRUE(finished_blocks.insert(block_of(keys[i - 1])).second) << "block split at " << i;
+    }
+  }
+  EXPECT_EQ(listed, reference);
+  EXPECT_EQ(finished_blocks.count(block_of(keys.back())), 0u);
+}
+
+TEST(CellKeySet, KeysOutsideTheRangeThrowOnInsertAndAreNeverContained) {
+  const int32_t lo = CellKeySet::kMinCoordinate, hi = CellKeySet::kMaxCoordinate;
+  EXPECT_EQ(lo, -(1 << 20));
+  EXPECT_EQ(hi, (1 << 20) - 1);
+  CellKeySet set;
+  EXPECT_TRUE(set.Insert(CellKey(lo, lo, lo)));
+  EXPECT_TRUE(set.Insert(CellKey(hi, hi, hi)));
+  EXPECT_FALSE(set.Insert(CellKey(hi, hi, hi)));
+  EXPECT_THROW(set.Insert(CellKey(hi + 1, 0, 0)), std::out_of_range);
+  EXPECT_THROW(set.Insert(CellKey(0, lo - 1, 0)), std::out_of_range);
+  EXPECT_THROW(set.Insert(CellKey(0, 0, std::numeric_limits<int32_t>::max())), std::out_of_range);
+  EXPECT_EQ(set.size(), 2u);
+  EXPECT_TRUE(set.Contains(CellKey(lo, lo, lo)));
+  EXPECT_TRUE(set.Contains(CellKey(hi, hi, hi)));
+  // Keys one range width (2^21) away would share packed bits if the
+  // coordinates were not range-checked.
+  EXPECT_FALSE(set.Contains(CellKey(lo + (1 << 21), lo, lo)));
+  EXPECT_FALSE(set.Contains(CellKey(hi, hi, hi - (1 << 21))));
+  EXPECT_FALSE(set.Contains(CellKey(std::numeric_limits<int32_t>::min(), 0, 0)));
+  EXPECT_TRUE(CellKeySet::InRange(CellKey(lo, 0, hi)));
+  EXPECT_FALSE(CellKeySet::InRange(CellKey(lo, 0, hi + 1)));
+}
+
+// Bins by atan2 and asin, as the range image was first binned: azimuth from
+// -180 degrees and elevation from -90 degrees in steps of 360 / A and 180 / E,
+// floor(angle / step), a direction within 1e-9 rad of an edge put into the
+// bin starting there (atan2(1, 1) need not round to the edge). `margin` is
+// set to the angle (radians) to the nearest edge.
+int TrigBinOf(const Eigen::Vector3d& d, int num_azimuth, int num_elevation, double* margin) {
+  const double azimuth = std::atan2(d.y(), d.x()) + M_PI;
+  const double elevation = std::asin(std::clamp(d.z() / d.norm(), -1.0, 1.0)) + M_PI / 2;
+  const double azimuth_step = 2 * M_PI / num_azimuth, elevation_step = M_PI / num_elevation;
+  const double a = azimuth / azimuth_step, e = elevation / elevation_step;
+  const double azimuth_margin = std::abs(a - std::round(a)) * azimuth_step;
+  const double elevation_margin = std::abs(e - std::round(e)) * elevation_step;
+  *margin = std::min(azimuth_margin, elevation_margin);
+  const int ai = static_cast<int>(azimuth_margin < 1e-9 ? std::round(a) : std::floor(a));
+  const int ei = static_cast<int>(elevation_margin < 1e-9 ? std::round(e) : std::floor(e));
+  return std::min(num_elevation - 1, ei) * num_azimuth + std::min(num_azimuth - 1, ai);
+}
+
+TEST(RangeImageBinning, BinsAreTheTrigonometricOnesAndNoWiderThanTheResolution) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> normal;
+  std::uniform_real_distribution<double> scale(1e-3, 50);
+  for (const double resolution_deg : {0.5, 0.7, 1.0, 3.0, 10.0}) {
+    const RangeImageBinning binning(resolution_deg);
+    const int steps = static_cast<int>(std::ceil(45 / resolution_deg - 1e-9));
+    ASSERT_EQ(binning.NumAzimuthBins(), 8 * steps) << resolution_deg;
+    ASSERT_EQ(binning.NumElevationBins(), 4 * steps);
+    ASSERT_EQ(binning.NumBins(), 32 * steps * steps);
+    // The bin widths, 360 / A and 180 / E degrees, are at most the resolution.
+    EXPECT_LE(360.0 / binning.NumAzimuthBins(), resolution_deg + 1e-12);
+    EXPECT_LE(180.0 / binning.NumElevationBins(), resolution_deg + 1e-12);
+    int compared = 0;
+    for (int i = 0; i < 200000; ++i) {
+      const Eigen::Vector3d d =
+          scale(rng) * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+      double margin = 0;
+      const int expected =
+          TrigBinOf(d, binning.NumAzimuthBins(), binning.NumElevationBins(), &margin);
+      if (margin < 1e-9) continue;  // on an edge: either bin is right
+      ++compared;
+      ASSERT_EQ(binning.BinOf(d), expected) << resolution_deg << ": " << d.transpose();
+    }
+    EXPECT_GT(compared, 199000);
+  }
+  // 0.5 degrees: the same 720 x 360 bins as before.
+  const RangeImageBinning binning(0.5);
+  EXPECT_EQ(binning.NumAzimuthBins(), 720);
+  EXPECT_EQ(binning.NumElevationBins(), 360);
+  EXPECT_THROW(RangeImageBinning(0.0), std::invalid_argument);
+  EXPECT_THROW(RangeImageBinning(-1.0), std::invalid_argument);
+  EXPECT_THROW(RangeImageBinning(46.0), std::invalid_argument);
+  EXPECT_THROW(RangeImageBinning(std::nan("")), std::invalid_argument);
+}
+
+// Directions on the octant boundaries (cell centres on the planes x = +-y
+// are common) go where floor(angle / step) puts them: into the bin that
+// starts there. +180 degrees azimuth and +90 degrees elevation fall in the
+// last bins.
+TEST(RangeImageBinning, OctantBoundariesGoToTheBinStartingThere) {
+  const RangeImageBinning binning(0.5);  // 90 steps per octant
+  const int n = 90, a = 720;
+  auto bin = [&](double x, double y, double z) { return binning.BinOf(Eigen::Vector3d(x, y, z)); };
+  const int horizon = 2 * n * a;  // elevation bin 180 (from 0 degrees)
+  EXPECT_EQ(bin(2, 0, 0), horizon + 4 * n);      // 0 degrees
+  EXPECT_EQ(bin(1.5, 1.5, 0), horizon + 5 * n);  // 45
+  EXPECT_EQ(bin(0, 3, 0), horizon + 6 * n);      // 90
+  EXPECT_EQ(bin(-1, 1, 0), horizon + 7 * n);     // 135
+  EXPECT_EQ(bin(-1, 0, 0), horizon + 8 * n - 1);  // 180
+  EXPECT_EQ(bin(-0.25, -0.25, 0), horizon + n);  // -135
+  EXPECT_EQ(bin(0, -1, 0), horizon + 2 * n);     // -90
+  EXPECT_EQ(bin(1, -1, 0), horizon + 3 * n);     // -45
+  EXPECT_EQ(bin(1, 0, 1), 3 * n * a + 4 * n);    // elevation 45
+  EXPECT_EQ(bin(1, 0, -1), n * a + 4 * n);       // elevation -45
+  EXPECT_EQ(bin(0, 0, 1) / a, 4 * n - 1);        // +90: last elevation bin
+  EXPECT_EQ(bin(0, 0, -1) / a, 0);               // -90
+  // Just off the boundaries, on either side.
+  EXPECT_EQ(bin(1, 1 - 1e-9, 0), horizon + 5 * n - 1);
+  EXPECT_EQ(bin(1, 1 + 1e-9, 0), horizon + 5 * n);
+  EXPECT_EQ(bin(1, -1 + 1e-9, 0), horizon + 3 * n);
+  EXPECT_EQ(bin(1, -1 - 1e-9, 0), horizon + 3 * n - 1);
+}
+
+// Beams fired at whole multiples of the step, as the generator's LiDAR
+// fires them, lie on bin edges up to rounding: each goes to the bin that
+// starts there (atan2 and asin would round some of them into the bin below).
+TEST(RangeImageBinning, DirectionsOnBinEdgesGoToTheBinStartingThere) {
+  for (const double resolution_deg : {0.5, 0.9}) {
+    const RangeImageBinning binning(resolution_deg);
+    const int num_azimuth = binning.NumAzimuthBins(), num_elevation = binning.NumElevationBins();
+    const double step = M_PI / num_elevation;  // radians, both ways
+    for (int i = 0; i < num_azimuth; ++i) {
+      for (int j = 1; j < num_elevation; ++j) {
+        const double azimuth = -M_PI + i * step, elevation = -M_PI / 2 + j * step;
+        const Eigen::Vector3d d(std::cos(elevation) * std::cos(azimuth),
+                                std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+        ASSERT_EQ(binning.BinOf(3.7 * d), j * num_azimuth + i)
+            << resolution_deg << ": azimuth step " << i << ", elevation step " << j;
+      }
+    }
+  }
+}
+
+// The scan grid as the header defines it, written plainly: occupied cells in
+// a std::set, the range image binned by atan2 and asin.
+class ReferenceScanGrid {
+ public:
+  ReferenceScanGrid(const std::vector<Eigen::Vector3d>& points, const ScanGridOptions& options)
+      : options_(options),
+        num_azimuth_(8 * static_cast<int>(std::ceil(45 / options.angular_resolution_deg - 1e-9))),
+        num_elevation_(num_azimuth_ / 2),
+        max_range_(static_cast<size_t>(num_azimuth_) * num_elevation_, 0.f) {
+    for (const Eigen::Vector3d& p : points) {
+      const double range = p.norm();
+      if (!std::isfinite(range) || range > options.max_range || range < 1e-6) continue;
+      occupied_.insert(KeyOf(p));
+      double margin = 0;
+      const int bin_index = TrigBinOf(p, num_azimuth_, num_elevation_, &margin);
+      float& bin = max_range_[static_cast<size_t>(bin_index)];
+      bin = std::max(bin, static_cast<float>(range));
+    }
+  }
+  Key3 KeyOf(const Eigen::Vector3d& p) const {
+    return {static_cast<int32_t>(std::floor(p.x() / options_.resolution)),
+            static_cast<int32_t>(std::floor(p.y() / options_.resolution)),
+            static_cast<int32_t>(std::floor(p.z() / options_.resolution))};
+  }
+  CellState StateAt(const Eigen::Vector3d& p) const {
+    const Key3 key = KeyOf(p);
+    if (occupied_.count(key)) return CellState::kOccupied;
+    const Eigen::Vector3d center =
+        (Eigen::Vector3d(key[0], key[1], key[2]) + Eigen::Vector3d::Constant(0.5)) *
+        options_.resolution;
+    const double distance = center.norm();
+    if (distance > options_.max_range) return CellState::kUnknown;
+    double margin = 0;
+    const float measured =
+        max_range_[static_cast<size_t>(TrigBinOf(center, num_azimuth_, num_elevation_, &margin))];
+    return measured > distance + options_.resolution ? CellState::kFree : CellState::kUnknown;
+  }
+  const std::set<Key3>& occupied() const { return occupied_; }
+
+ private:
+  ScanGridOptions options_;
+  int num_azimuth_, num_elevation_;
+  std::vector<float> max_range_;
+  std::set<Key3> occupied_;
+};
+
+// A scan from `sensor` of a room (walls x = -6, 9; y = -4, 5; floor z = -1.5,
+// ceiling z = 3), in random directions, some without a return; in the
+// sensor's frame (axes aligned with the room's).
+std::vector<Eigen::Vector3d> RoomScan(const Eigen::Vector3d& sensor, int num_rays, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> normal;
+  std::uniform_real_distribution<double> uniform(0, 1);
+  const Eigen::Vector3d low(-6, -4, -1.5), high(9, 5, 3);
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < num_rays; ++i) {
+    const Eigen::Vector3d d = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    if (uniform(rng) < 0.1) continue;  // no return
+    double t = std::numeric_limits<double>::infinity();
+    for (int axis = 0; axis < 3; ++axis) {
+      if (d[axis] > 0) t = std::min(t, (high[axis] - sensor[axis]) / d[axis]);
+      if (d[axis] < 0) t = std::min(t, (low[axis] - sensor[axis]) / d[axis]);
+    }
+    points.push_back(t * d + 0.01 * normal(rng) * d);
+  }
+  return points;
+}
+
+TEST(ScanOccupancyGrid, StatesAreThoseOfAPlainReferenceGrid) {
+  ScanGridOptions options;
+  options.max_range = 8;  // the far walls are out of range
+  options.angular_resolution_deg = 1.5;  // 240 x 120 bins, most with returns
+  const std::vector<Eigen::Vector3d> scan = RoomScan(Eigen::Vector3d(0.3, -0.2, 0.1), 60000, 3);
+  const ScanOccupancyGrid grid(scan, options);
+  const ReferenceScanGrid reference(scan, options);
+  EXPECT_EQ(grid.NumOccupied(), reference.occupied().size());
+  // The centres: one per occupied cell, both accessors alike.
+  const std::vector<Eigen::Vector3d>& centers = grid.occupied_centers();
+  ASSERT_EQ(centers.size(), reference.occupied().size());
+  EXPECT_EQ(grid.OccupiedCenters(), centers);
+  std::set<Key3> center_keys;
+  for (const Eigen::Vector3d& c : centers) center_keys.insert(reference.KeyOf(c));
+  EXPECT_EQ(center_keys, reference.occupied());
+  // States at random points through the room and beyond (cell centres on
+  // the planes x = +-y included), at the scan points and halfway to them.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> x(-8, 11), y(-6, 7), z(-3, 4.5);
+  std::vector<Eigen::Vector3d> queries;
+  for (int i = 0; i < 40000; ++i) queries.emplace_back(x(rng), y(rng), z(rng));
+  for (size_t i = 0; i < scan.size(); i += 10) {
+    queries.push_back(scan[i]);
+    queries.push_back(0.5 * scan[i]);
+  }
+  int counts[3] = {0, 0, 0};  // unknown, free, occupied
+  for (const Eigen::Vector3d& q : queries) {
+    const CellState expected = reference.StateAt(q);
+    ASSERT_EQ(grid.StateAt(q), expected) << q.transpose();
+    ++counts[static_cast<int>(expected) + 1];
+  }
+  EXPECT_GT(counts[0], 10000);
+  EXPECT_GT(counts[1], 10000);
+  EXPECT_GT(counts[2], 5000);
+}
+
+// Equation (1) on two room scans, true and wrong motion: the counts of the
+// fast path (scan grids read in place) equal a plain loop over the reference
+// grids, and a VoxelGrid copy of the source goes the generic way to the same
+// counts.
+TEST(ConsistencyRatio, ScanGridsGiveTheCountsOfThePlainDefinition) {
+  ScanGridOptions options;
+  options.max_range = 8;
+  options.angular_resolution_deg = 1.5;
+  const Eigen::Vector3d sensor_a(0.3, -0.2, 0.1), sensor_b(1.45, 0.6, 0.05);
+  const std::vector<Eigen::Vector3d> scan_a = RoomScan(sensor_a, 40000, 8);
+  const std::vector<Eigen::Vector3d> scan_b = RoomScan(sensor_b, 40000, 9);
+  const ScanOccupancyGrid a(scan_a, options), b(scan_b, options);
+  const ReferenceScanGrid reference_b(scan_b, options);
+  VoxelGrid voxel_a(options.resolution);
+  for (const Eigen::Vector3d& c : a.occupied_centers()) {
+    voxel_a.Set(voxel_a.KeyOf(c), CellState::kOccupied);
+  }
+  const Eigen::Isometry3d b_from_a = Pose(0, sensor_a - sensor_b);
+  const Eigen::Isometry3d wrong = Pose(0.2, sensor_a - sensor_b + Eigen::Vector3d(0.4, 0, 0));
+  for (const Eigen::Isometry3d& motion : {b_from_a, wrong}) {
+    ConsistencyRatio expected;
+    for (const Eigen::Vector3d& c : a.occupied_centers()) {
+      const CellState state = reference_b.StateAt(motion * c);
+      expected.known += state != CellState::kUnknown ? 1 : 0;
+      expected.confirmed += state == CellState::kOccupied ? 1 : 0;
+    }
+    const ConsistencyRatio fast = ComputeConsistencyRatio(a, b, motion);
+    EXPECT_EQ(fast.confirmed, expected.confirmed);
+    EXPECT_EQ(fast.known, expected.known);
+    EXPECT_DOUBLE_EQ(fast.ratio, static_cast<double>(expected.confirmed) / expected.known);
+    const ConsistencyRatio generic = ComputeConsistencyRatio(voxel_a, b, motion);
+    EXPECT_EQ(generic.confirmed, expected.confirmed);
+    EXPECT_EQ(generic.known, expected.known);
+  }
+  // Sparse random scans keep r_c low even for the true motion (few cells
+  // are hit twice), but the wrong one stays clearly below it.
+  EXPECT_GT(ComputeConsistencyRatio(a, b, b_from_a).ratio,
+            ComputeConsistencyRatio(a, b, wrong).ratio + 0.1);
+}
+
+TEST(ScanOccupancyGrid, FarAndNonFinitePointsAreUnknownAndHugeGridsAreRefused) {
+  const ScanOccupancyGrid grid(WallScan(Eigen::Vector3d::Zero()), ScanGridOptions());
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const Eigen::Vector3d& p :
+       {Eigen::Vector3d(1e12, 0, 0), Eigen::Vector3d(-3e9, 4e9, 1e300), Eigen::Vector3d(inf, 0, 0),
+        Eigen::Vector3d(0, std::nan(""), 0), Eigen::Vector3d(30.25, 0, 0)}) {
+    EXPECT_EQ(grid.StateAt(p), CellState::kUnknown) << p.transpose();
+  }
+  // The scan's non-finite and out-of-range points are left out.
+  const ScanOccupancyGrid few({Eigen::Vector3d(inf, 0, 0), Eigen::Vector3d(std::nan(""), 1, 1),
+                               Eigen::Vector3d(40, 0, 0), Eigen::Vector3d(2.05, 0.05, 0.05)},
+                              ScanGridOptions());
+  EXPECT_EQ(few.NumOccupied(), 1u);
+  EXPECT_EQ(few.StateAt(Eigen::Vector3d(2.01, 0.01, 0.01)), CellState::kOccupied);
+  // A grid whose keys would leave the key set's range is refused up front.
+  ScanGridOptions huge;
+  huge.resolution = 1e-5;  // 30 m = 3 million cells
+  std::string error;
+  EXPECT_FALSE(huge.Check(&error));
+  EXPECT_NE(error.find("1048575"), std::string::npos) << error;
+  EXPECT_THROW(ScanOccupancyGrid({}, huge), std::invalid_argument);
+  huge.resolution = 30.0 / 1048000;  // just inside
+  EXPECT_TRUE(huge.Check(&error)) << error;
+  const ScanOccupancyGrid fine({Eigen::Vector3d(-29.9, 0.5, -0.2)}, huge);
+  EXPECT_EQ(fine.StateAt(Eigen::Vector3d(-29.9, 0.5, -0.2)), CellState::kOccupied);
+}
+
+TEST(VoxelGrid, PointsBeyondTheKeyRangeAreUnknownAndHaveNoKey) {
+  VoxelGrid grid(0.1);
+  const int32_t max = std::numeric_limits<int32_t>::max();
+  const int32_t min = std::numeric_limits<int32_t>::min();
+  grid.Set(CellKey(max, min, 0), CellState::kOccupied);
+  EXPECT_EQ(grid.StateOf(CellKey(max, min, 0)), CellState::kOccupied);
+  EXPECT_THROW(grid.KeyOf(Eigen::Vector3d(1e10, 0, 0)), std::out_of_range);
+  EXPECT_THROW(grid.KeyOf(Eigen::Vector3d(0, std::nan(""), 0)), std::out_of_range);
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(1e10, 0, 0)), CellState::kUnknown);
+  EXPECT_EQ(grid.StateAt(Eigen::Vector3d(0, 0, -1e300)), CellState::kUnknown);
+  // Far but within int32 cells: keys as usual.
+  EXPECT_EQ(grid.KeyOf(Eigen::Vector3d(-1e8 - 0.05, 2e8 + 0.05, 0)),
+            CellKey(-1000000001, 2000000000, 0));
 }
 
 }  // namespace
