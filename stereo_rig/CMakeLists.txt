@@ -4,6 +4,8 @@
 add_library(stereo_rig
   rig_config.cc
   cycle_check.cc
+  global_poses.cc
+  triangulation.cc
   relative_motion.cc
   relative_motions.cc
   station_tracks.cc

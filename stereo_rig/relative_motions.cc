@@ -2,12 +2,15 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <map>
 #include <mutex>
+#include <set>
+#include <sstream>
 #include <ostream>
 #include <stdexcept>
 
@@ -200,6 +203,70 @@ void WriteRelativeMotionsCsv(const std::string& path, const StationSet& stations
     if (!out) throw std::runtime_error(path + ": cannot write the relative-motion table");
   }
   std::filesystem::rename(temp, path);
+}
+
+std::vector<RelativeMotionRecord> ReadRelativeMotionsCsv(const std::string& path) {
+  static const char* const kHeader =
+      "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz";
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open the relative-motion table");
+  std::string line;
+  std::getline(in, line);
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  if (line != kHeader) {
+    throw std::runtime_error(path + ": not a relative-motion table: header '" + line +
+                             "', expected '" + kHeader + "'");
+  }
+  std::vector<RelativeMotionRecord> records;
+  std::set<std::pair<std::string, std::string>> seen;
+  for (int line_number = 2; std::getline(in, line); ++line_number) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) continue;
+    const std::string where = path + ":" + std::to_string(line_number) + ": ";
+    std::vector<std::string> fields;
+    std::stringstream ss(line);
+    for (std::string field; std::getline(ss, field, ',');) fields.push_back(field);
+    if (fields.size() != 12) {
+      throw std::runtime_error(where + std::to_string(fields.size()) + " fields, expected 12");
+    }
+    auto number = [&](size_t k) {
+      size_t used = 0;
+      double value = 0;
+      try {
+        value = std::stod(fields[k], &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != fields[k].size() || fields[k].empty() || !std::isfinite(value)) {
+        throw std::runtime_error(where + "field " + std::to_string(k + 1) + " '" + fields[k] +
+                                 "' is not a finite number");
+      }
+      return value;
+    };
+    RelativeMotionRecord r;
+    r.station_i = fields[0];
+    r.station_j = fields[1];
+    r.view_type = fields[2];
+    if (r.station_i.empty() || r.station_j.empty()) throw std::runtime_error(where + "empty station name");
+    if (r.station_i == r.station_j) {
+      throw std::runtime_error(where + "station " + r.station_i + " is paired with itself");
+    }
+    if (!seen.insert(std::minmax(r.station_i, r.station_j)).second) {
+      throw std::runtime_error(where + "pair " + r.station_i + "-" + r.station_j +
+                               " is listed twice");
+    }
+    r.num_correspondences = static_cast<int>(number(3));
+    r.num_inliers = static_cast<int>(number(4));
+    Eigen::Quaterniond q(number(5), number(6), number(7), number(8));
+    if (std::abs(q.norm() - 1) > 0.01) {
+      throw std::runtime_error(where + "quaternion of norm " + std::to_string(q.norm()) +
+                               " is not a rotation");
+    }
+    q.normalize();
+    r.left_j_from_left_i = Rigid3d(q, Eigen::Vector3d(number(9), number(10), number(11)));
+    records.push_back(std::move(r));
+  }
+  return records;
 }
 
 }  // namespace colmap_lidar

@@ -67,4 +67,21 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
 void WriteRelativeMotionsCsv(const std::string& path, const StationSet& stations,
                              const std::vector<StationPairMotion>& motions);
 
+// One row of that CSV, as read back.
+struct RelativeMotionRecord {
+  std::string station_i;  // station names
+  std::string station_j;
+  std::string view_type;  // ViewTypeName()
+  int num_correspondences = 0;
+  int num_inliers = 0;
+  Rigid3d left_j_from_left_i;
+};
+
+// Reads a relative-motion table written by WriteRelativeMotionsCsv. Throws
+// std::runtime_error naming the file (and the line) for a missing file, a
+// different header, a row without 12 fields, a malformed or non-finite
+// number, a quaternion far from unit length (|q| outside [0.99, 1.01]; it is
+// normalised otherwise), a station paired with itself or a pair listed twice.
+std::vector<RelativeMotionRecord> ReadRelativeMotionsCsv(const std::string& path);
+
 }  // namespace colmap_lidar
