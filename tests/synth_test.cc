@@ -2,6 +2,7 @@
 #include <fstream>
 #include <random>
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "colmap_ext/sparse_model.h"
@@ -258,6 +259,49 @@ TEST(Synth, RepeatedSignsLookTheSameEverywhere) {
       EXPECT_LT((color - first).norm(), 1e-6f);
     }
   }
+}
+
+// With a height spread the signs' centres differ in height within
+// 1.8 +- spread / 2 (repeated windows on different floors); without it they
+// are all at 1.8 m, and nothing else in the world changes.
+TEST(Synth, SignHeightsSpreadAsAsked) {
+  for (const uint32_t seed : {1u, 9u}) {
+    WorldOptions options;
+    options.num_stations = 40;
+    options.seed = seed;
+    const World flat = BuildWorld(options);
+    options.sign_height_spread = 0.8;
+    const World spread = BuildWorld(options);
+    std::vector<double> flat_heights, spread_heights;
+    for (const World* world : {&flat, &spread}) {
+      for (const Primitive& p : world->scene.primitives()) {
+        for (const Decal& d : p.decals) {
+          (world == &flat ? flat_heights : spread_heights).push_back(d.v0 + 0.5 * d.height);
+        }
+      }
+    }
+    ASSERT_EQ(flat_heights.size(), 8u);
+    ASSERT_EQ(spread_heights.size(), 8u);
+    double lo = 10, hi = -10;
+    for (size_t k = 0; k < 8; ++k) {
+      EXPECT_NEAR(flat_heights[k], 1.8, 1e-12);
+      EXPECT_LE(std::abs(spread_heights[k] - 1.8), 0.4 + 1e-12);
+      lo = std::min(lo, spread_heights[k]);
+      hi = std::max(hi, spread_heights[k]);
+    }
+    EXPECT_GT(hi - lo, 0.3) << "seed " << seed;  // 8 draws over 0.8 m
+    ASSERT_EQ(flat.stations.size(), spread.stations.size());
+    for (size_t k = 0; k < flat.stations.size(); ++k) {
+      EXPECT_EQ(flat.stations[k].rig_from_world.ToParams(),
+                spread.stations[k].rig_from_world.ToParams());
+    }
+    EXPECT_EQ(flat.sign_stations, spread.sign_stations);
+  }
+  WorldOptions bad;
+  bad.sign_height_spread = 1.5;
+  std::string error;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_THAT(error, ::testing::HasSubstr("sign_height_spread"));
 }
 
 TEST(Synth, BadOptionsAreRejectedWithReasons) {

@@ -32,6 +32,10 @@ int main(int argc, char** argv) {
   app.add_option("--sign_instances", w.sign_instances,
                  "places each sign design appears (at most num_stations/4 signs in all)")
       ->capture_default_str();
+  app.add_option("--sign_height_spread", w.sign_height_spread,
+                 "metres over which the signs' heights spread (repeated windows on different "
+                 "floors); 0 = all at 1.8 m")
+      ->capture_default_str();
   app.add_option("--width", w.width, "image width, pixels")->capture_default_str();
   app.add_option("--height", w.height, "image height, pixels")->capture_default_str();
   app.add_option("--fov_deg", w.horizontal_fov_deg, "horizontal field of view, degrees")

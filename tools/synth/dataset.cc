@@ -330,6 +330,7 @@ SynthSummary WriteSynthDataset(const SynthOptions& options, const std::string& o
         {"seed", options.world.seed},
         {"station_spacing_m", world.spacing},
         {"standoff_m", options.world.standoff},
+        {"sign_height_spread_m", options.world.sign_height_spread},
         {"baseline_m", options.world.baseline},
         {"image_size", {options.world.width, options.world.height}},
         {"horizontal_fov_deg", options.world.horizontal_fov_deg},

@@ -148,6 +148,9 @@ bool WorldOptions::Check(std::string* error) const {
   if (!(standoff >= 1.0 && standoff <= 50.0)) return fail("standoff must be in [1, 50] m");
   if (!(station_spacing >= 0)) return fail("station_spacing must not be negative");
   if (!(pose_jitter >= 0 && pose_jitter <= 5)) return fail("pose_jitter must be in [0, 5]");
+  if (!(sign_height_spread >= 0 && sign_height_spread <= 1)) {
+    return fail("sign_height_spread must be in [0, 1] m");
+  }
   if (num_sign_designs < 0 || sign_instances < 0) {
     return fail("num_sign_designs and sign_instances must not be negative");
   }
@@ -287,7 +290,10 @@ World BuildWorld(const WorldOptions& options) {
     decal.width = 1.2;
     decal.height = 0.8;
     decal.u0 = hit.uv.x() - 0.5 * decal.width + 0.3 * (2 * unit(rng) - 1);
-    decal.v0 = 1.8 - 0.5 * decal.height;
+    // Its own hash, so that the rest of the world does not depend on the spread.
+    const double height_offset =
+        options.sign_height_spread * (HashUnit(Hash(options.seed, 0x5167, s)) - 0.5);
+    decal.v0 = 1.8 + height_offset - 0.5 * decal.height;
     decal.design = static_cast<uint32_t>(s % options.num_sign_designs);
     scene.AddDecal(hit.primitive, decal);
     world.sign_stations.push_back(k);

@@ -32,6 +32,10 @@ struct WorldOptions {
   double pose_jitter = 1.0;           // scale of the random pose perturbation, 0 = none
   int num_sign_designs = 2;           // distinct repeated signs
   int sign_instances = 4;             // places each design appears (at most N/4 in all)
+  // Metres over which the signs' heights spread (centres in 1.8 +- spread/2,
+  // at most 1 m): identical signs at different heights, as repeated windows
+  // on different floors. 0 = every sign at 1.8 m.
+  double sign_height_spread = 0;
   // Cameras: PINHOLE, or OPENCV with small distortion.
   int width = 1024;                   // pixels
   int height = 768;                   // pixels
