@@ -59,7 +59,8 @@ colmap_lidar_add_test(tools_cli_test
   LIBS colmap_ext match_report nlohmann_json::nlohmann_json)
 
 colmap_lidar_add_test(relative_motion_test
-  SOURCES relative_motion_test.cc
+  SOURCES relative_motion_test.cc relative_motions_csv_test.cc global_poses_test.cc
+          triangulation_test.cc
   LIBS stereo_rig)
 
 colmap_lidar_add_test(stations_test
@@ -69,3 +70,7 @@ colmap_lidar_add_test(stations_test
 colmap_lidar_add_test(cycle_check_test
   SOURCES cycle_check_test.cc
   LIBS stereo_rig)
+
+colmap_lidar_add_test(lidar_validation_test
+  SOURCES pair_validation_test.cc
+  LIBS lidar_validation synth)

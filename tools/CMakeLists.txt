@@ -12,7 +12,7 @@ target_link_libraries(demo_images PUBLIC colmap_ext PRIVATE stb_image_write)
 
 add_library(mapper_commands STATIC mapper_commands.cc colmap_runner.cc)
 target_include_directories(mapper_commands PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(mapper_commands PUBLIC colmap_ext stereo_rig nlohmann_json::nlohmann_json)
+target_link_libraries(mapper_commands PUBLIC colmap_ext stereo_rig lidar_validation nlohmann_json::nlohmann_json)
 
 add_executable(colmap_lidar_mapper colmap_lidar_mapper_main.cc)
 target_link_libraries(colmap_lidar_mapper PRIVATE mapper_commands CLI11::CLI11)
@@ -60,3 +60,16 @@ install(TARGETS colmap_lidar_eval colmap_lidar_match_report RUNTIME DESTINATION 
 
 add_executable(colmap_lidar_eval_motions colmap_lidar_eval_motions_main.cc)
 target_link_libraries(colmap_lidar_eval_motions PRIVATE colmap_ext CLI11::CLI11)
+
+# The paper's Table I: validation methods against ground-truth labels.
+add_library(validation_report STATIC validation_report.cc)
+target_include_directories(validation_report PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(validation_report
+  PUBLIC lidar_validation nlohmann_json::nlohmann_json PRIVATE colmap_ext stereo_rig)
+add_executable(colmap_lidar_eval_validation colmap_lidar_eval_validation_main.cc)
+target_link_libraries(colmap_lidar_eval_validation PRIVATE validation_report CLI11::CLI11)
+install(TARGETS colmap_lidar_eval_validation RUNTIME DESTINATION bin)
+
+# Timing of the scan occupancy grid and the consistency check (scripts/bench_grid.sh).
+add_executable(colmap_lidar_bench_grid colmap_lidar_bench_grid_main.cc)
+target_link_libraries(colmap_lidar_bench_grid PRIVATE lidar CLI11::CLI11)

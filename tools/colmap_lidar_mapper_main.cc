@@ -16,6 +16,10 @@ int main(int argc, char** argv) {
   colmap_lidar::ColmapMatchingOptions matching;
   std::string rig_config_path, output_path;
   colmap_lidar::RelativeMotionsOptions motions;
+  colmap_lidar::FilterPairsPaths filter_paths;
+  colmap_lidar::PairValidationOptions validation;
+  bool no_grid_check = false;
+  std::string cycle_mode = "transform";
 
   CLI::App* info = app.add_subcommand(
       "database_info",
@@ -68,6 +72,47 @@ int main(int argc, char** argv) {
   relative->add_flag("--four_view_only", motions.four_view_only,
                      "use 4-view correspondences only (no 3-view relaxation)");
 
+  CLI::App* filter = app.add_subcommand(
+      "filter_pairs",
+      "Validate the relative motions with the LiDAR scans (occupancy-grid consistency r_c "
+      "both ways, and optionally triplet cycle checks with a success rate per pair); mark "
+      "every image pair of a rejected station pair DEGENERATE in the database (originals "
+      "kept) and write the validation CSV");
+  filter->add_option("--database_path", filter_paths.database_path, "COLMAP database")
+      ->required();
+  filter->add_option("--rig_config", filter_paths.rig_config_path,
+                     "rig.json with the \"lidar\" extrinsic")->required();
+  filter->add_option("--lidar_path", filter_paths.lidar_path,
+                     "folder of the scans, <station>.pcd|.ply|.bin");
+  filter->add_option("--motions_path", filter_paths.motions_path,
+                     "relative_motions CSV")->required();
+  filter->add_option("--output_path", filter_paths.output_path, "validation CSV to write")
+      ->required();
+  filter->add_option("--min_consistency_ratio", validation.min_consistency_ratio,
+                     "r_c threshold, both directions must exceed it")->capture_default_str();
+  filter->add_option("--grid_resolution", validation.grid.resolution, "grid cell side, m")
+      ->capture_default_str();
+  filter->add_option("--max_range", validation.grid.max_range,
+                     "scan points farther than this are ignored, m")->capture_default_str();
+  filter->add_option("--angular_resolution_deg", validation.grid.angular_resolution_deg,
+                     "bin of the range image that gives free space, degrees")
+      ->capture_default_str();
+  filter->add_flag("--no_grid_check", no_grid_check, "skip the grid check (cycle check only)");
+  filter->add_flag("--cycle_check", validation.cycle_check,
+                   "also run the triplet cycle check on the pairs the grid check keeps");
+  filter->add_option("--cycle_mode", cycle_mode,
+                     "transform (rotation and translation, the paper's) or rotation "
+                     "(OpenMVG's)")
+      ->check(CLI::IsMember({"transform", "rotation"}))->capture_default_str();
+  filter->add_option("--max_rotation_deg", validation.cycle.max_rotation_deg,
+                     "a triplet passes below this rotation")->capture_default_str();
+  filter->add_option("--max_translation_m", validation.cycle.max_translation_m,
+                     "and this translation")->capture_default_str();
+  filter->add_option("--min_success_rate", validation.cycle.min_success_rate,
+                     "r_s threshold, passed / involved triplets")->capture_default_str();
+  filter->add_option("--num_threads", validation.num_threads, "threads, 0 = all cores")
+      ->capture_default_str();
+
   CLI::App* apply_rig = app.add_subcommand(
       "apply_rig",
       "Write the rig's intrinsics (rig.json) into the database cameras of its images where "
@@ -108,6 +153,17 @@ int main(int argc, char** argv) {
   if (relative->parsed()) {
     return colmap_lidar::RunRelativeMotions(database_path, rig_config_path, output_path,
                                             motions, std::cout, std::cerr);
+  }
+  if (filter->parsed()) {
+    validation.grid_check = !no_grid_check;
+    validation.cycle.mode = cycle_mode == "rotation"
+                                ? colmap_lidar::CycleCheckOptions::Mode::kRotation
+                                : colmap_lidar::CycleCheckOptions::Mode::kTransform;
+    if (validation.grid_check && filter_paths.lidar_path.empty()) {
+      std::cerr << "error: --lidar_path is required for the grid check (or --no_grid_check)\n";
+      return 2;
+    }
+    return colmap_lidar::RunFilterPairs(filter_paths, validation, std::cout, std::cerr);
   }
   if (apply_rig->parsed()) {
     return colmap_lidar::RunApplyRig(database_path, rig_config_path, std::cout, std::cerr);

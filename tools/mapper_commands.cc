@@ -6,6 +6,23 @@
 
 namespace colmap_lidar {
 
+namespace {
+
+// The stations of the database's images, warnings to `err`.
+StationSet ReadStations(const Database& db, const RigConfig& rig, const std::string& rig_path,
+                        const std::string& lidar_path, std::ostream& err) {
+  StationSet stations = GroupImagesIntoStations(db.ReadAllImages(), rig, lidar_path);
+  for (const std::string& warning : stations.warnings) err << "warning: " << warning << "\n";
+  if (!stations.unmatched_images.empty()) {
+    err << "warning: " << stations.unmatched_images.size() << " images match no camera of "
+        << rig_path << " (e.g. " << stations.unmatched_images.front()
+        << "); they are not used\n";
+  }
+  return stations;
+}
+
+}  // namespace
+
 nlohmann::ordered_json DatabaseSummaryToJson(const DatabaseSummary& s) {
   nlohmann::ordered_json by_config = nlohmann::ordered_json::object();
   for (const auto& [name, count] : s.verified_pairs_by_config) {
@@ -102,13 +119,7 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
     }
     const RigConfig rig = ReadRigConfig(rig_config_path);
     const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
-    const StationSet stations = GroupImagesIntoStations(db.ReadAllImages(), rig, "");
-    for (const std::string& warning : stations.warnings) err << "warning: " << warning << "\n";
-    if (!stations.unmatched_images.empty()) {
-      err << "warning: " << stations.unmatched_images.size()
-          << " images match no camera of " << rig_config_path << " (e.g. "
-          << stations.unmatched_images.front() << "); they are not used\n";
-    }
+    const StationSet stations = ReadStations(db, rig, rig_config_path, "", err);
     const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
     const RelativeMotionsResult result = SolveRelativeMotions(db, stations, stereo, options, &err);
     WriteRelativeMotionsCsv(output_path, stations, result.solved);
@@ -122,6 +133,107 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
       first = false;
     }
     out << "); " << result.failed.size() << " failed; table: " << output_path << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+int RunFilterPairs(const FilterPairsPaths& paths, const PairValidationOptions& options,
+                   std::ostream& out, std::ostream& err) {
+  try {
+    std::string error;
+    if (!options.Check(&error)) {
+      err << "error: " << error << "\n";
+      return 2;
+    }
+    if (!options.grid_check && !options.cycle_check) {
+      err << "error: both the grid check and the cycle check are off; nothing to do\n";
+      return 2;
+    }
+    const RigConfig rig = ReadRigConfig(paths.rig_config_path);
+    if (options.grid_check && !rig.lidar_from_rig) {
+      err << "error: " << paths.rig_config_path
+          << ": the rig has no \"lidar\" object (lidar_from_rig); the grid check needs it\n";
+      return 1;
+    }
+    Database db = Database::Open(paths.database_path, Database::Mode::kReadWrite);
+    const size_t already_saved = db.NumBackedUpTwoViewGeometries();
+    if (already_saved > 0) {
+      err << "warning: " << paths.database_path << ": " << already_saved
+          << " two_view_geometries rows were changed by colmap-lidar before; this run adds its "
+             "rejections to them (restore_two_view_geometries starts again from COLMAP's "
+             "rows)\n";
+    }
+    const StationSet stations = ReadStations(db, rig, paths.rig_config_path,
+                                             options.grid_check ? paths.lidar_path : "", err);
+    std::map<std::string, int> station_index;
+    for (size_t s = 0; s < stations.stations.size(); ++s) {
+      station_index[stations.stations[s].name] = static_cast<int>(s);
+    }
+    std::vector<MotionEdge> motions;
+    for (const RelativeMotionRecord& r : ReadRelativeMotionsCsv(paths.motions_path)) {
+      for (const std::string& name : {r.station_i, r.station_j}) {
+        if (station_index.count(name) == 0) {
+          err << "error: " << paths.motions_path << ": station " << name
+              << " is not a station of " << paths.database_path
+              << " (no image named by the prefixes of " << paths.rig_config_path
+              << "); was the table made from another database?\n";
+          return 1;
+        }
+      }
+      motions.push_back({station_index[r.station_i], station_index[r.station_j],
+                         r.left_j_from_left_i});
+    }
+    StationGrids grids;
+    grids.grids.resize(stations.stations.size());
+    if (options.grid_check) {
+      std::vector<std::string> scan_paths;
+      for (const Station& station : stations.stations) scan_paths.push_back(station.lidar_path);
+      grids = BuildStationGrids(scan_paths, options.grid, options.num_threads, &err);
+      for (const std::string& warning : grids.warnings) err << "warning: " << warning << "\n";
+    }
+    const std::vector<PairValidation> validations = ValidateStationPairs(
+        motions, grids, rig.lidar_from_rig.value_or(Rigid3d()), options, &err);
+    WritePairValidationCsv(paths.output_path, stations, validations);
+    size_t grid_checked = 0, grid_rejected = 0, cycle_checked = 0, cycle_rejected = 0,
+           no_triplet = 0, valid = 0;
+    for (const PairValidation& v : validations) {
+      grid_checked += v.grid_checked ? 1 : 0;
+      grid_rejected += v.grid_valid ? 0 : 1;
+      cycle_checked += v.cycle_checked ? 1 : 0;
+      cycle_rejected += v.cycle_valid ? 0 : 1;
+      no_triplet += v.cycle_checked && v.cycle.num_checks == 0 ? 1 : 0;
+      valid += v.valid ? 1 : 0;
+    }
+    const RejectionSummary marked = MarkRejectedPairsDegenerate(&db, stations, validations);
+    out << "station pairs: " << validations.size() << " in " << paths.motions_path << "\n";
+    if (options.grid_check) {
+      out << "grid check (r_c > " << options.min_consistency_ratio << " both ways, "
+          << options.grid.resolution << " m cells, " << grids.NumUsable() << " of "
+          << stations.stations.size() << " scans usable): " << grid_checked << " checked, "
+          << grid_rejected << " rejected, " << validations.size() - grid_checked
+          << " not checked (a scan missing or unusable)\n";
+    }
+    if (options.cycle_check) {
+      out << "cycle check ("
+          << (options.cycle.mode == CycleCheckOptions::Mode::kTransform ? "rotation < " +
+                  std::to_string(options.cycle.max_rotation_deg) + " deg, translation < " +
+                  std::to_string(options.cycle.max_translation_m) + " m"
+              : "rotation < " + std::to_string(options.cycle.max_rotation_deg) + " deg")
+          << ", r_s >= " << options.cycle.min_success_rate << "): " << cycle_checked
+          << " checked, " << cycle_rejected << " rejected, " << no_triplet
+          << " in no triplet (kept)\n";
+    }
+    out << "valid: " << valid << ", rejected: " << validations.size() - valid << "\n";
+    out << paths.database_path << ": " << marked.image_pairs_marked
+        << " image pairs of the rejected station pairs marked DEGENERATE";
+    if (marked.image_pairs_already_marked > 0) {
+      out << " (" << marked.image_pairs_already_marked << " were already)";
+    }
+    out << "; originals kept, restore_two_view_geometries undoes it\n";
+    out << "table: " << paths.output_path << "\n";
     return 0;
   } catch (const std::exception& e) {
     err << "error: " << e.what() << "\n";

@@ -10,6 +10,7 @@
 
 #include "colmap_ext/database.h"
 #include "colmap_ext/sparse_model.h"
+#include "lidar/pair_validation.h"
 #include "stereo_rig/relative_motions.h"
 #include "tools/colmap_runner.h"
 
@@ -40,6 +41,23 @@ int RunExtractAndMatch(const std::string& dataset_path, const std::string& datab
 int RunRelativeMotions(const std::string& database_path, const std::string& rig_config_path,
                        const std::string& output_path, const RelativeMotionsOptions& options,
                        std::ostream& out, std::ostream& err);
+
+// filter_pairs --database_path DB --rig_config rig.json --lidar_path SCANS
+// --motions_path motions.csv --output_path validation.csv: the LiDAR grid
+// check (and with options.cycle_check the triplet cycle check) of every
+// motion of the table (lidar/pair_validation.h); writes the validation CSV,
+// marks the image pairs of every rejected station pair DEGENERATE in DB
+// (originals kept) and prints a summary. Stations whose scan cannot be used
+// are left out of the grid check with a warning.
+struct FilterPairsPaths {
+  std::string database_path;
+  std::string rig_config_path;
+  std::string lidar_path;
+  std::string motions_path;
+  std::string output_path;
+};
+int RunFilterPairs(const FilterPairsPaths& paths, const PairValidationOptions& options,
+                   std::ostream& out, std::ostream& err);
 
 // apply_rig --database_path DB --rig_config rig.json: writes the rig's
 // intrinsics into the database cameras of its images where they differ, as

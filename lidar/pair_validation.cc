@@ -1,0 +1,221 @@
+#include "lidar/pair_validation.h"
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <ostream>
+#include <stdexcept>
+
+#include "colmap_ext/parallel.h"
+#include "lidar/scan_io.h"
+
+namespace colmap_lidar {
+
+bool PairValidationOptions::Check(std::string* error) const {
+  if (!(min_consistency_ratio >= 0 && min_consistency_ratio < 1)) {
+    if (error) *error = "min_consistency_ratio must be in [0, 1)";
+    return false;
+  }
+  if (grid_check && !grid.Check(error)) return false;
+  if (cycle_check && !cycle.Check(error)) return false;
+  return true;
+}
+
+size_t StationGrids::NumUsable() const {
+  size_t n = 0;
+  for (const auto& grid : grids) n += grid ? 1 : 0;
+  return n;
+}
+
+StationGrids BuildStationGrids(const std::vector<std::string>& scan_paths,
+                               const ScanGridOptions& options, int num_threads,
+                               std::ostream* log) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  StationGrids result;
+  result.grids.resize(scan_paths.size());
+  std::vector<std::string> problems(scan_paths.size());
+  std::atomic<size_t> done{0};
+  std::mutex log_mutex;
+  ParallelFor(scan_paths.size(), num_threads, [&](size_t i) {
+    if (scan_paths[i].empty()) return;
+    try {
+      ScanReadStats stats;
+      const PointCloud cloud = ReadScan(scan_paths[i], &stats);
+      auto grid = std::make_unique<ScanOccupancyGrid>(cloud.points, options);
+      if (grid->NumOccupied() == 0) {
+        problems[i] = scan_paths[i] + ": no point within " + std::to_string(options.max_range) +
+                      " m of the sensor";
+      } else {
+        result.grids[i] = std::move(grid);
+      }
+    } catch (const std::exception& e) {
+      problems[i] = e.what();
+    }
+    const size_t n = ++done;
+    if (log && (n % 50 == 0 || n == scan_paths.size())) {
+      std::lock_guard<std::mutex> lock(log_mutex);
+      *log << "occupancy grids: " << n << " of " << scan_paths.size() << " scans\n";
+    }
+  });
+  for (const std::string& problem : problems) {
+    if (!problem.empty()) {
+      result.warnings.push_back("unusable scan, its station takes no part in the LiDAR checks: " +
+                                problem);
+    }
+  }
+  return result;
+}
+
+namespace {
+
+Eigen::Isometry3d ToIsometry(const Rigid3d& b_from_a) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = b_from_a.rotation.toRotationMatrix();
+  T.translation() = b_from_a.translation;
+  return T;
+}
+
+}  // namespace
+
+void CheckGridConsistency(const ScanOccupancyGrid& grid_i, const ScanOccupancyGrid& grid_j,
+                          const Rigid3d& left_j_from_left_i, const Rigid3d& lidar_from_rig,
+                          double min_consistency_ratio, PairValidation* result) {
+  const Rigid3d lidar_j_from_lidar_i =
+      lidar_from_rig * left_j_from_left_i * lidar_from_rig.Inverse();
+  const Eigen::Isometry3d j_from_i = ToIsometry(lidar_j_from_lidar_i);
+  result->rc_ij = ComputeConsistencyRatio(grid_i, grid_j, j_from_i);
+  result->rc_ji = ComputeConsistencyRatio(grid_j, grid_i, j_from_i.inverse());
+  result->grid_checked = true;
+  result->grid_valid = result->rc_ij.ratio > min_consistency_ratio &&
+                       result->rc_ji.ratio > min_consistency_ratio;
+}
+
+std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& motions,
+                                                 const StationGrids& grids,
+                                                 const Rigid3d& lidar_from_rig,
+                                                 const PairValidationOptions& options,
+                                                 std::ostream* log) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  std::vector<PairValidation> results(motions.size());
+  for (size_t m = 0; m < motions.size(); ++m) {
+    const MotionEdge& edge = motions[m];
+    for (int s : {edge.station_i, edge.station_j}) {
+      if (s < 0 || static_cast<size_t>(s) >= grids.grids.size()) {
+        throw std::invalid_argument("motion " + std::to_string(m) + " refers to station index " +
+                                    std::to_string(s) + " of " +
+                                    std::to_string(grids.grids.size()));
+      }
+    }
+    results[m].station_i = edge.station_i;
+    results[m].station_j = edge.station_j;
+  }
+  if (options.grid_check) {
+    std::atomic<size_t> done{0};
+    std::mutex log_mutex;
+    ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
+      const auto& grid_i = grids.grids[static_cast<size_t>(motions[m].station_i)];
+      const auto& grid_j = grids.grids[static_cast<size_t>(motions[m].station_j)];
+      if (grid_i && grid_j) {
+        CheckGridConsistency(*grid_i, *grid_j, motions[m].j_from_i, lidar_from_rig,
+                             options.min_consistency_ratio, &results[m]);
+      }
+      const size_t n = ++done;
+      if (log && (n % 500 == 0 || n == motions.size())) {
+        std::lock_guard<std::mutex> lock(log_mutex);
+        *log << "grid check: " << n << " of " << motions.size() << " station pairs\n";
+      }
+    });
+  }
+  if (options.cycle_check) {
+    std::vector<MotionEdge> kept;
+    std::vector<size_t> kept_index;
+    for (size_t m = 0; m < motions.size(); ++m) {
+      if (results[m].grid_valid) {
+        kept.push_back(motions[m]);
+        kept_index.push_back(m);
+      }
+    }
+    const std::vector<EdgeCycleResult> cycles = CheckTripletCycles(kept, options.cycle);
+    for (size_t k = 0; k < kept.size(); ++k) {
+      PairValidation& r = results[kept_index[k]];
+      r.cycle_checked = true;
+      r.cycle = cycles[k];
+      r.cycle_valid = cycles[k].valid;
+    }
+  }
+  for (PairValidation& r : results) r.valid = r.grid_valid && r.cycle_valid;
+  return results;
+}
+
+RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSet& stations,
+                                             const std::vector<PairValidation>& validations) {
+  std::map<uint64_t, const TwoViewGeometryRow*> rows_by_pair;
+  const std::vector<TwoViewGeometryRow> rows = database->ReadAllTwoViewGeometries();
+  for (const TwoViewGeometryRow& row : rows) rows_by_pair[row.pair_id] = &row;
+  RejectionSummary summary;
+  std::vector<Database::TwoViewGeometryUpdate> updates;
+  for (const PairValidation& v : validations) {
+    if (v.valid) continue;
+    ++summary.station_pairs_rejected;
+    const Station& a = stations.stations.at(static_cast<size_t>(v.station_i));
+    const Station& b = stations.stations.at(static_cast<size_t>(v.station_j));
+    for (StationCamera ca : {kLeftCamera, kRightCamera}) {
+      for (StationCamera cb : {kLeftCamera, kRightCamera}) {
+        const auto id_a = a.image_id(ca);
+        const auto id_b = b.image_id(cb);
+        if (!id_a || !id_b) continue;
+        const uint64_t pair_id = ImagePairToPairId(*id_a, *id_b);
+        const auto it = rows_by_pair.find(pair_id);
+        if (it == rows_by_pair.end()) continue;
+        const TwoViewGeometry& geometry = it->second->geometry;
+        if (geometry.config == static_cast<int>(TwoViewGeometryConfig::kDegenerate) &&
+            geometry.inlier_matches.empty()) {
+          ++summary.image_pairs_already_marked;
+          continue;
+        }
+        Database::TwoViewGeometryUpdate update;
+        update.pair_id = pair_id;
+        update.config = static_cast<int>(TwoViewGeometryConfig::kDegenerate);
+        updates.push_back(std::move(update));
+      }
+    }
+  }
+  database->UpdateTwoViewGeometries(updates);
+  summary.image_pairs_marked = updates.size();
+  return summary;
+}
+
+void WritePairValidationCsv(const std::string& path, const StationSet& stations,
+                            const std::vector<PairValidation>& validations) {
+  const std::string temp = path + ".tmp";
+  {
+    std::ofstream out(temp);
+    if (!out) throw std::runtime_error(path + ": cannot write the validation table");
+    out << "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid\n";
+    auto number = [](bool computed, double value) {
+      if (!computed) return std::string("nan");
+      char text[32];
+      std::snprintf(text, sizeof(text), "%.6f", value);
+      return std::string(text);
+    };
+    for (const PairValidation& v : validations) {
+      out << stations.stations.at(static_cast<size_t>(v.station_i)).name << ","
+          << stations.stations.at(static_cast<size_t>(v.station_j)).name << ","
+          << number(v.grid_checked, v.rc_ij.ratio) << "," << number(v.grid_checked, v.rc_ji.ratio)
+          << "," << (v.grid_valid ? 1 : 0) << ","
+          << number(v.cycle_checked, v.cycle.success_rate) << "," << (v.cycle_valid ? 1 : 0)
+          << "," << (v.valid ? 1 : 0) << "\n";
+    }
+    out.close();
+    if (!out) throw std::runtime_error(path + ": cannot write the validation table");
+  }
+  std::filesystem::rename(temp, path);
+}
+
+}  // namespace colmap_lidar

@@ -1,0 +1,113 @@
+// Validation of the relative motions between stations (paper, "Relative
+// Motion Validation"): the occupancy-grid consistency check (GC) with the
+// stations' LiDAR scans, then the triplet cycle check with a success rate
+// per edge (stereo_rig/cycle_check.h), and the rejections written into
+// COLMAP's two_view_geometries.
+//
+// Frames. A motion is left_j_from_left_i (the rig frame is the left camera's);
+// each scan's grid is built in its own LiDAR frame with the sensor at the
+// origin. With L = lidar_from_rig (rig.json) the grid check maps the occupied
+// cells of scan i into scan j with
+//   lidar_j_from_lidar_i = L * left_j_from_left_i * L^-1
+// and those of scan j into scan i with its inverse. A pair passes the grid
+// check when both consistency ratios exceed min_consistency_ratio.
+//
+// This library joins the LiDAR core (`lidar`, no COLMAP formats) with the
+// stations and the database (`stereo_rig`, `colmap_ext`).
+#pragma once
+
+#include <iosfwd>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "colmap_ext/database.h"
+#include "colmap_ext/rigid3.h"
+#include "lidar/occupancy_grid.h"
+#include "stereo_rig/cycle_check.h"
+#include "stereo_rig/stations.h"
+
+namespace colmap_lidar {
+
+struct PairValidationOptions {
+  bool grid_check = true;
+  ScanGridOptions grid;
+  // r_c threshold: a pair passes if r_c(i -> j) and r_c(j -> i) both exceed it.
+  double min_consistency_ratio = 0.6;
+  bool cycle_check = false;
+  // Run on the pairs that passed the grid check (all pairs without it).
+  CycleCheckOptions cycle;
+  int num_threads = 0;  // 0 = all cores
+  bool Check(std::string* error) const;
+};
+
+// The occupancy grids of the stations' scans, by station index; null where a
+// station has no scan or its scan cannot be used (then `warnings` says why,
+// naming the file).
+struct StationGrids {
+  std::vector<std::unique_ptr<ScanOccupancyGrid>> grids;
+  std::vector<std::string> warnings;
+  size_t NumUsable() const;
+};
+
+// Reads every scan (lidar/scan_io.h) and builds its grid, in parallel.
+// Unreadable, truncated, malformed, empty or all-NaN scans leave their
+// station without a grid and with a warning; nothing throws for them.
+// Progress goes to `log` when it is not null.
+StationGrids BuildStationGrids(const std::vector<std::string>& scan_paths,
+                               const ScanGridOptions& options, int num_threads,
+                               std::ostream* log);
+
+// The outcome for one motion. A check that was not run (or could not be run:
+// a scan is missing) rejects nothing: its `*_valid` is true.
+struct PairValidation {
+  int station_i = -1;
+  int station_j = -1;
+  bool grid_checked = false;  // both scans usable and grid_check on
+  ConsistencyRatio rc_ij;     // cells of scan i in the grid of scan j
+  ConsistencyRatio rc_ji;
+  bool grid_valid = true;
+  bool cycle_checked = false;  // cycle_check on and the pair took part
+  EdgeCycleResult cycle;       // success rate r_s over the triplets
+  bool cycle_valid = true;
+  bool valid = true;  // grid_valid && cycle_valid
+};
+
+// The grid check of one motion, both ways (equation (1)).
+void CheckGridConsistency(const ScanOccupancyGrid& grid_i, const ScanOccupancyGrid& grid_j,
+                          const Rigid3d& left_j_from_left_i, const Rigid3d& lidar_from_rig,
+                          double min_consistency_ratio, PairValidation* result);
+
+// Validates `motions` (station indices into `grids.grids`), results in the
+// same order. Throws std::invalid_argument for bad options or station indices
+// outside the grids.
+std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& motions,
+                                                 const StationGrids& grids,
+                                                 const Rigid3d& lidar_from_rig,
+                                                 const PairValidationOptions& options,
+                                                 std::ostream* log);
+
+struct RejectionSummary {
+  size_t station_pairs_rejected = 0;
+  size_t image_pairs_marked = 0;      // rows set to DEGENERATE without inliers
+  size_t image_pairs_already_marked = 0;  // rejected rows that were so already
+};
+
+// Marks every two_view_geometries row between an image of station i and an
+// image of station j of each invalid pair as DEGENERATE with no inlier
+// matches (COLMAP 3.8's mapper builds its correspondence graph from the inlier
+// matches, so such a pair adds nothing), saving the original rows first
+// (Database::UpdateTwoViewGeometries; restore_two_view_geometries undoes it).
+// All in one transaction.
+RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSet& stations,
+                                             const std::vector<PairValidation>& validations);
+
+// The CSV contract, header exactly
+//   station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid
+// one row per validation in order, station names, the ratios and r_s with 6
+// decimals ("nan" where not computed), flags 0/1. Written through a temporary
+// file renamed into place.
+void WritePairValidationCsv(const std::string& path, const StationSet& stations,
+                            const std::vector<PairValidation>& validations);
+
+}  // namespace colmap_lidar

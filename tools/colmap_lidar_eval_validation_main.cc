@@ -1,0 +1,42 @@
+// colmap_lidar_eval_validation: the paper's Table I on a dataset with ground
+// truth: confusion matrix, recall and precision of RC, TC, GC, SR(0.9),
+// SR(0.6), GC+SR(0.9) and GC+SR(0.6); see tools/validation_report.h.
+#include <iostream>
+
+#include "tools/cli.h"
+#include "tools/validation_report.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"colmap_lidar_eval_validation: how well the validation methods (rotation / "
+               "transform cycle checks, LiDAR grid check, success rate) find the wrong "
+               "relative motions, against ground truth (the paper's Table I)"};
+  colmap_lidar::ValidationReportOptions options;
+  app.add_option("--motions_path", options.motions_path, "relative_motions CSV")->required();
+  app.add_option("--rig_config", options.rig_config_path,
+                 "rig.json with the \"lidar\" extrinsic the grid check uses")->required();
+  app.add_option("--lidar_path", options.lidar_path, "folder of <station>.pcd|.ply|.bin")
+      ->required();
+  app.add_option("--ground_truth_path", options.ground_truth_path,
+                 "DATASET/ground_truth (true poses, images.txt)")->required();
+  app.add_option("--output_path", options.output_path, "JSON report with a row per motion");
+  app.add_option("--outlier_rotation_deg", options.labels.max_rotation_deg,
+                 "a motion is an outlier beyond this rotation error")->capture_default_str();
+  app.add_option("--outlier_translation_m", options.labels.max_translation_m,
+                 "or this translation error")->capture_default_str();
+  app.add_option("--min_consistency_ratio", options.validation.min_consistency_ratio,
+                 "GC: r_c threshold")->capture_default_str();
+  app.add_option("--grid_resolution", options.validation.grid.resolution, "GC: cell side, m")
+      ->capture_default_str();
+  app.add_option("--max_range", options.validation.grid.max_range, "GC: scan range, m")
+      ->capture_default_str();
+  app.add_option("--max_rotation_deg", options.validation.cycle.max_rotation_deg,
+                 "cycle checks: a triplet passes below this rotation")->capture_default_str();
+  app.add_option("--max_translation_m", options.validation.cycle.max_translation_m,
+                 "and this translation")->capture_default_str();
+  app.add_option("--num_threads", options.validation.num_threads, "threads, 0 = all cores")
+      ->capture_default_str();
+  if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {
+    return *exit_code;
+  }
+  return colmap_lidar::RunValidationReport(options, std::cout, std::cerr);
+}
