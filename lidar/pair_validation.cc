@@ -7,6 +7,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <set>
 #include <ostream>
 #include <stdexcept>
 
@@ -154,39 +155,46 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
 }
 
 RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSet& stations,
-                                             const std::vector<PairValidation>& validations) {
-  std::map<uint64_t, const TwoViewGeometryRow*> rows_by_pair;
-  const std::vector<TwoViewGeometryRow> rows = database->ReadAllTwoViewGeometries();
-  for (const TwoViewGeometryRow& row : rows) rows_by_pair[row.pair_id] = &row;
-  RejectionSummary summary;
-  std::vector<Database::TwoViewGeometryUpdate> updates;
+                                             const std::vector<PairValidation>& validations,
+                                             bool reject_unvalidated) {
+  // Verdict per station pair (min, max): true = keep.
+  std::map<std::pair<int, int>, bool> keep;
   for (const PairValidation& v : validations) {
-    if (v.valid) continue;
-    ++summary.station_pairs_rejected;
-    const Station& a = stations.stations.at(static_cast<size_t>(v.station_i));
-    const Station& b = stations.stations.at(static_cast<size_t>(v.station_j));
-    for (StationCamera ca : {kLeftCamera, kRightCamera}) {
-      for (StationCamera cb : {kLeftCamera, kRightCamera}) {
-        const auto id_a = a.image_id(ca);
-        const auto id_b = b.image_id(cb);
-        if (!id_a || !id_b) continue;
-        const uint64_t pair_id = ImagePairToPairId(*id_a, *id_b);
-        const auto it = rows_by_pair.find(pair_id);
-        if (it == rows_by_pair.end()) continue;
-        const TwoViewGeometry& geometry = it->second->geometry;
-        if (geometry.config == static_cast<int>(TwoViewGeometryConfig::kDegenerate) &&
-            geometry.inlier_matches.empty()) {
-          ++summary.image_pairs_already_marked;
-          continue;
-        }
-        Database::TwoViewGeometryUpdate update;
-        update.pair_id = pair_id;
-        update.config = static_cast<int>(TwoViewGeometryConfig::kDegenerate);
-        updates.push_back(std::move(update));
-      }
+    keep[std::minmax(v.station_i, v.station_j)] = v.valid;
+  }
+  RejectionSummary summary;
+  std::set<std::pair<int, int>> rejected, unvalidated;
+  std::vector<Database::TwoViewGeometryUpdate> updates;
+  for (const TwoViewGeometryRow& row : database->ReadAllTwoViewGeometries()) {
+    const auto a = stations.station_of_image.find(row.image_id1);
+    const auto b = stations.station_of_image.find(row.image_id2);
+    if (a == stations.station_of_image.end() || b == stations.station_of_image.end()) continue;
+    const int sa = a->second.station_index, sb = b->second.station_index;
+    if (sa == sb) continue;
+    const auto pair = std::minmax(sa, sb);
+    const auto verdict = keep.find(pair);
+    if (verdict == keep.end()) {
+      if (!reject_unvalidated) continue;
+      unvalidated.insert(pair);
+    } else if (verdict->second) {
+      continue;
+    } else {
+      rejected.insert(pair);
     }
+    const TwoViewGeometry& geometry = row.geometry;
+    if (geometry.config == static_cast<int>(TwoViewGeometryConfig::kDegenerate) &&
+        geometry.inlier_matches.empty()) {
+      ++summary.image_pairs_already_marked;
+      continue;
+    }
+    Database::TwoViewGeometryUpdate update;
+    update.pair_id = row.pair_id;
+    update.config = static_cast<int>(TwoViewGeometryConfig::kDegenerate);
+    updates.push_back(std::move(update));
   }
   database->UpdateTwoViewGeometries(updates);
+  for (const PairValidation& v : validations) summary.station_pairs_rejected += v.valid ? 0 : 1;
+  summary.station_pairs_unvalidated = unvalidated.size();
   summary.image_pairs_marked = updates.size();
   return summary;
 }

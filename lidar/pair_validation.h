@@ -89,8 +89,9 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
 
 struct RejectionSummary {
   size_t station_pairs_rejected = 0;
-  size_t image_pairs_marked = 0;      // rows set to DEGENERATE without inliers
-  size_t image_pairs_already_marked = 0;  // rejected rows that were so already
+  size_t station_pairs_unvalidated = 0;   // marked because they had no motion (option)
+  size_t image_pairs_marked = 0;          // rows set to DEGENERATE without inliers
+  size_t image_pairs_already_marked = 0;  // rows to mark that were so already
 };
 
 // Marks every two_view_geometries row between an image of station i and an
@@ -98,9 +99,13 @@ struct RejectionSummary {
 // matches (COLMAP 3.8's mapper builds its correspondence graph from the inlier
 // matches, so such a pair adds nothing), saving the original rows first
 // (Database::UpdateTwoViewGeometries; restore_two_view_geometries undoes it).
-// All in one transaction.
+// With `reject_unvalidated`, rows between two different stations that no
+// validation covers (their motion failed or was never tried) are marked too:
+// only validated station pairs reach COLMAP then. Rows within one station and
+// rows of images outside the stations are never changed. One transaction.
 RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSet& stations,
-                                             const std::vector<PairValidation>& validations);
+                                             const std::vector<PairValidation>& validations,
+                                             bool reject_unvalidated = false);
 
 // The CSV contract, header exactly
 //   station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid

@@ -310,6 +310,42 @@ TEST(MarkRejectedPairsDegenerate, MarksTheFourImagePairsAndKeepsTheOriginals) {
   }
 }
 
+// With reject_unvalidated the station pair without a motion (0-2) goes too;
+// the three left-right pairs within a station stay.
+TEST(MarkRejectedPairsDegenerate, UnvalidatedStationPairsAreMarkedOnRequest) {
+  TempDir dir;
+  const StationDatabase s = MakeStationDatabase(dir);
+  std::vector<PairValidation> validations(2);
+  validations[0].station_i = 0;
+  validations[0].station_j = 1;
+  validations[0].valid = false;
+  validations[1].station_i = 2;  // either order
+  validations[1].station_j = 1;
+  Database db = Database::Open(s.path, Database::Mode::kReadWrite);
+  const RejectionSummary summary =
+      MarkRejectedPairsDegenerate(&db, s.stations, validations, /*reject_unvalidated=*/true);
+  EXPECT_EQ(summary.station_pairs_rejected, 1u);
+  EXPECT_EQ(summary.station_pairs_unvalidated, 1u);
+  EXPECT_EQ(summary.image_pairs_marked, 8u);
+  int kept_within = 0, kept_between = 0;
+  for (const TwoViewGeometryRow& row : db.ReadAllTwoViewGeometries()) {
+    const int a = s.stations.station_of_image.at(row.image_id1).station_index;
+    const int b = s.stations.station_of_image.at(row.image_id2).station_index;
+    const bool kept = row.geometry.config == 2;
+    if (a == b) {
+      EXPECT_TRUE(kept);
+      ++kept_within;
+    } else if (std::min(a, b) == 1 && std::max(a, b) == 2) {
+      EXPECT_TRUE(kept);
+      ++kept_between;
+    } else {
+      EXPECT_FALSE(kept) << a << "-" << b;
+    }
+  }
+  EXPECT_EQ(kept_within, 3);
+  EXPECT_EQ(kept_between, 4);
+}
+
 TEST(WritePairValidationCsv, HeaderIsTheContractAndChecksNotRunAreNan) {
   TempDir dir;
   const StationDatabase s = MakeStationDatabase(dir);

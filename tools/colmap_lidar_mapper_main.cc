@@ -17,7 +17,8 @@ int main(int argc, char** argv) {
   std::string rig_config_path, output_path;
   colmap_lidar::RelativeMotionsOptions motions;
   colmap_lidar::FilterPairsPaths filter_paths;
-  colmap_lidar::PairValidationOptions validation;
+  colmap_lidar::FilterPairsOptions filter_options;
+  colmap_lidar::PairValidationOptions& validation = filter_options.validation;
   bool no_grid_check = false;
   std::string cycle_mode = "transform";
 
@@ -112,6 +113,10 @@ int main(int argc, char** argv) {
                      "r_s threshold, passed / involved triplets")->capture_default_str();
   filter->add_option("--num_threads", validation.num_threads, "threads, 0 = all cores")
       ->capture_default_str();
+  filter->add_flag("--reject_unvalidated", filter_options.reject_unvalidated,
+                   "also mark the image pairs of station pairs that have verified matches but "
+                   "no motion in the table (their motion failed or was not tried), so that "
+                   "only validated station pairs reach colmap mapper");
 
   CLI::App* apply_rig = app.add_subcommand(
       "apply_rig",
@@ -163,7 +168,7 @@ int main(int argc, char** argv) {
       std::cerr << "error: --lidar_path is required for the grid check (or --no_grid_check)\n";
       return 2;
     }
-    return colmap_lidar::RunFilterPairs(filter_paths, validation, std::cout, std::cerr);
+    return colmap_lidar::RunFilterPairs(filter_paths, filter_options, std::cout, std::cerr);
   }
   if (apply_rig->parsed()) {
     return colmap_lidar::RunApplyRig(database_path, rig_config_path, std::cout, std::cerr);

@@ -140,8 +140,9 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
   }
 }
 
-int RunFilterPairs(const FilterPairsPaths& paths, const PairValidationOptions& options,
+int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filter_options,
                    std::ostream& out, std::ostream& err) {
+  const PairValidationOptions& options = filter_options.validation;
   try {
     std::string error;
     if (!options.Check(&error)) {
@@ -207,7 +208,8 @@ int RunFilterPairs(const FilterPairsPaths& paths, const PairValidationOptions& o
       no_triplet += v.cycle_checked && v.cycle.num_checks == 0 ? 1 : 0;
       valid += v.valid ? 1 : 0;
     }
-    const RejectionSummary marked = MarkRejectedPairsDegenerate(&db, stations, validations);
+    const RejectionSummary marked = MarkRejectedPairsDegenerate(
+        &db, stations, validations, filter_options.reject_unvalidated);
     out << "station pairs: " << validations.size() << " in " << paths.motions_path << "\n";
     if (options.grid_check) {
       out << "grid check (r_c > " << options.min_consistency_ratio << " both ways, "
@@ -227,6 +229,10 @@ int RunFilterPairs(const FilterPairsPaths& paths, const PairValidationOptions& o
           << " in no triplet (kept)\n";
     }
     out << "valid: " << valid << ", rejected: " << validations.size() - valid << "\n";
+    if (filter_options.reject_unvalidated) {
+      out << "station pairs with verified matches but no motion in the table (rejected too): "
+          << marked.station_pairs_unvalidated << "\n";
+    }
     out << paths.database_path << ": " << marked.image_pairs_marked
         << " image pairs of the rejected station pairs marked DEGENERATE";
     if (marked.image_pairs_already_marked > 0) {

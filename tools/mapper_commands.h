@@ -48,7 +48,8 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
 // motion of the table (lidar/pair_validation.h); writes the validation CSV,
 // marks the image pairs of every rejected station pair DEGENERATE in DB
 // (originals kept) and prints a summary. Stations whose scan cannot be used
-// are left out of the grid check with a warning.
+// are left out of the grid check with a warning. With reject_unvalidated the
+// image pairs of station pairs the table has no motion for are marked too.
 struct FilterPairsPaths {
   std::string database_path;
   std::string rig_config_path;
@@ -56,7 +57,12 @@ struct FilterPairsPaths {
   std::string motions_path;
   std::string output_path;
 };
-int RunFilterPairs(const FilterPairsPaths& paths, const PairValidationOptions& options,
+struct FilterPairsOptions {
+  PairValidationOptions validation;
+  // Also mark the image pairs of station pairs without a motion in the table.
+  bool reject_unvalidated = false;
+};
+int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filter_options,
                    std::ostream& out, std::ostream& err);
 
 // apply_rig --database_path DB --rig_config rig.json: writes the rig's
