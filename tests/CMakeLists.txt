@@ -74,3 +74,7 @@ colmap_lidar_add_test(cycle_check_test
 colmap_lidar_add_test(lidar_validation_test
   SOURCES pair_validation_test.cc
   LIBS lidar_validation synth)
+
+colmap_lidar_add_test(lidar_mapper_test
+  SOURCES lidar_mapper_test.cc
+  LIBS lidar_mapper evaluation synth nlohmann_json::nlohmann_json)

@@ -1,6 +1,6 @@
 # Command-line programs, each a thin layer over library functions.
 
-add_library(stb_image_write STATIC stb_image_write_impl.cc)
+add_library(stb_image_write STATIC stb_image_write_impl.cc stb_image_impl.cc)
 target_include_directories(stb_image_write PUBLIC ${STB_INCLUDE_DIR})
 target_compile_options(stb_image_write PRIVATE -w)
 
@@ -14,8 +14,15 @@ add_library(mapper_commands STATIC mapper_commands.cc colmap_runner.cc)
 target_include_directories(mapper_commands PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(mapper_commands PUBLIC colmap_ext stereo_rig lidar_validation nlohmann_json::nlohmann_json)
 
+# The pipeline of colmap_lidar_mapper without subcommand (the paper's Fig. 2).
+add_library(lidar_mapper STATIC lidar_mapper.cc)
+target_include_directories(lidar_mapper PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(lidar_mapper
+  PUBLIC colmap_ext stereo_rig lidar_validation
+  PRIVATE nlohmann_json::nlohmann_json stb_image_write)
+
 add_executable(colmap_lidar_mapper colmap_lidar_mapper_main.cc)
-target_link_libraries(colmap_lidar_mapper PRIVATE mapper_commands CLI11::CLI11)
+target_link_libraries(colmap_lidar_mapper PRIVATE mapper_commands lidar_mapper CLI11::CLI11)
 
 install(TARGETS colmap_lidar_mapper RUNTIME DESTINATION bin)
 

@@ -4,13 +4,67 @@
 #include <string>
 
 #include "tools/cli.h"
+#include "tools/lidar_mapper.h"
 #include "tools/mapper_commands.h"
 
 int main(int argc, char** argv) {
   CLI::App app{
       "colmap_lidar_mapper: LiDAR-enhanced Structure-from-Motion on COLMAP "
       "databases (stereo stations + LiDAR scans -> metric COLMAP model)"};
-  app.require_subcommand(1);
+  // Without subcommand: the whole pipeline (tools/lidar_mapper.h).
+  app.require_subcommand(0, 1);
+  colmap_lidar::LidarMapperPaths mapper_paths;
+  colmap_lidar::LidarMapperOptions mapper;
+  std::string output_type = "BIN";
+  bool no_cycle_check = false;
+  app.add_option("--database_path", mapper_paths.database_path,
+                 "COLMAP database after feature extraction and matching");
+  app.add_option("--image_path", mapper_paths.image_path,
+                 "image folder (for the points' colours)");
+  app.add_option("--lidar_path", mapper_paths.lidar_path,
+                 "folder of the scans, <station>.pcd|.ply|.bin");
+  app.add_option("--rig_config", mapper_paths.rig_config_path,
+                 "rig.json: stereo rig and the \"lidar\" extrinsic");
+  app.add_option("--output_path", mapper_paths.output_path,
+                 "folder for the models OUT/0, OUT/1, ... and report.json");
+  app.add_option("--num_threads", mapper.num_threads, "threads, 0 = all cores")
+      ->capture_default_str();
+  app.add_option("--RelativeMotion.min_num_matches", mapper.motions.min_num_matches,
+                 "verified matches between two stations to solve their motion")
+      ->capture_default_str();
+  app.add_option("--RelativeMotion.max_reprojection_error_px",
+                 mapper.motions.motion.max_reprojection_error_px, "inlier threshold, pixels")
+      ->capture_default_str();
+  app.add_option("--RelativeMotion.min_num_inliers", mapper.motions.motion.min_num_inliers,
+                 "fewest inliers for a motion")->capture_default_str();
+  app.add_option("--Validation.min_consistency_ratio", mapper.validation.min_consistency_ratio,
+                 "grid check: r_c both ways must exceed it")->capture_default_str();
+  app.add_option("--Validation.grid_resolution", mapper.validation.grid.resolution,
+                 "grid cell side, m")->capture_default_str();
+  app.add_option("--Validation.max_range", mapper.validation.grid.max_range,
+                 "scan range used by the grid, m")->capture_default_str();
+  app.add_flag("--Validation.no_cycle_check", no_cycle_check, "skip the triplet cycle check");
+  app.add_option("--Validation.max_rotation_deg", mapper.validation.cycle.max_rotation_deg,
+                 "triplet rotation threshold, degrees")->capture_default_str();
+  app.add_option("--Validation.max_translation_m", mapper.validation.cycle.max_translation_m,
+                 "triplet translation threshold, m")->capture_default_str();
+  app.add_option("--Validation.min_success_rate", mapper.validation.cycle.min_success_rate,
+                 "r_s threshold")->capture_default_str();
+  app.add_option("--PoseGraph.huber_scale", mapper.pose_graph.huber_scale,
+                 "Huber loss scale of the SE(3) log residual")->capture_default_str();
+  app.add_option("--PoseGraph.max_num_iterations", mapper.pose_graph.max_num_iterations,
+                 "Ceres iterations")->capture_default_str();
+  app.add_option("--Triangulation.max_reprojection_error_px",
+                 mapper.triangulation.max_reprojection_error_px, "inlier threshold, pixels")
+      ->capture_default_str();
+  app.add_option("--Triangulation.min_num_views", mapper.triangulation.min_num_views,
+                 "fewest images of a point")->capture_default_str();
+  app.add_option("--Triangulation.min_angle_deg", mapper.triangulation.min_triangulation_angle_deg,
+                 "smallest angle between the rays of a sample, degrees")->capture_default_str();
+  app.add_option("--Output.type", output_type, "BIN or TXT")
+      ->check(CLI::IsMember({"BIN", "TXT"}))->capture_default_str();
+  app.add_option("--Output.cloud_voxel_size", mapper.cloud_voxel_size,
+                 "voxel of the merged LiDAR cloud, m (0 = every point)")->capture_default_str();
 
   std::string database_path, model_path, dataset_path;
   colmap_lidar::ColmapMatchingOptions matching;
@@ -144,6 +198,12 @@ int main(int argc, char** argv) {
     return *exit_code;
   }
 
+  if (app.get_subcommands().empty()) {
+    mapper.validation.cycle_check = !no_cycle_check;
+    mapper.format = output_type == "TXT" ? colmap_lidar::ModelFormat::kText
+                                         : colmap_lidar::ModelFormat::kBinary;
+    return colmap_lidar::RunLidarMapper(mapper_paths, mapper, std::cout, std::cerr);
+  }
   if (info->parsed()) {
     return colmap_lidar::RunDatabaseInfo(database_path, std::cout, std::cerr);
   }

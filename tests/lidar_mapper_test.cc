@@ -1,0 +1,267 @@
+// colmap_lidar_mapper without subcommand (tools/lidar_mapper.h) on databases
+// built from generated worlds with known poses: exact feature tracks (true
+// scene points seen by the cameras, 0.5 px noise) stand in for COLMAP's
+// matching, the scans are simulated. The models must come back metric and
+// at the true poses.
+#include "tools/lidar_mapper.h"
+
+#include <filesystem>
+#include <tuple>
+#include <random>
+#include <sstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "lidar/scan_io.h"
+#include "tests/test_support.h"
+#include "tools/evaluation.h"
+#include "tools/synth/render.h"
+#include "tools/synth/world.h"
+
+namespace colmap_lidar {
+namespace {
+
+using test::TempDir;
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+struct GeneratedInput {
+  synth::World world;
+  LidarMapperPaths paths;
+  SparseModel truth;  // true poses of every image
+};
+
+// A world of `num_stations`, its database (cameras of the rig, keypoints of
+// visible scene points, verified matches among all images that share
+// points), scans, rig.json (the true rig) and the true model.
+GeneratedInput Generate(const TempDir& dir, synth::Trajectory trajectory, uint32_t seed,
+                        int num_stations, const std::vector<int>& scanless_stations = {}) {
+  synth::WorldOptions options;
+  options.trajectory = trajectory;
+  options.seed = seed;
+  options.num_stations = num_stations;
+  options.width = 640;
+  options.height = 480;
+  GeneratedInput in{synth::BuildWorld(options), {}, {}};
+  const synth::World& w = in.world;
+  in.paths.database_path = dir.File("database.db");
+  in.paths.lidar_path = dir.File("lidar");
+  in.paths.rig_config_path = dir.File("rig.json");
+  in.paths.output_path = dir.File("out");
+  fs::create_directories(in.paths.lidar_path);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0, 0.5);
+  std::uniform_real_distribution<double> u(0, 1);
+  // Views: left and right image of every station.
+  struct View {
+    std::string name;
+    const Camera* camera;
+    Rigid3d cam_from_world;
+  };
+  std::vector<View> views;
+  for (const synth::Station& s : w.stations) {
+    views.push_back({"left/" + s.name + ".png", &w.left_camera, s.rig_from_world});
+    views.push_back({"right/" + s.name + ".png", &w.right_camera, w.right_from_left * s.rig_from_world});
+  }
+  // Scene points: rays through random pixels of every left image.
+  std::vector<Eigen::Vector3d> points;
+  for (size_t v = 0; v < views.size(); v += 2) {
+    const Rigid3d world_from_cam = views[v].cam_from_world.Inverse();
+    for (int k = 0; k < 150; ++k) {
+      const Eigen::Vector2d pixel(u(rng) * 640, u(rng) * 480);
+      const Eigen::Vector3d ray = world_from_cam.rotation * views[v].camera->CamFromImg(pixel).homogeneous();
+      synth::Hit hit;
+      if (w.scene.Intersect(world_from_cam.translation, ray, 30, nullptr, &hit)) points.push_back(hit.point);
+    }
+  }
+  // Observations: every view that sees a point unoccluded, inside the image.
+  std::vector<std::vector<Keypoint>> keypoints(views.size());
+  std::vector<std::vector<std::pair<size_t, uint32_t>>> seen_by(points.size());
+  for (size_t p = 0; p < points.size(); ++p) {
+    for (size_t v = 0; v < views.size(); ++v) {
+      const Eigen::Vector3d in_cam = views[v].cam_from_world * points[p];
+      if (in_cam.z() < 0.5) continue;
+      const Eigen::Vector2d pixel = views[v].camera->ImgFromCam(in_cam.head<2>() / in_cam.z());
+      if (pixel.x() < 0 || pixel.y() < 0 || pixel.x() > 640 || pixel.y() > 480) continue;
+      const Eigen::Vector3d center = views[v].cam_from_world.Inverse().translation;
+      synth::Hit hit;
+      if (w.scene.Intersect(center, points[p] - center, 1 - 1e-4, nullptr, &hit)) continue;
+      seen_by[p].push_back({v, static_cast<uint32_t>(keypoints[v].size())});
+      keypoints[v].push_back({static_cast<float>(pixel.x() + noise(rng)),
+                              static_cast<float>(pixel.y() + noise(rng))});
+    }
+  }
+  {
+    Database db = Database::Create(in.paths.database_path);
+    Camera left = w.left_camera, right = w.right_camera;
+    left.camera_id = 0;
+    right.camera_id = 0;
+    const uint32_t left_id = db.WriteCamera(left);
+    const uint32_t right_id = db.WriteCamera(right);
+    std::vector<uint32_t> image_ids;
+    for (size_t v = 0; v < views.size(); ++v) {
+      image_ids.push_back(db.WriteImage({0, views[v].name, v % 2 == 0 ? left_id : right_id}));
+      db.WriteKeypoints(image_ids.back(), keypoints[v]);
+      Image image;
+      image.image_id = image_ids.back();
+      image.camera_id = v % 2 == 0 ? 1 : 2;
+      image.name = views[v].name;
+      image.cam_from_world = views[v].cam_from_world;
+      in.truth.images[image.image_id] = image;
+    }
+    in.truth.cameras[1] = w.left_camera;
+    in.truth.cameras[2] = w.right_camera;
+    std::map<std::pair<size_t, size_t>, FeatureMatches> matches;
+    for (const auto& observers : seen_by) {
+      for (size_t a = 0; a < observers.size(); ++a) {
+        for (size_t b = a + 1; b < observers.size(); ++b) {
+          matches[{observers[a].first, observers[b].first}].push_back(
+              {observers[a].second, observers[b].second});
+        }
+      }
+    }
+    for (const auto& [pair, m] : matches) {
+      if (m.size() < 15) continue;
+      TwoViewGeometry geometry;
+      geometry.config = 2;
+      geometry.inlier_matches = m;
+      db.WriteMatches(image_ids[pair.first], image_ids[pair.second], m);
+      db.WriteTwoViewGeometry(image_ids[pair.first], image_ids[pair.second], geometry);
+    }
+  }
+  synth::LidarOptions lidar;
+  lidar.num_motor_steps = 12;
+  for (size_t s = 0; s < w.stations.size(); ++s) {
+    if (std::find(scanless_stations.begin(), scanless_stations.end(), static_cast<int>(s)) !=
+        scanless_stations.end()) {
+      continue;
+    }
+    WritePcd(in.paths.lidar_path + "/" + w.stations[s].name + ".pcd",
+             synth::SimulateScan(w.scene, w.lidar_from_rig * w.stations[s].rig_from_world, lidar,
+                                 seed * 1000 + s));
+  }
+  RigConfig rig;
+  rig.cameras.resize(2);
+  rig.cameras[0].image_prefix = "left/";
+  rig.cameras[0].ref_sensor = true;
+  rig.cameras[1].image_prefix = "right/";
+  rig.cameras[1].cam_from_rig = w.right_from_left;
+  rig.lidar_from_rig = w.lidar_from_rig;
+  WriteRigConfig(rig, in.paths.rig_config_path);
+  return in;
+}
+
+// Every station in one metric model at the true poses (millimetres), the
+// points triangulated, the cloud and the report written; on several worlds.
+TEST(LidarMapper, BuildsOneMetricModelAtTheTruePoses) {
+  // Corridors only: a loop needs about 36 stations for 1.25 m spacing, too
+  // slow to generate here (docs/BENCHMARKS.md has loops through COLMAP).
+  for (const auto& [trajectory, seed, n] : std::vector<std::tuple<synth::Trajectory, uint32_t, int>>{
+           {synth::Trajectory::kCorridor, 4, 10}, {synth::Trajectory::kCorridor, 9, 12}}) {
+    SCOPED_TRACE(synth::TrajectoryName(trajectory) + " seed " + std::to_string(seed));
+    TempDir dir;
+    const GeneratedInput in = Generate(dir, trajectory, seed, n);
+    std::ostringstream out, err;
+    LidarMapperOptions options;
+    options.num_threads = 2;
+    ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
+    EXPECT_THAT(out.str(), HasSubstr("[5/5] output"));
+    EXPECT_FALSE(fs::exists(in.paths.output_path + "/1"));
+    const SparseModel model = ReadSparseModel(in.paths.output_path + "/0");
+    model.CheckConsistency();
+    EXPECT_EQ(model.images.size(), static_cast<size_t>(2 * n));
+    EXPECT_GT(model.points3D.size(), 200u);
+    const ModelEvaluation e = EvaluateModel(model, in.truth, std::nullopt, std::nullopt);
+    EXPECT_EQ(e.num_registered, static_cast<size_t>(2 * n));
+    ASSERT_TRUE(e.similarity.has_value()) << e.alignment_failure;
+    // Pose graph and triangulation only (no bundle adjustment yet), 0.5 px
+    // noise. Rotations from the robust alignment, which uses orientations:
+    // centres on a line leave the roll of a centre-only fit free.
+    EXPECT_LT(e.rigid->ate_rmse_m, 0.03);
+    EXPECT_LT(e.similarity->scale_error, 0.005);
+    ASSERT_TRUE(e.robust.has_value()) << e.robust_failure;
+    EXPECT_EQ(e.robust->NumWrong(), 0u);
+    EXPECT_LT(e.robust->inlier_rotation_median_deg, 0.5);
+    EXPECT_LT(e.robust->inlier_rotation_max_deg, 1.0);
+    double mean_error = 0;
+    for (const auto& [id, p] : model.points3D) {
+      EXPECT_GE(p.track.size(), 3u);
+      mean_error += p.error;
+    }
+    EXPECT_LT(mean_error / model.points3D.size(), 1.0);
+    EXPECT_GT(ReadScan(in.paths.output_path + "/0/lidar_cloud.ply").size(), 1000u);
+    const auto report = nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
+    EXPECT_EQ(report["models"][0]["num_images"], 2 * n);
+    EXPECT_EQ(report["stages"]["stations and relative motions"]["num_stations"], n);
+    EXPECT_FALSE(fs::exists(in.paths.output_path + "/.0.writing"));
+  }
+}
+
+// A station without a scan is still placed (its motions are kept by the grid
+// check and pass the cycle check); the warning names it.
+TEST(LidarMapper, StationWithoutScanIsPlacedWithAWarning) {
+  TempDir dir;
+  const GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 5, 8, {3});
+  std::ostringstream out, err;
+  ASSERT_EQ(RunLidarMapper(in.paths, LidarMapperOptions(), out, err), 0) << err.str();
+  EXPECT_THAT(err.str(), HasSubstr("station 000003: no LiDAR scan"));
+  const SparseModel model = ReadSparseModel(in.paths.output_path + "/0");
+  EXPECT_EQ(model.images.size(), 16u);
+}
+
+TEST(LidarMapper, BadInputIsNamedAndNothingIsWritten) {
+  TempDir dir;
+  const GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 6, 4);
+  LidarMapperPaths paths = in.paths;
+  std::ostringstream out, err;
+  paths.database_path = dir.File("nope.db");
+  EXPECT_EQ(RunLidarMapper(paths, LidarMapperOptions(), out, err), 1);
+  EXPECT_THAT(err.str(), HasSubstr("nope.db: database file does not exist"));
+  paths = in.paths;
+  paths.rig_config_path = "";
+  EXPECT_EQ(RunLidarMapper(paths, LidarMapperOptions(), out, err), 2);
+  EXPECT_THAT(err.str(), HasSubstr("--rig_config is required"));
+  paths = in.paths;
+  paths.lidar_path = dir.File("database.db");  // a file, not a folder
+  EXPECT_EQ(RunLidarMapper(paths, LidarMapperOptions(), out, err), 1);
+  EXPECT_THAT(err.str(), HasSubstr("database.db"));
+  LidarMapperOptions bad;
+  bad.triangulation.min_num_views = 1;
+  EXPECT_EQ(RunLidarMapper(in.paths, bad, out, err), 2);
+  EXPECT_FALSE(fs::exists(in.paths.output_path + "/0"));
+  // An output folder that holds a model already is not overwritten.
+  fs::create_directories(in.paths.output_path + "/0");
+  test::WriteStringToFile(in.paths.output_path + "/0/cameras.bin", "mine");
+  EXPECT_EQ(RunLidarMapper(in.paths, LidarMapperOptions(), out, err), 1);
+  EXPECT_THAT(err.str(), HasSubstr("already holds a model"));
+  EXPECT_EQ(test::ReadFileToString(in.paths.output_path + "/0/cameras.bin"), "mine");
+}
+
+// The program: `colmap_lidar_mapper` with the flags, and a model COLMAP's
+// own model_analyzer counts as we wrote it.
+TEST(LidarMapper, ProgramRunsAndColmapReadsTheModel) {
+  TempDir dir;
+  const GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 8, 6);
+  const test::CommandResult r = test::RunCommand(
+      std::string(COLMAP_LIDAR_MAPPER_EXE) + " --database_path " + in.paths.database_path +
+      " --lidar_path " + in.paths.lidar_path + " --rig_config " + in.paths.rig_config_path +
+      " --output_path " + in.paths.output_path + " --num_threads 2 --Output.type TXT");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(in.paths.output_path + "/0/images.txt"));
+  const SparseModel model = ReadSparseModel(in.paths.output_path + "/0");
+  const std::string colmap = test::ColmapExecutable();
+  if (colmap.empty()) {
+    GTEST_SKIP() << "colmap is not installed; the model was read back only by our reader";
+  }
+  const test::CommandResult analyzer = test::RunCommand(
+      std::string(test::kColmapEnv) + colmap + " model_analyzer --path " + in.paths.output_path + "/0");
+  ASSERT_EQ(analyzer.exit_code, 0) << analyzer.err;
+  const std::string text = analyzer.out + analyzer.err;
+  EXPECT_THAT(text, HasSubstr("Registered images: " + std::to_string(model.images.size())));
+  EXPECT_THAT(text, HasSubstr("Points: " + std::to_string(model.points3D.size())));
+}
+
+}  // namespace
+}  // namespace colmap_lidar

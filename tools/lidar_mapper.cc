@@ -1,0 +1,448 @@
+#include "tools/lidar_mapper.h"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <ostream>
+#include <set>
+#include <unordered_map>
+
+#include <nlohmann/json.hpp>
+#include <stb_image.h>
+
+#include "colmap_ext/parallel.h"
+#include "lidar/scan_io.h"
+#include "stereo_rig/rig_config.h"
+#include "stereo_rig/stations.h"
+
+namespace colmap_lidar {
+
+bool LidarMapperOptions::Check(std::string* error) const {
+  if (!motions.Check(error) || !validation.Check(error) || !pose_graph.Check(error) ||
+      !triangulation.Check(error)) {
+    return false;
+  }
+  if (!(cloud_voxel_size >= 0)) {
+    if (error) *error = "cloud_voxel_size must not be negative";
+    return false;
+  }
+  if (min_component_stations < 2) {
+    if (error) *error = "min_component_stations must be at least 2";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using Json = nlohmann::ordered_json;
+
+// Logs the start of a stage and, from Done(), its time.
+class Stage {
+ public:
+  Stage(std::ostream& out, int number, const char* name, Json* report)
+      : out_(out), name_(name), report_(report), start_(Clock::now()) {
+    out_ << "[" << number << "/5] " << name << "\n" << std::flush;
+  }
+  // Logs `summary` with the stage's time and records both in the report.
+  void Done(const std::string& summary, Json counts) {
+    const double seconds = std::chrono::duration<double>(Clock::now() - start_).count();
+    out_ << "      " << summary << " (" << std::fixed;
+    out_.precision(1);
+    out_ << seconds << " s)\n" << std::flush;
+    out_.unsetf(std::ios::fixed);
+    counts["seconds"] = seconds;
+    (*report_)["stages"][name_] = std::move(counts);
+  }
+
+ private:
+  std::ostream& out_;
+  std::string name_;
+  Json* report_;
+  Clock::time_point start_;
+};
+
+// Colours of keypoints from the images, loaded lazily; grey where an image
+// cannot be read (one warning per image).
+class ImageColors {
+ public:
+  ImageColors(std::string image_path, std::ostream& err)
+      : image_path_(std::move(image_path)), err_(err) {}
+  Eigen::Matrix<uint8_t, 3, 1> At(const std::string& name, const Eigen::Vector2d& pixel) {
+    Eigen::Matrix<uint8_t, 3, 1> grey(128, 128, 128);
+    if (image_path_.empty()) return grey;
+    auto it = images_.find(name);
+    if (it == images_.end()) {
+      Loaded loaded;
+      int channels = 0;
+      unsigned char* data = stbi_load((image_path_ + "/" + name).c_str(), &loaded.width,
+                                      &loaded.height, &channels, 3);
+      if (data == nullptr) {
+        err_ << "warning: " << image_path_ << "/" << name
+             << ": cannot read the image; its points are grey\n";
+      } else {
+        loaded.rgb.assign(data, data + static_cast<size_t>(loaded.width) * loaded.height * 3);
+        stbi_image_free(data);
+      }
+      it = images_.emplace(name, std::move(loaded)).first;
+    }
+    const Loaded& image = it->second;
+    // COLMAP's convention: the centre of the top-left pixel is (0.5, 0.5).
+    const int x = static_cast<int>(std::floor(pixel.x()));
+    const int y = static_cast<int>(std::floor(pixel.y()));
+    if (image.rgb.empty() || x < 0 || y < 0 || x >= image.width || y >= image.height) return grey;
+    const size_t offset = (static_cast<size_t>(y) * image.width + x) * 3;
+    return {image.rgb[offset], image.rgb[offset + 1], image.rgb[offset + 2]};
+  }
+
+ private:
+  struct Loaded {
+    int width = 0, height = 0;
+    std::vector<unsigned char> rgb;
+  };
+  std::string image_path_;
+  std::ostream& err_;
+  std::map<std::string, Loaded> images_;
+};
+
+// The scans of `stations` merged into the world frame of the component,
+// one point per voxel of side `voxel` (the first to land in it).
+PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
+                      const std::vector<Rigid3d>& rig_from_world, const Rigid3d& lidar_from_rig,
+                      double voxel, std::ostream& err) {
+  PointCloud merged;
+  std::unordered_map<uint64_t, bool> taken;
+  for (int s : stations) {
+    const Station& station = set.stations[static_cast<size_t>(s)];
+    if (!station.has_scan()) continue;
+    PointCloud scan;
+    try {
+      scan = ReadScan(station.lidar_path);
+    } catch (const std::exception& e) {
+      err << "warning: " << e.what() << "; not in the merged cloud\n";
+      continue;
+    }
+    const Rigid3d world_from_lidar =
+        (lidar_from_rig * rig_from_world[static_cast<size_t>(s)]).Inverse();
+    for (size_t k = 0; k < scan.points.size(); ++k) {
+      const Eigen::Vector3d p = world_from_lidar * scan.points[k];
+      if (voxel > 0) {
+        const Eigen::Vector3d cell = (p / voxel).array().floor();
+        const uint64_t key = (static_cast<uint64_t>(static_cast<int64_t>(cell.x()) & 0x1fffff) << 42) |
+                             (static_cast<uint64_t>(static_cast<int64_t>(cell.y()) & 0x1fffff) << 21) |
+                             (static_cast<uint64_t>(static_cast<int64_t>(cell.z()) & 0x1fffff));
+        if (!taken.emplace(key, true).second) continue;
+      }
+      merged.points.push_back(p);
+      if (!scan.intensities.empty()) merged.intensities.push_back(scan.intensities[k]);
+    }
+    if (!scan.intensities.empty() && merged.intensities.size() != merged.points.size()) {
+      merged.intensities.clear();  // scans with and without intensity: drop it
+    }
+  }
+  return merged;
+}
+
+}  // namespace
+
+int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& options,
+                   std::ostream& out, std::ostream& err) {
+  try {
+    std::string error;
+    if (!options.Check(&error)) {
+      err << "error: " << error << "\n";
+      return 2;
+    }
+    for (const auto& [flag, path] : {std::pair<const char*, const std::string&>{"--database_path", paths.database_path},
+                                     {"--rig_config", paths.rig_config_path},
+                                     {"--output_path", paths.output_path}}) {
+      if (path.empty()) {
+        err << "error: " << flag << " is required\n";
+        return 2;
+      }
+    }
+    if (fs::exists(paths.output_path + "/0")) {
+      err << "error: " << paths.output_path
+          << "/0 exists: the output folder already holds a model; choose another one\n";
+      return 1;
+    }
+    Json report = {{"database_path", paths.database_path},
+                   {"image_path", paths.image_path},
+                   {"lidar_path", paths.lidar_path},
+                   {"rig_config_path", paths.rig_config_path},
+                   {"output_path", paths.output_path},
+                   {"joint_bundle_adjustment", false}};
+    const auto total_start = Clock::now();
+
+    // 1. Stations and relative motions.
+    Stage stage1(out, 1, "stations and relative motions", &report);
+    const RigConfig rig = ReadRigConfig(paths.rig_config_path);
+    const Database db = Database::Open(paths.database_path, Database::Mode::kReadOnly);
+    const std::vector<DatabaseImage> images = db.ReadAllImages();
+    const StationSet stations = GroupImagesIntoStations(images, rig, paths.lidar_path);
+    for (const std::string& warning : stations.warnings) err << "warning: " << warning << "\n";
+    if (!stations.unmatched_images.empty()) {
+      err << "warning: " << stations.unmatched_images.size() << " images match no camera of "
+          << paths.rig_config_path << " (e.g. " << stations.unmatched_images.front()
+          << "); they are not used\n";
+    }
+    const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
+    RelativeMotionsOptions motion_options = options.motions;
+    motion_options.num_threads = options.num_threads;
+    const RelativeMotionsResult motions = SolveRelativeMotions(db, stations, stereo, motion_options, &err);
+    size_t num_with_scan = 0;
+    for (const Station& s : stations.stations) num_with_scan += s.has_scan() ? 1 : 0;
+    stage1.Done(std::to_string(stations.stations.size()) + " stations (" +
+                    std::to_string(num_with_scan) + " with a scan); " +
+                    std::to_string(motions.solved.size()) + " of " +
+                    std::to_string(motions.num_candidates) + " candidate pairs solved",
+                {{"num_stations", stations.stations.size()},
+                 {"num_stations_with_scan", num_with_scan},
+                 {"num_candidate_pairs", motions.num_candidates},
+                 {"num_solved", motions.solved.size()},
+                 {"num_failed", motions.failed.size()}});
+
+    // 2. Validation.
+    Stage stage2(out, 2, "validation (grid consistency, triplet cycles)", &report);
+    PairValidationOptions validation = options.validation;
+    validation.num_threads = options.num_threads;
+    if (!rig.lidar_from_rig && validation.grid_check) {
+      err << "warning: " << paths.rig_config_path
+          << ": no \"lidar\" extrinsic; the grid check is skipped\n";
+      validation.grid_check = false;
+    }
+    std::vector<MotionEdge> edges;
+    for (const StationPairMotion& m : motions.solved) {
+      edges.push_back({m.station_i, m.station_j, m.motion.left_j_from_left_i});
+    }
+    StationGrids grids;
+    grids.grids.resize(stations.stations.size());
+    if (validation.grid_check) {
+      std::vector<std::string> scan_paths;
+      for (const Station& s : stations.stations) scan_paths.push_back(s.lidar_path);
+      grids = BuildStationGrids(scan_paths, validation.grid, options.num_threads, &err);
+      for (const std::string& warning : grids.warnings) err << "warning: " << warning << "\n";
+    }
+    const std::vector<PairValidation> validations =
+        edges.empty() ? std::vector<PairValidation>()
+                      : ValidateStationPairs(edges, grids, rig.lidar_from_rig.value_or(Rigid3d()),
+                                             validation, &err);
+    size_t grid_rejected = 0, cycle_rejected = 0;
+    Json rejected = Json::array();
+    for (const PairValidation& v : validations) {
+      grid_rejected += v.grid_valid ? 0 : 1;
+      cycle_rejected += v.cycle_valid ? 0 : 1;
+      if (!v.valid) {
+        rejected.push_back({{"station_i", stations.stations[static_cast<size_t>(v.station_i)].name},
+                            {"station_j", stations.stations[static_cast<size_t>(v.station_j)].name},
+                            {"by", v.grid_valid ? "cycle" : "grid"}});
+      }
+    }
+    const size_t num_valid = validations.size() - static_cast<size_t>(rejected.size());
+    stage2.Done(std::to_string(num_valid) + " valid; rejected by the grid check " +
+                    std::to_string(grid_rejected) + ", by the cycle check " +
+                    std::to_string(cycle_rejected),
+                {{"num_valid", num_valid},
+                 {"num_rejected_by_grid", grid_rejected},
+                 {"num_rejected_by_cycles", cycle_rejected},
+                 {"rejected_pairs", rejected}});
+
+    // 3. Global poses.
+    Stage stage3(out, 3, "global poses (spanning tree, pose graph)", &report);
+    std::vector<PoseGraphEdge> graph_edges;
+    for (size_t m = 0; m < motions.solved.size(); ++m) {
+      if (!validations[m].valid) continue;
+      const StationPairMotion& motion = motions.solved[m];
+      graph_edges.push_back({motion.station_i, motion.station_j, motion.motion.left_j_from_left_i,
+                             static_cast<double>(std::max(1, motion.motion.num_correspondences))});
+    }
+    PoseGraphOptions pose_graph = options.pose_graph;
+    const int n = static_cast<int>(stations.stations.size());
+    std::vector<PoseGraphComponent> components = EstimateGlobalPoses(n, graph_edges, pose_graph);
+    std::vector<PoseGraphComponent> kept;
+    std::set<int> placed;
+    for (PoseGraphComponent& c : components) {
+      if (static_cast<int>(c.stations.size()) < options.min_component_stations) continue;
+      for (int s : c.stations) placed.insert(s);
+      kept.push_back(std::move(c));
+    }
+    if (kept.empty()) {
+      err << "error: no " << options.min_component_stations
+          << " stations are joined by valid relative motions: nothing to reconstruct ("
+          << motions.solved.size() << " motions solved, " << num_valid << " valid)\n";
+      return 1;
+    }
+    std::vector<std::string> left_out;
+    for (int s = 0; s < n; ++s) {
+      if (placed.count(s) == 0) left_out.push_back(stations.stations[static_cast<size_t>(s)].name);
+    }
+    if (!left_out.empty()) {
+      err << "warning: " << left_out.size() << " stations are in no model (e.g. " << left_out.front()
+          << "): no valid motion joins them to the others\n";
+    }
+    Json sizes = Json::array();
+    for (const PoseGraphComponent& c : kept) sizes.push_back(c.stations.size());
+    stage3.Done(std::to_string(kept.size()) + " model(s), stations " + sizes.dump() + ", " +
+                    std::to_string(left_out.size()) + " stations in none",
+                {{"num_models", kept.size()}, {"stations_per_model", sizes},
+                 {"stations_in_no_model", left_out}});
+
+    // 4. RANSAC triangulation.
+    Stage stage4(out, 4, "RANSAC triangulation", &report);
+    const std::vector<TwoViewGeometryRow> rows = db.ReadAllTwoViewGeometries();
+    std::map<uint32_t, DatabaseImage> image_by_id;
+    for (const DatabaseImage& image : images) image_by_id[image.image_id] = image;
+    struct ModelPoints {
+      std::vector<uint32_t> image_ids;
+      std::map<uint32_t, size_t> view_of_image;
+      std::vector<TriangulationView> views;
+      std::vector<std::vector<TrackElement2D>> tracks;
+      std::vector<std::optional<TriangulatedTrack>> points;
+    };
+    std::vector<ModelPoints> model_points(kept.size());
+    std::map<uint32_t, std::vector<Keypoint>> keypoints;
+    size_t num_tracks = 0, num_points = 0;
+    for (size_t c = 0; c < kept.size(); ++c) {
+      ModelPoints& mp = model_points[c];
+      for (int s : kept[c].stations) {
+        const Station& station = stations.stations[static_cast<size_t>(s)];
+        const Rigid3d& rig_from_world = kept[c].rig_from_world[static_cast<size_t>(s)];
+        for (StationCamera side : {kLeftCamera, kRightCamera}) {
+          const auto id = station.image_id(side);
+          if (!id) continue;
+          mp.view_of_image[*id] = mp.views.size();
+          mp.image_ids.push_back(*id);
+          mp.views.push_back({side == kLeftCamera ? &stereo.left : &stereo.right,
+                              side == kLeftCamera ? rig_from_world
+                                                  : stereo.right_from_left * rig_from_world});
+          keypoints[*id] = db.ReadKeypoints(*id);
+        }
+      }
+      mp.tracks = BuildTracks(rows, mp.image_ids,
+                              static_cast<size_t>(options.triangulation.min_num_views));
+      mp.points.resize(mp.tracks.size());
+      ParallelFor(mp.tracks.size(), options.num_threads, [&](size_t t) {
+        std::vector<TrackObservation> observations;
+        for (const TrackElement2D& e : mp.tracks[t]) {
+          const std::vector<Keypoint>& kps = keypoints.at(e.image_id);
+          if (e.point2D_idx >= kps.size()) {
+            throw std::runtime_error(paths.database_path + ": a match refers to keypoint " +
+                                     std::to_string(e.point2D_idx) + " of image " +
+                                     std::to_string(e.image_id) + ", which has " +
+                                     std::to_string(kps.size()));
+          }
+          observations.push_back({mp.view_of_image.at(e.image_id),
+                                  Eigen::Vector2d(kps[e.point2D_idx].x, kps[e.point2D_idx].y)});
+        }
+        mp.points[t] = TriangulateTrack(mp.views, observations, options.triangulation, t);
+      });
+      num_tracks += mp.tracks.size();
+      for (const auto& p : mp.points) num_points += p ? 1 : 0;
+    }
+    stage4.Done(std::to_string(num_points) + " points from " + std::to_string(num_tracks) +
+                    " tracks of at least " + std::to_string(options.triangulation.min_num_views) +
+                    " views",
+                {{"num_tracks", num_tracks}, {"num_points", num_points}});
+
+    // 5. Output.
+    Stage stage5(out, 5, "output", &report);
+    fs::create_directories(paths.output_path);
+    ImageColors colors(paths.image_path, err);
+    Json models = Json::array();
+    for (size_t c = 0; c < kept.size(); ++c) {
+      const ModelPoints& mp = model_points[c];
+      SparseModel model;
+      for (uint32_t id : mp.image_ids) {
+        const DatabaseImage& db_image = image_by_id.at(id);
+        const StationImage& where = stations.station_of_image.at(id);
+        Camera camera = where.camera == kLeftCamera ? stereo.left : stereo.right;
+        camera.camera_id = db_image.camera_id;
+        const auto existing = model.cameras.find(camera.camera_id);
+        if (existing != model.cameras.end() && (existing->second.params != camera.params ||
+                                                existing->second.model_id != camera.model_id)) {
+          throw std::runtime_error(paths.database_path + ": database camera " +
+                                   std::to_string(camera.camera_id) +
+                                   " is used by left and right images with different rig "
+                                   "intrinsics; give each side its own camera (apply_rig)");
+        }
+        model.cameras[camera.camera_id] = camera;
+        Image image;
+        image.image_id = id;
+        image.camera_id = db_image.camera_id;
+        image.name = db_image.name;
+        image.cam_from_world = mp.views[mp.view_of_image.at(id)].cam_from_world;
+        for (const Keypoint& kp : keypoints.at(id)) {
+          Point2D p;
+          p.xy = Eigen::Vector2d(kp.x, kp.y);
+          image.points2D.push_back(p);
+        }
+        model.images[id] = std::move(image);
+      }
+      uint64_t next_id = 1;
+      double error_sum = 0;
+      for (size_t t = 0; t < mp.tracks.size(); ++t) {
+        if (!mp.points[t]) continue;
+        const TriangulatedTrack& tri = *mp.points[t];
+        Point3D point;
+        point.xyz = tri.point_in_world;
+        point.error = tri.mean_error_px;
+        for (size_t k : tri.inliers) {
+          const TrackElement2D& e = mp.tracks[t][k];
+          point.track.push_back({e.image_id, e.point2D_idx});
+          model.images.at(e.image_id).points2D[e.point2D_idx].point3D_id = next_id;
+        }
+        const TrackElement2D& first = mp.tracks[t][tri.inliers.front()];
+        point.color = colors.At(model.images.at(first.image_id).name,
+                                model.images.at(first.image_id).points2D[first.point2D_idx].xy);
+        error_sum += tri.mean_error_px;
+        model.points3D[next_id++] = std::move(point);
+      }
+      model.CheckConsistency();
+      const std::string final_path = paths.output_path + "/" + std::to_string(c);
+      const std::string temp_path = paths.output_path + "/." + std::to_string(c) + ".writing";
+      fs::remove_all(temp_path);
+      WriteSparseModel(model, temp_path, options.format);
+      const PointCloud cloud = MergeScans(kept[c].stations, stations, kept[c].rig_from_world,
+                                          rig.lidar_from_rig.value_or(Rigid3d()),
+                                          options.cloud_voxel_size, err);
+      if (!cloud.points.empty()) WritePly(temp_path + "/lidar_cloud.ply", cloud);
+      WriteRigConfig(rig, temp_path + "/rig.json");
+      fs::rename(temp_path, final_path);
+      models.push_back({{"path", final_path},
+                        {"num_stations", kept[c].stations.size()},
+                        {"num_images", model.images.size()},
+                        {"num_points3D", model.points3D.size()},
+                        {"num_observations", model.NumObservations()},
+                        {"mean_reprojection_error_px",
+                         model.points3D.empty() ? 0.0 : error_sum / model.points3D.size()},
+                        {"num_lidar_points", cloud.points.size()},
+                        {"pose_graph_initial_cost", kept[c].initial_cost},
+                        {"pose_graph_final_cost", kept[c].final_cost}});
+      out << "      " << final_path << ": " << model.images.size() << " images, "
+          << model.points3D.size() << " points, " << cloud.points.size() << " LiDAR points\n";
+    }
+    report["models"] = models;
+    report["total_seconds"] = std::chrono::duration<double>(Clock::now() - total_start).count();
+    stage5.Done(std::to_string(kept.size()) + " model(s) written", {{"num_models", kept.size()}});
+    const std::string report_path = paths.output_path + "/report.json";
+    {
+      std::ofstream file(report_path + ".tmp");
+      file << report.dump(2) << "\n";
+      file.close();
+      if (!file) throw std::runtime_error(report_path + ": cannot write the report");
+    }
+    fs::rename(report_path + ".tmp", report_path);
+    out << "report: " << report_path << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace colmap_lidar

@@ -1,0 +1,59 @@
+// The controller of `colmap_lidar_mapper` without subcommand: the paper's
+// pipeline (Fig. 2) from a COLMAP database, the scans and the rig to COLMAP
+// sparse models, stage by stage, each timed and logged with its counts:
+//   1. stations (left + right image + scan) and the relative motion of every
+//      candidate station pair (stereo_rig/relative_motions.h);
+//   2. validation: grid consistency and triplet cycles (lidar/pair_validation.h);
+//   3. global poses: maximum spanning tree + SE(3) pose graph per connected
+//      part (stereo_rig/global_poses.h);
+//   4. RANSAC triangulation of the tracks of COLMAP's verified matches
+//      (stereo_rig/triangulation.h);
+//   5. output: OUT/0, OUT/1, ... (largest first) COLMAP models with both
+//      images of every station, OUT/k/lidar_cloud.ply (the scans merged in
+//      the model frame, voxel-downsampled), OUT/k/rig.json, and
+//      OUT/report.json.
+// The joint LiDAR-camera bundle adjustment (paper, "Joint Pose Refinement")
+// is not part of this controller yet: poses are the pose graph's, points the
+// triangulation's, lidar_from_rig the one of rig.json.
+#pragma once
+
+#include <iosfwd>
+#include <string>
+
+#include "colmap_ext/sparse_model.h"
+#include "lidar/pair_validation.h"
+#include "stereo_rig/global_poses.h"
+#include "stereo_rig/relative_motions.h"
+#include "stereo_rig/triangulation.h"
+
+namespace colmap_lidar {
+
+struct LidarMapperPaths {
+  std::string database_path;
+  std::string image_path;  // for the points' colours; may be empty (grey)
+  std::string lidar_path;
+  std::string rig_config_path;
+  std::string output_path;
+};
+
+struct LidarMapperOptions {
+  RelativeMotionsOptions motions;
+  PairValidationOptions validation;  // cycle_check on by default here
+  PoseGraphOptions pose_graph;
+  TriangulationOptions triangulation;
+  ModelFormat format = ModelFormat::kBinary;
+  double cloud_voxel_size = 0.05;  // metres, merged LiDAR cloud; 0 = every point
+  int min_component_stations = 2;  // smaller parts are not written
+  int num_threads = 0;             // 0 = all cores
+  LidarMapperOptions() { validation.cycle_check = true; }
+  bool Check(std::string* error) const;
+};
+
+// Runs the pipeline. Returns 0 on success, 1 when an input cannot be used or
+// no model can be built (message naming the file or the reason on `err`), 2
+// for bad options. OUT must not already hold a model (OUT/0); models are
+// written through temporary folders renamed into place.
+int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& options,
+                   std::ostream& out, std::ostream& err);
+
+}  // namespace colmap_lidar
