@@ -72,6 +72,13 @@ StationGrids BuildStationGrids(const std::vector<std::string>& scan_paths,
   return result;
 }
 
+StationGrids BuildStationGrids(const StationSet& stations, const ScanGridOptions& options,
+                               int num_threads, std::ostream* log) {
+  std::vector<std::string> scan_paths;
+  for (const Station& station : stations.stations) scan_paths.push_back(station.lidar_path);
+  return BuildStationGrids(scan_paths, options, num_threads, log);
+}
+
 namespace {
 
 Eigen::Isometry3d ToIsometry(const Rigid3d& b_from_a) {
@@ -152,6 +159,23 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
   }
   for (PairValidation& r : results) r.valid = r.grid_valid && r.cycle_valid;
   return results;
+}
+
+StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
+                                                     const std::vector<MotionEdge>& motions,
+                                                     const Rigid3d& lidar_from_rig,
+                                                     const PairValidationOptions& options,
+                                                     std::ostream* log) {
+  StationPairsValidation result;
+  result.grids.grids.resize(stations.stations.size());
+  if (options.grid_check) {
+    result.grids = BuildStationGrids(stations, options.grid, options.num_threads, log);
+    if (log) {
+      for (const std::string& warning : result.grids.warnings) *log << "warning: " << warning << "\n";
+    }
+  }
+  result.validations = ValidateStationPairs(motions, result.grids, lidar_from_rig, options, log);
+  return result;
 }
 
 RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSet& stations,

@@ -58,6 +58,11 @@ StationGrids BuildStationGrids(const std::vector<std::string>& scan_paths,
                                const ScanGridOptions& options, int num_threads,
                                std::ostream* log);
 
+// The grids of the scans of `stations` (Station::lidar_path; none for a
+// station without scan), with the warnings of BuildStationGrids.
+StationGrids BuildStationGrids(const StationSet& stations, const ScanGridOptions& options,
+                               int num_threads, std::ostream* log);
+
 // The outcome for one motion. A check that was not run (or could not be run:
 // a scan is missing) rejects nothing: its `*_valid` is true.
 struct PairValidation {
@@ -86,6 +91,19 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
                                                  const Rigid3d& lidar_from_rig,
                                                  const PairValidationOptions& options,
                                                  std::ostream* log);
+
+// The whole validation of `motions` between `stations`: the grids of their
+// scans when options.grid_check (each unusable scan's warning written to
+// `log` as "warning: ..."), then ValidateStationPairs. Progress to `log`.
+struct StationPairsValidation {
+  StationGrids grids;  // empty grids without the grid check
+  std::vector<PairValidation> validations;
+};
+StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
+                                                     const std::vector<MotionEdge>& motions,
+                                                     const Rigid3d& lidar_from_rig,
+                                                     const PairValidationOptions& options,
+                                                     std::ostream* log);
 
 struct RejectionSummary {
   size_t station_pairs_rejected = 0;

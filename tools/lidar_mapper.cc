@@ -220,18 +220,10 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     for (const StationPairMotion& m : motions.solved) {
       edges.push_back({m.station_i, m.station_j, m.motion.left_j_from_left_i});
     }
-    StationGrids grids;
-    grids.grids.resize(stations.stations.size());
-    if (validation.grid_check) {
-      std::vector<std::string> scan_paths;
-      for (const Station& s : stations.stations) scan_paths.push_back(s.lidar_path);
-      grids = BuildStationGrids(scan_paths, validation.grid, options.num_threads, &err);
-      for (const std::string& warning : grids.warnings) err << "warning: " << warning << "\n";
-    }
     const std::vector<PairValidation> validations =
-        edges.empty() ? std::vector<PairValidation>()
-                      : ValidateStationPairs(edges, grids, rig.lidar_from_rig.value_or(Rigid3d()),
-                                             validation, &err);
+        ValidateStationPairsWithScans(stations, edges, rig.lidar_from_rig.value_or(Rigid3d()),
+                                      validation, &err)
+            .validations;
     size_t grid_rejected = 0, cycle_rejected = 0;
     Json rejected = Json::array();
     for (const PairValidation& v : validations) {

@@ -187,16 +187,10 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
       motions.push_back({station_index[r.station_i], station_index[r.station_j],
                          r.left_j_from_left_i});
     }
-    StationGrids grids;
-    grids.grids.resize(stations.stations.size());
-    if (options.grid_check) {
-      std::vector<std::string> scan_paths;
-      for (const Station& station : stations.stations) scan_paths.push_back(station.lidar_path);
-      grids = BuildStationGrids(scan_paths, options.grid, options.num_threads, &err);
-      for (const std::string& warning : grids.warnings) err << "warning: " << warning << "\n";
-    }
-    const std::vector<PairValidation> validations = ValidateStationPairs(
-        motions, grids, rig.lidar_from_rig.value_or(Rigid3d()), options, &err);
+    const StationPairsValidation checked = ValidateStationPairsWithScans(
+        stations, motions, rig.lidar_from_rig.value_or(Rigid3d()), options, &err);
+    const StationGrids& grids = checked.grids;
+    const std::vector<PairValidation>& validations = checked.validations;
     WritePairValidationCsv(paths.output_path, stations, validations);
     size_t grid_checked = 0, grid_rejected = 0, cycle_checked = 0, cycle_rejected = 0,
            no_triplet = 0, valid = 0;
