@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # The main job on the built-in default: installs, builds, generates a small
-# synthetic scene (a 12-station corridor with repeated signs: 24 images, 12
-# LiDAR scans, ground truth), runs COLMAP's own feature extraction and
-# matching on it, and reports what the matching found against the ground
-# truth, then solves the metric relative motion of every station pair and
-# scores it against the truth. (The LiDAR stages join this command as they
-# land.)
+# synthetic scene (a 12-station corridor with repeated signs at different
+# heights: 24 images, 12 LiDAR scans, ground truth), runs `colmap_lidar_mapper automatic` on it
+# (COLMAP's own feature extraction and matching, then relative motions, LiDAR
+# validation, global poses, RANSAC triangulation; the joint bundle adjustment
+# is still to come), says where the model is, scores it against the ground
+# truth and lets COLMAP's model_analyzer count it. (Signs at one height on a
+# straight corridor are the case the LiDAR cannot tell apart: see
+# docs/VALIDATION.md.)
 # Usage: bash scripts/run_demo.sh [OUTPUT_DIR]   (default: ./colmap_lidar_demo)
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -21,30 +23,21 @@ if [[ -e "$dataset" ]]; then
 fi
 mkdir -p "$out"
 
-echo "[1/6] colmap_lidar_synth: 12-station corridor into $dataset"
+echo "[1/4] colmap_lidar_synth: 12-station corridor into $dataset"
 "$bin/colmap_lidar_synth" --output_path "$dataset" --num_stations 12 --trajectory corridor \
-  --seed 1 --width 640 --height 480
+  --seed 1 --width 640 --height 480 --sign_height_spread 1.0
 
-echo "[2/6] colmap feature_extractor + exhaustive_matcher (colmap_lidar_mapper extract_and_match)"
-"$bin/colmap_lidar_mapper" extract_and_match --dataset_path "$dataset" --max_num_features 2000 \
-  > "$out/database_info.json"
-cat "$out/database_info.json"
+echo "[2/4] colmap_lidar_mapper automatic (COLMAP extraction + matching, then the pipeline)"
+"$bin/colmap_lidar_mapper" automatic --dataset_path "$dataset" --output_path "$out/sparse" \
+  --max_num_features 2000 2> "$out/mapper.log"
 
-echo "[3/6] what the matching found, against the ground truth"
-"$bin/colmap_lidar_match_report" --database_path "$dataset/database.db" \
-  --ground_truth_path "$dataset/ground_truth" --output_path "$out/match_report.json"
+echo "[3/4] the model against the ground truth"
+"$bin/colmap_lidar_eval" --model_path "$out/sparse/0" --ground_truth_path "$dataset/ground_truth" \
+  --output_path "$out/eval.json" | grep -E "registered|similarity|scale error|wrong registrations"
 
-echo "[4/6] relative motions between stations (3-view / 4-view, metric)"
-"$bin/colmap_lidar_mapper" relative_motions --database_path "$dataset/database.db" \
-  --rig_config "$dataset/rig.json" --output_path "$out/motions.csv" 2> "$out/relative_motions.log"
-
-echo "[5/6] the motions against the ground truth (wrong ones come from the repeated signs;"
-echo "      the LiDAR validation stage is there to reject them)"
-"$bin/colmap_lidar_eval_motions" --motions_path "$out/motions.csv" \
-  --ground_truth_path "$dataset/ground_truth" > "$out/motions_eval.txt"
-tail -3 "$out/motions_eval.txt"
-
-echo "[6/6] the ground truth, written by colmap-lidar as a COLMAP model, as COLMAP reads it:"
-colmap model_analyzer --path "$dataset/ground_truth" 2>&1 | grep -E "Cameras|Images" || true
+echo "[4/4] the model as COLMAP's model_analyzer reads it:"
+QT_QPA_PLATFORM=offscreen colmap model_analyzer --path "$out/sparse/0" 2>&1 \
+  | grep -E "Cameras|Images|Points|Mean reprojection" || true
 echo
-echo "Done: dataset $dataset, database $dataset/database.db, reports in $out"
+echo "Done: model $out/sparse/0 (COLMAP binary model, lidar_cloud.ply, rig.json),"
+echo "      report $out/sparse/report.json, evaluation $out/eval.json, log $out/mapper.log"

@@ -263,5 +263,42 @@ TEST(LidarMapper, ProgramRunsAndColmapReadsTheModel) {
   EXPECT_THAT(text, HasSubstr("Points: " + std::to_string(model.points3D.size())));
 }
 
+// `automatic` on a generated dataset, through COLMAP's real extraction and
+// matching: every image registered, metric, at the true poses.
+TEST(Automatic, ColmapMatchingThenThePipelineOnAGeneratedDataset) {
+  const std::string colmap = test::ColmapExecutable();
+  if (colmap.empty()) GTEST_SKIP() << "colmap is not installed";
+  TempDir dir;
+  const std::string dataset = dir.File("dataset");
+  const std::string tools = COLMAP_LIDAR_TOOLS_DIR;
+  ASSERT_EQ(test::RunCommand(tools + "/colmap_lidar_synth --output_path " + dataset +
+                             " --num_stations 6 --trajectory corridor --seed 11 --width 640"
+                             " --height 480 --num_threads 2").exit_code, 0);
+  const std::string command = std::string(test::kColmapEnv) + COLMAP_LIDAR_MAPPER_EXE +
+                              " automatic --dataset_path " + dataset +
+                              " --max_num_features 1500 --num_threads 2";
+  const test::CommandResult r = test::RunCommand(command);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("COLMAP feature extraction and matching"));
+  EXPECT_THAT(r.out, HasSubstr(dataset + "/sparse/0: 12 images"));
+  const ModelEvaluation e = EvaluateModel(ReadSparseModel(dataset + "/sparse/0"),
+                                          ReadSparseModel(dataset + "/ground_truth"),
+                                          std::nullopt, std::nullopt);
+  EXPECT_EQ(e.num_registered, 12u);
+  ASSERT_TRUE(e.similarity.has_value()) << e.alignment_failure;
+  EXPECT_LT(e.similarity->ate_rmse_m, 0.02);
+  EXPECT_LT(e.similarity->scale_error, 0.01);
+  // Again: the database is reused and the model is not overwritten.
+  const test::CommandResult again = test::RunCommand(command);
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_THAT(again.out, HasSubstr("using the existing"));
+  EXPECT_THAT(again.err, HasSubstr("already holds a model"));
+  // Not a dataset.
+  const test::CommandResult bad =
+      test::RunCommand(std::string(COLMAP_LIDAR_MAPPER_EXE) + " automatic --dataset_path " + dir.File("nothing"));
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_THAT(bad.err, HasSubstr("nothing/images does not exist"));
+}
+
 }  // namespace
 }  // namespace colmap_lidar

@@ -12,7 +12,7 @@ target_link_libraries(demo_images PUBLIC colmap_ext PRIVATE stb_image_write)
 
 add_library(mapper_commands STATIC mapper_commands.cc colmap_runner.cc)
 target_include_directories(mapper_commands PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(mapper_commands PUBLIC colmap_ext stereo_rig lidar_validation nlohmann_json::nlohmann_json)
+target_link_libraries(mapper_commands PUBLIC colmap_ext stereo_rig lidar_validation lidar_mapper nlohmann_json::nlohmann_json)
 
 # The pipeline of colmap_lidar_mapper without subcommand (the paper's Fig. 2).
 add_library(lidar_mapper STATIC lidar_mapper.cc)

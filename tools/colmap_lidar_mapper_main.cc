@@ -172,6 +172,21 @@ int main(int argc, char** argv) {
                    "no motion in the table (their motion failed or was not tried), so that "
                    "only validated station pairs reach colmap mapper");
 
+  CLI::App* automatic = app.add_subcommand(
+      "automatic",
+      "COLMAP's feature extraction and matching on DATASET (skipped when "
+      "DATASET/database.db exists), then the whole pipeline into OUT (default "
+      "DATASET/sparse)");
+  automatic->add_option("--dataset_path", dataset_path, "dataset folder (images/, lidar/, rig.json)")
+      ->required();
+  automatic->add_option("--output_path", output_path, "model folder; default DATASET/sparse");
+  automatic->add_option("--max_num_features", matching.max_num_features,
+                        "SIFT features per image")->capture_default_str();
+  automatic->add_option("--num_threads", mapper.num_threads, "threads, 0 = all cores")
+      ->capture_default_str();
+  automatic->add_option("--colmap_path", matching.colmap_path, "the COLMAP program")
+      ->capture_default_str();
+
   CLI::App* apply_rig = app.add_subcommand(
       "apply_rig",
       "Write the rig's intrinsics (rig.json) into the database cameras of its images where "
@@ -229,6 +244,10 @@ int main(int argc, char** argv) {
       return 2;
     }
     return colmap_lidar::RunFilterPairs(filter_paths, filter_options, std::cout, std::cerr);
+  }
+  if (automatic->parsed()) {
+    return colmap_lidar::RunAutomatic(dataset_path, output_path, matching, mapper, std::cout,
+                                      std::cerr);
   }
   if (apply_rig->parsed()) {
     return colmap_lidar::RunApplyRig(database_path, rig_config_path, std::cout, std::cerr);

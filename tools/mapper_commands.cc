@@ -1,6 +1,7 @@
 #include "tools/mapper_commands.h"
 
 #include <exception>
+#include <filesystem>
 #include <map>
 #include <ostream>
 
@@ -239,6 +240,38 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
     err << "error: " << e.what() << "\n";
     return 1;
   }
+}
+
+int RunAutomatic(const std::string& dataset_path, const std::string& output_path,
+                 const ColmapMatchingOptions& matching, const LidarMapperOptions& mapper,
+                 std::ostream& out, std::ostream& err) {
+  LidarMapperPaths paths;
+  paths.database_path = dataset_path + "/database.db";
+  paths.image_path = dataset_path + "/images";
+  paths.lidar_path = dataset_path + "/lidar";
+  paths.rig_config_path = dataset_path + "/rig.json";
+  paths.output_path = output_path.empty() ? dataset_path + "/sparse" : output_path;
+  try {
+    for (const std::string& needed : {paths.image_path, paths.rig_config_path}) {
+      if (!std::filesystem::exists(needed)) {
+        err << "error: " << needed << " does not exist (" << dataset_path
+            << " is not a dataset: docs/DATASET_FORMAT.md)\n";
+        return 1;
+      }
+    }
+    if (std::filesystem::exists(paths.database_path)) {
+      out << "using the existing " << paths.database_path
+          << " (delete it to extract and match again)\n";
+    } else {
+      out << "COLMAP feature extraction and matching into " << paths.database_path << "\n"
+          << std::flush;
+      RunColmapMatching(dataset_path, paths.database_path, matching, &err);
+    }
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+  return RunLidarMapper(paths, mapper, out, err);
 }
 
 int RunApplyRig(const std::string& database_path, const std::string& rig_config_path,

@@ -11,6 +11,7 @@
 #include "colmap_ext/database.h"
 #include "colmap_ext/sparse_model.h"
 #include "lidar/pair_validation.h"
+#include "tools/lidar_mapper.h"
 #include "stereo_rig/relative_motions.h"
 #include "tools/colmap_runner.h"
 
@@ -64,6 +65,14 @@ struct FilterPairsOptions {
 };
 int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filter_options,
                    std::ostream& out, std::ostream& err);
+
+// automatic --dataset_path DATASET [--output_path OUT]: COLMAP's extraction
+// and matching into DATASET/database.db (reused when it exists), then the
+// pipeline (lidar_mapper.h) with DATASET/images, DATASET/lidar and
+// DATASET/rig.json into OUT (default DATASET/sparse).
+int RunAutomatic(const std::string& dataset_path, const std::string& output_path,
+                 const ColmapMatchingOptions& matching, const LidarMapperOptions& mapper,
+                 std::ostream& out, std::ostream& err);
 
 // apply_rig --database_path DB --rig_config rig.json: writes the rig's
 // intrinsics into the database cameras of its images where they differ, as
