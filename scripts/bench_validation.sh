@@ -6,11 +6,13 @@
 #
 # Steps: colmap_lidar_synth -> extract_and_match (COLMAP) -> relative_motions
 # -> colmap_lidar_eval_validation (Table I against the ground truth) ->
-# filter_pairs (grid + cycle check) on a copy of the database -> colmap mapper
-# on both databases -> colmap_lidar_eval on both outputs.
+# filter_pairs (grid + cycle check) on copies of the database, once more with
+# --reject_unvalidated -> colmap mapper on the three databases ->
+# colmap_lidar_eval on each output.
 # Settings from the environment (defaults in brackets): TRAJECTORY [loop],
 # NUM_STATIONS [36], SEED [5], SIGN_DESIGNS [3], SIGN_INSTANCES [3],
-# SIGN_HEIGHT_SPREAD [1.0] (metres; identical signs at different heights), WIDTH
+# SIGN_HEIGHT_SPREAD [1.0] (metres; identical signs at different heights),
+# STANDOFF [4] (metres from the facade), WIDTH
 # [800], HEIGHT [600], FEATURES [2500], LIDAR_PERTURBATION_DEG [0.5],
 # LIDAR_PERTURBATION_M [0.02] (error of rig.json's lidar_from_rig, the
 # extrinsic the grid check uses), SKIP_MAPPER [0] (1: Table I only),
@@ -27,6 +29,7 @@ SEED=${SEED:-5}
 SIGN_DESIGNS=${SIGN_DESIGNS:-3}
 SIGN_INSTANCES=${SIGN_INSTANCES:-3}
 SIGN_HEIGHT_SPREAD=${SIGN_HEIGHT_SPREAD:-1.0}
+STANDOFF=${STANDOFF:-4}
 WIDTH=${WIDTH:-800}
 HEIGHT=${HEIGHT:-600}
 FEATURES=${FEATURES:-2500}
@@ -47,7 +50,7 @@ step() { echo "== $* ($(date +%H:%M:%S))"; }
 if [ ! -f "$DATA/database.db" ]; then
   step "generate: $TRAJECTORY, $NUM_STATIONS stations, seed $SEED, ${WIDTH}x$HEIGHT"
   "$TOOLS/colmap_lidar_synth" --output_path "$DATA" --overwrite --trajectory "$TRAJECTORY" \
-    --num_stations "$NUM_STATIONS" --seed "$SEED" --num_sign_designs "$SIGN_DESIGNS" \
+    --num_stations "$NUM_STATIONS" --seed "$SEED" --standoff "$STANDOFF" --num_sign_designs "$SIGN_DESIGNS" \
     --sign_instances "$SIGN_INSTANCES" --sign_height_spread "$SIGN_HEIGHT_SPREAD" --width "$WIDTH" --height "$HEIGHT" \
     --lidar_perturbation_deg "$LIDAR_PERTURBATION_DEG" --lidar_perturbation_m "$LIDAR_PERTURBATION_M"
   step "COLMAP extraction and matching, $FEATURES features"
@@ -82,7 +85,14 @@ cp "$WORK/database_unfiltered.db" "$WORK/database_filtered.db"
   --rig_config "$DATA/rig.json" --lidar_path "$DATA/lidar" --motions_path "$WORK/motions.csv" \
   --output_path "$WORK/validation.csv" --cycle_check | tee "$WORK/filter_pairs.txt"
 
-for variant in unfiltered filtered; do
+step "filter_pairs --reject_unvalidated (only validated station pairs reach COLMAP)"
+cp "$WORK/database_unfiltered.db" "$WORK/database_validated_only.db"
+"$TOOLS/colmap_lidar_mapper" filter_pairs --database_path "$WORK/database_validated_only.db" \
+  --rig_config "$DATA/rig.json" --lidar_path "$DATA/lidar" --motions_path "$WORK/motions.csv" \
+  --output_path "$WORK/validation_validated_only.csv" --cycle_check --reject_unvalidated \
+  | tee "$WORK/filter_pairs_validated_only.txt"
+
+for variant in unfiltered filtered validated_only; do
   step "colmap mapper on the $variant database"
   rm -rf "$WORK/sparse_$variant"
   mkdir -p "$WORK/sparse_$variant"
