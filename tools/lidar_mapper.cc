@@ -117,6 +117,7 @@ PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
                       double voxel, std::ostream& err) {
   PointCloud merged;
   std::unordered_map<uint64_t, bool> taken;
+  bool every_scan_has_intensity = true;
   for (int s : stations) {
     const Station& station = set.stations[static_cast<size_t>(s)];
     if (!station.has_scan()) continue;
@@ -127,6 +128,7 @@ PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
       err << "warning: " << e.what() << "; not in the merged cloud\n";
       continue;
     }
+    every_scan_has_intensity = every_scan_has_intensity && !scan.intensities.empty();
     const Rigid3d world_from_lidar =
         (lidar_from_rig * rig_from_world[static_cast<size_t>(s)]).Inverse();
     for (size_t k = 0; k < scan.points.size(); ++k) {
@@ -139,12 +141,11 @@ PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
         if (!taken.emplace(key, true).second) continue;
       }
       merged.points.push_back(p);
-      if (!scan.intensities.empty()) merged.intensities.push_back(scan.intensities[k]);
-    }
-    if (!scan.intensities.empty() && merged.intensities.size() != merged.points.size()) {
-      merged.intensities.clear();  // scans with and without intensity: drop it
+      if (every_scan_has_intensity) merged.intensities.push_back(scan.intensities[k]);
     }
   }
+  // Scans with and without intensity: none in the merged cloud.
+  if (!every_scan_has_intensity) merged.intensities.clear();
   return merged;
 }
 
@@ -185,12 +186,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     const Database db = Database::Open(paths.database_path, Database::Mode::kReadOnly);
     const std::vector<DatabaseImage> images = db.ReadAllImages();
     const StationSet stations = GroupImagesIntoStations(images, rig, paths.lidar_path);
-    for (const std::string& warning : stations.warnings) err << "warning: " << warning << "\n";
-    if (!stations.unmatched_images.empty()) {
-      err << "warning: " << stations.unmatched_images.size() << " images match no camera of "
-          << paths.rig_config_path << " (e.g. " << stations.unmatched_images.front()
-          << "); they are not used\n";
-    }
+    LogStationWarnings(stations, paths.rig_config_path, err);
     const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
     RelativeMotionsOptions motion_options = options.motions;
     motion_options.num_threads = options.num_threads;
