@@ -141,20 +141,16 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
     });
   }
   if (options.cycle_check) {
-    std::vector<MotionEdge> kept;
-    std::vector<size_t> kept_index;
+    std::vector<bool> kept(motions.size());
+    for (size_t m = 0; m < motions.size(); ++m) kept[m] = results[m].grid_valid;
+    const std::vector<std::optional<EdgeCycleResult>> cycles =
+        CheckTripletCyclesAmong(motions, kept, options.cycle);
     for (size_t m = 0; m < motions.size(); ++m) {
-      if (results[m].grid_valid) {
-        kept.push_back(motions[m]);
-        kept_index.push_back(m);
-      }
-    }
-    const std::vector<EdgeCycleResult> cycles = CheckTripletCycles(kept, options.cycle);
-    for (size_t k = 0; k < kept.size(); ++k) {
-      PairValidation& r = results[kept_index[k]];
+      if (!cycles[m]) continue;
+      PairValidation& r = results[m];
       r.cycle_checked = true;
-      r.cycle = cycles[k];
-      r.cycle_valid = cycles[k].valid;
+      r.cycle = *cycles[m];
+      r.cycle_valid = cycles[m]->valid;
     }
   }
   for (PairValidation& r : results) r.valid = r.grid_valid && r.cycle_valid;

@@ -78,4 +78,24 @@ std::vector<EdgeCycleResult> CheckTripletCycles(const std::vector<MotionEdge>& e
   return results;
 }
 
+std::vector<std::optional<EdgeCycleResult>> CheckTripletCyclesAmong(
+    const std::vector<MotionEdge>& edges, const std::vector<bool>& take,
+    const CycleCheckOptions& options) {
+  if (take.size() != edges.size()) {
+    throw std::invalid_argument("cycle check: " + std::to_string(take.size()) + " flags for " +
+                                std::to_string(edges.size()) + " edges");
+  }
+  std::vector<MotionEdge> taken;
+  std::vector<size_t> index;
+  for (size_t e = 0; e < edges.size(); ++e) {
+    if (!take[e]) continue;
+    taken.push_back(edges[e]);
+    index.push_back(e);
+  }
+  const std::vector<EdgeCycleResult> checked = CheckTripletCycles(taken, options);
+  std::vector<std::optional<EdgeCycleResult>> results(edges.size());
+  for (size_t k = 0; k < taken.size(); ++k) results[index[k]] = checked[k];
+  return results;
+}
+
 }  // namespace colmap_lidar

@@ -10,6 +10,7 @@
 // the paper's check and "TC"), kRotation (rotation only, "RC" as OpenMVG).
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -44,5 +45,12 @@ struct EdgeCycleResult {
 // for bad options or an edge with i == j; duplicate edges use the first.
 std::vector<EdgeCycleResult> CheckTripletCycles(const std::vector<MotionEdge>& edges,
                                                 const CycleCheckOptions& options);
+
+// The same over the edges with take[e] set only (the others take no part in
+// any triplet); nullopt for the edges not taken. take.size() must equal
+// edges.size() (std::invalid_argument otherwise).
+std::vector<std::optional<EdgeCycleResult>> CheckTripletCyclesAmong(
+    const std::vector<MotionEdge>& edges, const std::vector<bool>& take,
+    const CycleCheckOptions& options);
 
 }  // namespace colmap_lidar

@@ -1,5 +1,7 @@
 #include "stereo_rig/stations.h"
 
+#include <ostream>
+
 #include <algorithm>
 #include <filesystem>
 #include <set>
@@ -60,6 +62,16 @@ std::string JoinParams(const std::vector<double>& params) {
 }
 
 }  // namespace
+
+void LogStationWarnings(const StationSet& stations, const std::string& rig_config_path,
+                        std::ostream& log) {
+  for (const std::string& warning : stations.warnings) log << "warning: " << warning << "\n";
+  if (!stations.unmatched_images.empty()) {
+    log << "warning: " << stations.unmatched_images.size() << " images match no camera of "
+        << rig_config_path << " (e.g. " << stations.unmatched_images.front()
+        << "); they are not used\n";
+  }
+}
 
 std::string FindLidarScan(const std::string& lidar_path, const std::string& station) {
   for (const char* extension : kScanExtensions) {

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstdint>
+#include <iosfwd>
 #include <map>
 #include <optional>
 #include <string>
@@ -70,6 +71,11 @@ struct StationSet {
 // "left/000012.png" and "left/000012.jpg"), or if a name is a prefix alone.
 StationSet GroupImagesIntoStations(const std::vector<DatabaseImage>& images, const RigConfig& rig,
                                    const std::string& lidar_path);
+
+// Writes each line of stations.warnings and, if images match no camera of
+// the rig, one line about them to `log`, each as "warning: ...".
+void LogStationWarnings(const StationSet& stations, const std::string& rig_config_path,
+                        std::ostream& log);
 
 // The scan of `station` in `lidar_path`: the first of <station>.pcd, .ply,
 // .bin that is a file, or "" if none is.

@@ -63,6 +63,33 @@ TEST(CycleCheck, AWrongMotionFailsAllItsTripletsAndOnlyIt) {
   }
 }
 
+// Leaving the wrong motion out (as the grid check does before the cycle
+// check) gives every other edge its triplets among the rest only; the left-out
+// edge has no result.
+TEST(CycleCheck, EdgesLeftOutTakePartInNoTriplet) {
+  std::vector<MotionEdge> edges = CompleteGraph(5, 2);
+  const size_t bad = EdgeOf(edges, 1, 3);
+  edges[bad].j_from_i = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(
+                                    10 * M_PI / 180, Eigen::Vector3d::UnitY())),
+                                Eigen::Vector3d::Zero()) *
+                        edges[bad].j_from_i;
+  std::vector<bool> take(edges.size(), true);
+  take[bad] = false;
+  const auto results = CheckTripletCyclesAmong(edges, take, CycleCheckOptions());
+  ASSERT_EQ(results.size(), edges.size());
+  EXPECT_FALSE(results[bad].has_value());
+  for (size_t e = 0; e < edges.size(); ++e) {
+    if (e == bad) continue;
+    ASSERT_TRUE(results[e].has_value()) << e;
+    const bool touches = (edges[e].station_i == 1 || edges[e].station_j == 1 ||
+                          edges[e].station_i == 3 || edges[e].station_j == 3);
+    // Edges at station 1 or 3 lose the triangle through 1-3: 2 of 3 remain.
+    EXPECT_EQ(results[e]->num_checks, touches ? 2 : 3) << e;
+    EXPECT_EQ(results[e]->success_rate, 1.0) << e;
+  }
+  EXPECT_THROW(CheckTripletCyclesAmong(edges, {true}, CycleCheckOptions()), std::invalid_argument);
+}
+
 TEST(CycleCheck, RotationOnlyModeMissesATranslationError) {
   std::vector<MotionEdge> edges = CompleteGraph(4, 3);
   const size_t bad = EdgeOf(edges, 0, 2);

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "colmap_ext/sparse_model.h"
+#include "stereo_rig/relative_motions.h"
 #include "tools/cli.h"
 
 namespace {
@@ -66,27 +67,25 @@ int main(int argc, char** argv) {
         overlap[{r.at(0), r.at(1)}] = std::max(std::stod(r.at(2)), std::stod(r.at(3)));
       }
     }
-    const auto rows = ReadCsv(
-        motions_path,
-        "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz");
+    const std::vector<colmap_lidar::RelativeMotionRecord> rows =
+        colmap_lidar::ReadRelativeMotionsCsv(motions_path);
     int correct[2] = {0, 0}, total[2] = {0, 0};
     int consecutive = 0, consecutive_correct = 0;
     double max_rot = 0, max_trans = 0, max_scale = 0;
     std::cout << "station_i station_j view_type overlap rotation_deg translation_m scale_error\n";
-    for (const auto& r : rows) {
-      double p[7];
-      for (int k = 0; k < 7; ++k) p[k] = std::stod(r.at(5 + static_cast<size_t>(k)));
-      const Rigid3d estimate = Rigid3d::FromParams(p);
-      const Rigid3d actual = left_from_world.at(r[1]) * left_from_world.at(r[0]).Inverse();
+    for (const colmap_lidar::RelativeMotionRecord& r : rows) {
+      const Rigid3d& estimate = r.left_j_from_left_i;
+      const Rigid3d actual =
+          left_from_world.at(r.station_j) * left_from_world.at(r.station_i).Inverse();
       const double rot = colmap_lidar::RotationDistanceDeg(estimate.rotation, actual.rotation);
       const double trans = (estimate.translation - actual.translation).norm();
       const double scale = estimate.translation.norm() / actual.translation.norm() - 1;
-      const auto o = overlap.find({r[0], r[1]});
+      const auto o = overlap.find({r.station_i, r.station_j});
       const int overlapping = !has_overlap || o != overlap.end() ? 1 : 0;
       ++total[overlapping];
       const bool ok = rot < max_rotation_deg && trans < max_translation_m;
       correct[overlapping] += ok ? 1 : 0;
-      if (std::stoi(r[1]) == std::stoi(r[0]) + 1) {
+      if (std::stoi(r.station_j) == std::stoi(r.station_i) + 1) {
         ++consecutive;
         consecutive_correct += ok ? 1 : 0;
       }
@@ -95,7 +94,7 @@ int main(int argc, char** argv) {
         max_trans = std::max(max_trans, trans);
         max_scale = std::max(max_scale, std::abs(scale));
       }
-      std::cout << r[0] << " " << r[1] << " " << r[2] << " " << std::fixed << std::setprecision(3)
+      std::cout << r.station_i << " " << r.station_j << " " << r.view_type << " " << std::fixed << std::setprecision(3)
                 << (o != overlap.end() ? o->second : 0.0) << " " << std::setprecision(4) << rot << " "
                 << trans << " " << scale << (ok ? "" : "  WRONG") << "\n";
     }

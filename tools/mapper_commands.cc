@@ -13,12 +13,7 @@ namespace {
 StationSet ReadStations(const Database& db, const RigConfig& rig, const std::string& rig_path,
                         const std::string& lidar_path, std::ostream& err) {
   StationSet stations = GroupImagesIntoStations(db.ReadAllImages(), rig, lidar_path);
-  for (const std::string& warning : stations.warnings) err << "warning: " << warning << "\n";
-  if (!stations.unmatched_images.empty()) {
-    err << "warning: " << stations.unmatched_images.size() << " images match no camera of "
-        << rig_path << " (e.g. " << stations.unmatched_images.front()
-        << "); they are not used\n";
-  }
+  LogStationWarnings(stations, rig_path, err);
   return stations;
 }
 

@@ -81,23 +81,19 @@ std::vector<ValidationMethod> CompareValidationMethods(
     ValidationMethod method;
     method.name = spec.name;
     method.rejected.assign(motions.size(), false);
-    std::vector<MotionEdge> kept;
-    std::vector<size_t> kept_index;
+    std::vector<bool> kept(motions.size());
     for (size_t m = 0; m < motions.size(); ++m) {
-      if (spec.grid && !grid_check[m].grid_valid) {
-        method.rejected[m] = true;
-      } else {
-        kept.push_back(motions[m]);
-        kept_index.push_back(m);
-      }
+      method.rejected[m] = spec.grid && !grid_check[m].grid_valid;
+      kept[m] = !method.rejected[m];
     }
     if (spec.cycles) {
       CycleCheckOptions options = cycle;
       options.mode = spec.mode;
       options.min_success_rate = spec.min_success_rate;
-      const std::vector<EdgeCycleResult> results = CheckTripletCycles(kept, options);
-      for (size_t k = 0; k < kept.size(); ++k) {
-        if (!results[k].valid) method.rejected[kept_index[k]] = true;
+      const std::vector<std::optional<EdgeCycleResult>> results =
+          CheckTripletCyclesAmong(motions, kept, options);
+      for (size_t m = 0; m < motions.size(); ++m) {
+        if (results[m] && !results[m]->valid) method.rejected[m] = true;
       }
     }
     method.confusion = Confuse(outlier, method.rejected);
