@@ -33,6 +33,14 @@ size_t EdgeOf(const std::vector<MotionEdge>& edges, int i, int j) {
   return edges.size();
 }
 
+// Makes a motion wrong: 10 degrees about y on top of the truth.
+void TurnByTenDegrees(MotionEdge* edge) {
+  edge->j_from_i = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(10 * M_PI / 180,
+                                                                Eigen::Vector3d::UnitY())),
+                           Eigen::Vector3d::Zero()) *
+                   edge->j_from_i;
+}
+
 TEST(CycleCheck, ConsistentMotionsPassEveryTriplet) {
   const std::vector<MotionEdge> edges = CompleteGraph(5, 1);
   const auto results = CheckTripletCycles(edges, CycleCheckOptions());
@@ -46,10 +54,7 @@ TEST(CycleCheck, ConsistentMotionsPassEveryTriplet) {
 TEST(CycleCheck, AWrongMotionFailsAllItsTripletsAndOnlyIt) {
   std::vector<MotionEdge> edges = CompleteGraph(5, 2);
   const size_t bad = EdgeOf(edges, 1, 3);
-  edges[bad].j_from_i = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(
-                                    10 * M_PI / 180, Eigen::Vector3d::UnitY())),
-                                Eigen::Vector3d::Zero()) *
-                        edges[bad].j_from_i;
+  TurnByTenDegrees(&edges[bad]);
   const auto results = CheckTripletCycles(edges, CycleCheckOptions());
   EXPECT_EQ(results[bad].success_rate, 0.0);
   EXPECT_FALSE(results[bad].valid);
@@ -69,10 +74,7 @@ TEST(CycleCheck, AWrongMotionFailsAllItsTripletsAndOnlyIt) {
 TEST(CycleCheck, EdgesLeftOutTakePartInNoTriplet) {
   std::vector<MotionEdge> edges = CompleteGraph(5, 2);
   const size_t bad = EdgeOf(edges, 1, 3);
-  edges[bad].j_from_i = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(
-                                    10 * M_PI / 180, Eigen::Vector3d::UnitY())),
-                                Eigen::Vector3d::Zero()) *
-                        edges[bad].j_from_i;
+  TurnByTenDegrees(&edges[bad]);
   std::vector<bool> take(edges.size(), true);
   take[bad] = false;
   const auto results = CheckTripletCyclesAmong(edges, take, CycleCheckOptions());
