@@ -273,28 +273,39 @@ int RangeImageBinning::BinOf(const Eigen::Vector3d& direction) const {
   return elevation * NumAzimuthBins() + azimuth;
 }
 
+double ScanGridOptions::EffectiveMaxRange() const {
+  if (max_range != 0) return max_range;
+  return resolution / std::tan(angular_resolution_deg * M_PI / 180.0);
+}
+
 bool ScanGridOptions::Check(std::string* error) const {
   auto fail = [error](const char* message) {
     if (error) *error = message;
     return false;
   };
   if (!(resolution > 0)) return fail("grid resolution must be positive");
-  if (!(max_range > resolution)) return fail("grid max_range must exceed the resolution");
-  if (!(max_range / resolution < CellKeySet::kMaxCoordinate)) {
-    return fail("grid max_range / resolution must stay below 1048575 cells");
-  }
   if (!(angular_resolution_deg > 0 && angular_resolution_deg <= 10)) {
     return fail("grid angular_resolution_deg must be in (0, 10]");
+  }
+  if (!(max_range == 0 || max_range > resolution)) {
+    return fail("grid max_range must be 0 (derived) or exceed the resolution");
+  }
+  const double range = EffectiveMaxRange();
+  if (!(range / resolution < CellKeySet::kMaxCoordinate)) {
+    return fail("grid max_range / resolution must stay below 1048575 cells");
   }
   return true;
 }
 
 namespace {
 
-const ScanGridOptions& CheckedOptions(const ScanGridOptions& options) {
+// The options checked, with max_range resolved.
+ScanGridOptions CheckedOptions(const ScanGridOptions& options) {
   std::string error;
   if (!options.Check(&error)) throw std::invalid_argument(error);
-  return options;
+  ScanGridOptions resolved = options;
+  resolved.max_range = options.EffectiveMaxRange();
+  return resolved;
 }
 
 }  // namespace
@@ -302,8 +313,8 @@ const ScanGridOptions& CheckedOptions(const ScanGridOptions& options) {
 ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_in_scan,
                                      const ScanGridOptions& options)
     : options_(CheckedOptions(options)),
-      max_known_distance_sq_((options.max_range + 2 * options.resolution) *
-                             (options.max_range + 2 * options.resolution)),
+      max_known_distance_sq_((options_.max_range + 2 * options_.resolution) *
+                             (options_.max_range + 2 * options_.resolution)),
       binning_(options.angular_resolution_deg),
       max_range_(static_cast<size_t>(binning_.NumBins()), 0.f) {
   for (const Eigen::Vector3d& p : points_in_scan) {

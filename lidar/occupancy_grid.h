@@ -155,9 +155,19 @@ class RangeImageBinning {
 // max_range, directions with no return).
 struct ScanGridOptions {
   double resolution = 0.1;          // metres, cell side
-  double max_range = 30.0;          // metres; farther points are ignored
+  // Metres; farther points are ignored and farther cells are unknown. 0:
+  // the range at which one range-image bin spans one cell, resolution /
+  // tan(angular_resolution_deg) (11.5 m at the defaults, 22.9 m at 0.2 m
+  // cells). Beyond it a bin's one range decides the state of several cells
+  // across it: on the ground, seen at a grazing angle, a beam that lands a
+  // few cells behind a cell marks it free even though the ground runs
+  // through it, and correct motions between distant stations fail the check.
+  double max_range = 0;
   double angular_resolution_deg = 0.5;  // range-image bin, degrees
-  // Also requires max_range / resolution below CellKeySet::kMaxCoordinate.
+  // max_range as used: the value given, or the derived one for 0.
+  double EffectiveMaxRange() const;
+  // Also requires the effective max_range / resolution below
+  // CellKeySet::kMaxCoordinate.
   bool Check(std::string* error) const;
 };
 

@@ -49,7 +49,7 @@ StationGrids BuildStationGrids(const std::vector<std::string>& scan_paths,
       const PointCloud cloud = ReadScan(scan_paths[i], &stats);
       auto grid = std::make_unique<ScanOccupancyGrid>(cloud.points, options);
       if (grid->NumOccupied() == 0) {
-        problems[i] = scan_paths[i] + ": no point within " + std::to_string(options.max_range) +
+        problems[i] = scan_paths[i] + ": no point within " + std::to_string(options.EffectiveMaxRange()) +
                       " m of the sensor";
       } else {
         result.grids[i] = std::move(grid);

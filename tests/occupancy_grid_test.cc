@@ -173,8 +173,8 @@ TEST(ScanOccupancyGrid, AgreesWithAPlainOctomapBuild) {
   const std::vector<Eigen::Vector3d> scan_a = WallScan(sensor_a), scan_b = WallScan(sensor_b);
   const ScanGridOptions options;
   const ScanOccupancyGrid fast_a(scan_a, options), fast_b(scan_b, options);
-  const OctomapGrid octo_a(scan_a, options.resolution, options.max_range);
-  const OctomapGrid octo_b(scan_b, options.resolution, options.max_range);
+  const OctomapGrid octo_a(scan_a, options.resolution, options.EffectiveMaxRange());
+  const OctomapGrid octo_b(scan_b, options.resolution, options.EffectiveMaxRange());
   Eigen::Isometry3d b_from_a = Eigen::Isometry3d::Identity();
   b_from_a.translation() = sensor_a - sensor_b;
   Eigen::Isometry3d wrong = b_from_a;
@@ -547,6 +547,7 @@ TEST(ScanOccupancyGrid, FarAndNonFinitePointsAreUnknownAndHugeGridsAreRefused) {
   EXPECT_EQ(few.StateAt(Eigen::Vector3d(2.01, 0.01, 0.01)), CellState::kOccupied);
   // A grid whose keys would leave the key set's range is refused up front.
   ScanGridOptions huge;
+  huge.max_range = 30;
   huge.resolution = 1e-5;  // 30 m = 3 million cells
   std::string error;
   EXPECT_FALSE(huge.Check(&error));
@@ -556,6 +557,37 @@ TEST(ScanOccupancyGrid, FarAndNonFinitePointsAreUnknownAndHugeGridsAreRefused) {
   EXPECT_TRUE(huge.Check(&error)) << error;
   const ScanOccupancyGrid fine({Eigen::Vector3d(-29.9, 0.5, -0.2)}, huge);
   EXPECT_EQ(fine.StateAt(Eigen::Vector3d(-29.9, 0.5, -0.2)), CellState::kOccupied);
+}
+
+// By default the grid reaches as far as one range-image bin spans at most one
+// cell: resolution / tan(bin), 11.46 m for 0.1 m cells and 0.5 degree bins
+// (22.92 m for 0.2 m cells).
+TEST(ScanOccupancyGrid, DefaultRangeIsWhereOneBinSpansOneCell) {
+  ScanGridOptions options;
+  EXPECT_NEAR(options.EffectiveMaxRange(), 0.1 / std::tan(0.5 * M_PI / 180), 1e-12);
+  EXPECT_NEAR(options.EffectiveMaxRange(), 11.4589, 1e-4);
+  options.resolution = 0.2;
+  EXPECT_NEAR(options.EffectiveMaxRange(), 22.9177, 1e-4);
+  options.resolution = 0.1;
+  const std::vector<Eigen::Vector3d> scan = {Eigen::Vector3d(11.3, 0.05, 0.05),
+                                             Eigen::Vector3d(0.05, 11.7, 0.05)};
+  const ScanOccupancyGrid derived(scan, options);
+  EXPECT_EQ(derived.NumOccupied(), 1u);
+  EXPECT_EQ(derived.StateAt(Eigen::Vector3d(11.3, 0.05, 0.05)), CellState::kOccupied);
+  EXPECT_EQ(derived.StateAt(Eigen::Vector3d(0.05, 11.7, 0.05)), CellState::kUnknown);
+  // Along the first beam, cells short of the return by more than a cell are free.
+  EXPECT_EQ(derived.StateAt(Eigen::Vector3d(6.05, 0.05, 0.05)), CellState::kFree);
+  options.max_range = 30;  // a range given is used as it is
+  EXPECT_DOUBLE_EQ(options.EffectiveMaxRange(), 30);
+  const ScanOccupancyGrid given(scan, options);
+  EXPECT_EQ(given.NumOccupied(), 2u);
+  EXPECT_EQ(given.StateAt(Eigen::Vector3d(0.05, 11.7, 0.05)), CellState::kOccupied);
+  std::string error;
+  options.max_range = -1;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_NE(error.find("max_range"), std::string::npos) << error;
+  options.max_range = 0.05;  // below the resolution
+  EXPECT_FALSE(options.Check(&error));
 }
 
 TEST(VoxelGrid, PointsBeyondTheKeyRangeAreUnknownAndHaveNoKey) {

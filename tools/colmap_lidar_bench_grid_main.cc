@@ -90,7 +90,8 @@ int main(int argc, char** argv) {
   app.add_option("--scan_a", scan_a_path, "scan A (.pcd, .ply or KITTI .bin)")->required();
   app.add_option("--scan_b", scan_b_path, "scan B")->required();
   app.add_option("--resolution", options.resolution, "cell side, m")->capture_default_str();
-  app.add_option("--max_range", options.max_range, "points farther are ignored, m")
+  app.add_option("--max_range", options.max_range, "points farther are ignored, m; 0 = resolution / tan(angular_resolution_deg), "
+                 "where one range-image bin spans one cell (11.5 m at 0.1 m cells)")
       ->capture_default_str();
   app.add_option("--angular_resolution_deg", options.angular_resolution_deg,
                  "range-image bin, degrees")
@@ -109,6 +110,7 @@ int main(int argc, char** argv) {
     std::cerr << "error: " << error << "\n";
     return 2;
   }
+  options.max_range = options.EffectiveMaxRange();
   try {
     const colmap_lidar::PointCloud scan_a = colmap_lidar::ReadScan(scan_a_path);
     const colmap_lidar::PointCloud scan_b = colmap_lidar::ReadScan(scan_b_path);

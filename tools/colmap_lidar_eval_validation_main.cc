@@ -27,7 +27,8 @@ int main(int argc, char** argv) {
                  "GC: r_c threshold")->capture_default_str();
   app.add_option("--grid_resolution", options.validation.grid.resolution, "GC: cell side, m")
       ->capture_default_str();
-  app.add_option("--max_range", options.validation.grid.max_range, "GC: scan range, m")
+  app.add_option("--max_range", options.validation.grid.max_range, "GC: scan range, m; 0 = resolution / tan(angular_resolution_deg), "
+                 "where one range-image bin spans one cell (11.5 m at 0.1 m cells)")
       ->capture_default_str();
   app.add_option("--max_rotation_deg", options.validation.cycle.max_rotation_deg,
                  "cycle checks: a triplet passes below this rotation")->capture_default_str();

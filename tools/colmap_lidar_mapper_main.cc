@@ -42,7 +42,8 @@ int main(int argc, char** argv) {
   app.add_option("--Validation.grid_resolution", mapper.validation.grid.resolution,
                  "grid cell side, m")->capture_default_str();
   app.add_option("--Validation.max_range", mapper.validation.grid.max_range,
-                 "scan range used by the grid, m")->capture_default_str();
+                 "scan range used by the grid, m; 0 = resolution / tan(angular_resolution_deg), "
+                 "where one range-image bin spans one cell (11.5 m at 0.1 m cells)")->capture_default_str();
   app.add_flag("--Validation.no_cycle_check", no_cycle_check, "skip the triplet cycle check");
   app.add_option("--Validation.max_rotation_deg", mapper.validation.cycle.max_rotation_deg,
                  "triplet rotation threshold, degrees")->capture_default_str();
@@ -148,7 +149,8 @@ int main(int argc, char** argv) {
   filter->add_option("--grid_resolution", validation.grid.resolution, "grid cell side, m")
       ->capture_default_str();
   filter->add_option("--max_range", validation.grid.max_range,
-                     "scan points farther than this are ignored, m")->capture_default_str();
+                     "scan points farther than this are ignored, m; 0 = resolution / tan(angular_resolution_deg), "
+                 "where one range-image bin spans one cell (11.5 m at 0.1 m cells)")->capture_default_str();
   filter->add_option("--angular_resolution_deg", validation.grid.angular_resolution_deg,
                      "bin of the range image that gives free space, degrees")
       ->capture_default_str();

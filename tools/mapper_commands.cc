@@ -203,7 +203,8 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
     out << "station pairs: " << validations.size() << " in " << paths.motions_path << "\n";
     if (options.grid_check) {
       out << "grid check (r_c > " << options.min_consistency_ratio << " both ways, "
-          << options.grid.resolution << " m cells, " << grids.NumUsable() << " of "
+          << options.grid.resolution << " m cells to " << options.grid.EffectiveMaxRange()
+          << " m, " << grids.NumUsable() << " of "
           << stations.stations.size() << " scans usable): " << grid_checked << " checked, "
           << grid_rejected << " rejected, " << validations.size() - grid_checked
           << " not checked (a scan missing or unusable)\n";

@@ -213,7 +213,8 @@ int RunValidationReport(const ValidationReportOptions& options, std::ostream& ou
         << options.labels.max_rotation_deg << " deg or " << options.labels.max_translation_m
         << " m from the truth); " << grids.NumUsable() << " of " << names.size()
         << " scans usable; r_c threshold " << grid_only.min_consistency_ratio << ", "
-        << grid_only.grid.resolution << " m cells\n\n"
+        << grid_only.grid.resolution << " m cells to " << grid_only.grid.EffectiveMaxRange()
+        << " m\n\n"
         << ValidationTable(methods);
     if (!options.output_path.empty()) {
       nlohmann::ordered_json rows = nlohmann::ordered_json::array();
