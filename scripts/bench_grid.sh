@@ -7,12 +7,15 @@
 # generated into a temporary folder unless one is given) and on KITTI scans
 # 000000 and 000001 where the sample is in shared/ (skipped otherwise).
 # Times are medians (and minima) over REPETITIONS runs; use a Release build.
-# Usage: [BUILD_DIR=DIR] bash scripts/bench_grid.sh [SYNTH_DATASET] [REPETITIONS]
+# The grids reach MAX_RANGE metres (default 30, more cells than the grid's own
+# default range of 11.5 m at 0.1 m cells, so the slower case; 0 = that default).
+# Usage: [BUILD_DIR=DIR] [MAX_RANGE=M] bash scripts/bench_grid.sh [SYNTH_DATASET] [REPETITIONS]
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build=${BUILD_DIR:-$root/build}
 dataset=${1:-}
 repetitions=${2:-20}
+max_range=${MAX_RANGE:-30}
 kitti=$root/../shared/data/kitti_odom_seq02
 
 bench=$build/tools/colmap_lidar_bench_grid
@@ -129,14 +132,14 @@ else
   echo "== synthetic scans $a, $b of $dataset (no ground truth: identity only)"
 fi
 "$bench" --scan_a "${scans[0]}" --scan_b "${scans[1]}" --repetitions "$repetitions" --octomap \
-  "${with_motion[@]}"
+  --max_range "$max_range" "${with_motion[@]}"
 
 echo
 if [[ -d $kitti/lidar ]]; then
   read -r -a motion < <(kitti_motion 000000 000001)
   echo "== KITTI odometry 02 scans 000000, 000001 (true motion from poses_gt_02.txt)"
   "$bench" --scan_a "$kitti/lidar/000000.bin" --scan_b "$kitti/lidar/000001.bin" \
-    --repetitions "$repetitions" --octomap --b_from_a "${motion[@]}"
+    --repetitions "$repetitions" --max_range "$max_range" --octomap --b_from_a "${motion[@]}"
 else
   echo "== KITTI skipped: no sample at $kitti/lidar"
 fi
