@@ -5,6 +5,7 @@ add_library(stereo_rig
   rig_config.cc
   cycle_check.cc
   global_poses.cc
+  joint_bundle_adjustment.cc
   triangulation.cc
   relative_motion.cc
   relative_motions.cc

@@ -78,3 +78,7 @@ colmap_lidar_add_test(lidar_validation_test
 colmap_lidar_add_test(lidar_mapper_test
   SOURCES lidar_mapper_test.cc
   LIBS lidar_mapper evaluation synth nlohmann_json::nlohmann_json)
+
+colmap_lidar_add_test(joint_bundle_adjustment_test
+  SOURCES joint_bundle_adjustment_test.cc
+  LIBS stereo_rig)

@@ -1,0 +1,295 @@
+// The joint bundle adjustment on hand-built problems with exact answers: a
+// box-shaped room seen by a stereo rig and a LiDAR from several stations.
+#include "stereo_rig/joint_bundle_adjustment.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <Eigen/Geometry>
+
+namespace colmap_lidar {
+namespace {
+
+double Deg(double rad) { return rad * 180.0 / M_PI; }
+double Rad(double deg) { return deg * M_PI / 180.0; }
+
+double RotationErrorDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
+  return Deg(a.angularDistance(b));
+}
+
+struct Plane {
+  Eigen::Vector3d point, normal, u, v;  // u, v span the plane
+};
+
+// A room 16 x 10 x 4 m: ground, four walls, a ceiling, and two slanted
+// boards, so that every direction of translation and rotation is seen.
+std::vector<Plane> Room() {
+  auto plane = [](Eigen::Vector3d point, Eigen::Vector3d normal) {
+    normal.normalize();
+    Eigen::Vector3d u = normal.unitOrthogonal();
+    return Plane{point, normal, u, normal.cross(u)};
+  };
+  return {plane({0, 0, 0}, {0, 0, 1}),      plane({0, 0, 4}, {0, 0, -1}),
+          plane({8, 0, 0}, {-1, 0, 0}),     plane({-8, 0, 0}, {1, 0, 0}),
+          plane({0, 5, 0}, {0, -1, 0}),     plane({0, -5, 0}, {0, 1, 0}),
+          plane({3, 2, 1}, {-1, -1, 0.5}),  plane({-3, -2, 1}, {1, 0.7, 0.4})};
+}
+
+struct Scene {
+  JointBundleProblem truth;
+  JointBundleProblem start;
+};
+
+// Stations along a path (a turning one, or a straight corridor with no
+// turn), visual points on the planes seen by both cameras, LiDAR key points
+// of each scan on the planes of the neighbouring scans, and joint
+// observations of the visual points on the planes of the stations that see
+// them. The start is the truth with poses, points and lidar_from_rig
+// perturbed.
+Scene MakeScene(uint32_t seed, bool straight, int num_stations, double extrinsic_cm,
+                double extrinsic_deg) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0, 1);
+  std::uniform_real_distribution<double> uniform(-1, 1);
+  const std::vector<Plane> room = Room();
+  JointBundleProblem p;
+  // Rig: x right, y down, z forward; looking along the path's heading,
+  // turned towards the walls.
+  for (int s = 0; s < num_stations; ++s) {
+    const double heading = straight ? 0 : 0.35 * s;  // radians about the vertical
+    const Eigen::Vector3d position(straight ? -5 + 1.0 * s : 3 * std::cos(0.35 * s) - 1,
+                                   straight ? 0 : 2 * std::sin(0.35 * s), 1.5);
+    Eigen::Matrix3d world_from_rig_rotation;
+    // Rig z (forward) along the heading, y down.
+    const Eigen::Vector3d forward(std::cos(heading), std::sin(heading), 0);
+    const Eigen::Vector3d down(0, 0, -1);
+    world_from_rig_rotation.col(2) = forward;
+    world_from_rig_rotation.col(1) = down;
+    world_from_rig_rotation.col(0) = down.cross(forward);
+    const Rigid3d world_from_rig(Eigen::Quaterniond(world_from_rig_rotation), position);
+    p.rig_from_world.push_back(world_from_rig.Inverse());
+  }
+  p.fixed_station = 0;
+  p.right_from_left = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-0.4, 0, 0));
+  Eigen::Matrix3d lidar_from_cam;
+  lidar_from_cam << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  p.lidar_from_rig = Rigid3d(Eigen::Quaterniond(lidar_from_cam), Eigen::Vector3d(0.05, 0.2, -0.25));
+
+  const double focal = 800;
+  auto project = [&](const Rigid3d& cam_from_world, const Eigen::Vector3d& x,
+                     Eigen::Vector2d* xy) {
+    const Eigen::Vector3d c = cam_from_world * x;
+    if (c.z() < 0.5 || std::abs(c.x() / c.z()) > 0.5 || std::abs(c.y() / c.z()) > 0.4) {
+      return false;
+    }
+    *xy = c.head<2>() / c.z();
+    return true;
+  };
+  // Visual points on the planes, kept when at least two stations see them
+  // with both cameras.
+  for (int attempt = 0; attempt < 6000 && p.points_in_world.size() < 600; ++attempt) {
+    const Plane& plane = room[static_cast<size_t>(rng() % room.size())];
+    const Eigen::Vector3d x = plane.point + 6 * uniform(rng) * plane.u + 6 * uniform(rng) * plane.v;
+    if (std::abs(x.x()) > 8 || std::abs(x.y()) > 5 || x.z() < 0 || x.z() > 4) continue;
+    std::vector<BundleCameraObservation> seen;
+    std::vector<int> stations;
+    for (int s = 0; s < num_stations; ++s) {
+      const Rigid3d& left = p.rig_from_world[static_cast<size_t>(s)];
+      Eigen::Vector2d xy_left, xy_right;
+      if (project(left, x, &xy_left) && project(p.right_from_left * left, x, &xy_right)) {
+        seen.push_back({s, false, p.points_in_world.size(), xy_left, focal});
+        seen.push_back({s, true, p.points_in_world.size(), xy_right, focal});
+        stations.push_back(s);
+      }
+    }
+    if (stations.size() < 2) continue;
+    for (const BundleCameraObservation& o : seen) p.camera.push_back(o);
+    for (int s : stations) {
+      const Rigid3d lidar_from_world = p.lidar_from_rig * p.rig_from_world[static_cast<size_t>(s)];
+      p.joint.push_back({p.points_in_world.size(), s,
+                         lidar_from_world * (x + 0.3 * uniform(rng) * plane.u +
+                                             0.3 * uniform(rng) * plane.v),
+                         lidar_from_world.rotation * plane.normal});
+    }
+    p.points_in_world.push_back(x);
+  }
+  // LiDAR key points: points of each plane, near station a, against the
+  // planes of stations a +- 1, 2.
+  for (int a = 0; a < num_stations; ++a) {
+    const Rigid3d world_from_rig_a = p.rig_from_world[static_cast<size_t>(a)].Inverse();
+    for (int k = 0; k < 80; ++k) {
+      const Plane& plane = room[static_cast<size_t>(k) % room.size()];
+      // Near the station: its foot on the plane, plus up to 3 m along it.
+      const Eigen::Vector3d& station = world_from_rig_a.translation;
+      const Eigen::Vector3d foot = station - plane.normal * plane.normal.dot(station - plane.point);
+      const Eigen::Vector3d x = foot + 3 * uniform(rng) * plane.u + 3 * uniform(rng) * plane.v;
+      for (int b : {a - 2, a - 1, a + 1, a + 2}) {
+        if (b < 0 || b >= num_stations) continue;
+        const Rigid3d lidar_a = p.lidar_from_rig * p.rig_from_world[static_cast<size_t>(a)];
+        const Rigid3d lidar_b = p.lidar_from_rig * p.rig_from_world[static_cast<size_t>(b)];
+        p.lidar.push_back({a, lidar_a * x, b,
+                           lidar_b * (x + 0.2 * uniform(rng) * plane.u + 0.2 * uniform(rng) * plane.v),
+                           lidar_b.rotation * plane.normal});
+      }
+    }
+  }
+
+  Scene scene{p, p};
+  for (size_t s = 1; s < p.rig_from_world.size(); ++s) {
+    Rigid3d& pose = scene.start.rig_from_world[s];
+    pose.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(
+                        Rad(0.3), Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized())) *
+                    pose.rotation;
+    pose.translation += 0.03 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+  }
+  for (Eigen::Vector3d& x : scene.start.points_in_world) {
+    x += 0.02 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+  }
+  const Eigen::Vector3d axis = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
+  const Eigen::Vector3d shift = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
+  scene.start.lidar_from_rig = Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(Rad(extrinsic_deg), axis)) * p.lidar_from_rig.rotation,
+      p.lidar_from_rig.translation + 0.01 * extrinsic_cm * shift);
+  return scene;
+}
+
+double MaxStationError(const JointBundleProblem& a, const JointBundleProblem& b,
+                       double* max_rotation_deg) {
+  double worst = 0;
+  *max_rotation_deg = 0;
+  for (size_t s = 0; s < a.rig_from_world.size(); ++s) {
+    const Rigid3d& x = a.rig_from_world[s];
+    const Rigid3d& y = b.rig_from_world[s];
+    worst = std::max(worst, (x.Inverse().translation - y.Inverse().translation).norm());
+    *max_rotation_deg = std::max(*max_rotation_deg, RotationErrorDeg(x.rotation, y.rotation));
+  }
+  return worst;
+}
+
+// From poses 3 cm / 0.3 deg off and an extrinsic 5 cm / 2 deg off, exact
+// observations bring everything back to the truth.
+TEST(JointBundle, ExactObservationsRecoverPosesPointsAndTheExtrinsic) {
+  for (uint32_t seed : {1u, 2u, 3u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    Scene scene = MakeScene(seed, false, 8, 5, 2);
+    ASSERT_GT(scene.truth.points_in_world.size(), 150u);
+    ASSERT_GT(scene.truth.lidar.size(), 1000u);
+    const JointBundleStats before = ComputeJointBundleStats(scene.start);
+    EXPECT_GT(before.camera.rms, 5.0);
+    EXPECT_GT(before.joint.rms, 0.02);
+    JointBundleOptions options;
+    options.max_num_iterations = 100;
+    const JointBundleSummary summary = SolveJointBundle(&scene.start, options);
+    EXPECT_LT(summary.final_cost, 1e-6 * summary.initial_cost) << summary.report;
+    double rotation_deg = 0;
+    EXPECT_LT(MaxStationError(scene.start, scene.truth, &rotation_deg), 1e-4);
+    EXPECT_LT(rotation_deg, 1e-3);
+    EXPECT_LT((scene.start.lidar_from_rig.translation - scene.truth.lidar_from_rig.translation)
+                  .norm(), 1e-4);
+    EXPECT_LT(RotationErrorDeg(scene.start.lidar_from_rig.rotation,
+                               scene.truth.lidar_from_rig.rotation), 1e-3);
+    const JointBundleStats after = ComputeJointBundleStats(scene.start);
+    EXPECT_LT(after.camera.rms, 1e-3);
+    EXPECT_LT(after.lidar.rms, 1e-5);
+    EXPECT_LT(after.joint.rms, 1e-5);
+  }
+}
+
+// Stations on a straight line, no turn: LiDAR-to-LiDAR residuals only see
+// lidar_from_rig * rig_from_world, so the extrinsic's rotation is not
+// constrained (hand-eye calibration needs turns). Joint observations tie
+// the visual points, in the rig's frame, to the LiDAR's planes and fix it.
+TEST(JointBundle, OnAStraightPathOnlyJointObservationsFixTheExtrinsic) {
+  for (uint32_t seed : {4u, 5u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    Scene with = MakeScene(seed, true, 8, 5, 2);
+    // The start turned by 2 degrees about the path (the LiDAR's x axis here),
+    // the rotation the LiDAR alone cannot see.
+    with.start.lidar_from_rig.rotation =
+        Eigen::Quaterniond(Eigen::AngleAxisd(Rad(2), Eigen::Vector3d::UnitX())) *
+        with.truth.lidar_from_rig.rotation;
+    Scene without = with;
+    JointBundleOptions options;
+    options.max_num_iterations = 100;
+    SolveJointBundle(&with.start, options);
+    options.use_joint = false;
+    SolveJointBundle(&without.start, options);
+    const double with_deg = RotationErrorDeg(with.start.lidar_from_rig.rotation,
+                                             with.truth.lidar_from_rig.rotation);
+    const double without_deg = RotationErrorDeg(without.start.lidar_from_rig.rotation,
+                                                 without.truth.lidar_from_rig.rotation);
+    const double with_m = (with.start.lidar_from_rig.translation -
+                           with.truth.lidar_from_rig.translation).norm();
+    const double without_m = (without.start.lidar_from_rig.translation -
+                              without.truth.lidar_from_rig.translation).norm();
+    EXPECT_LT(with_deg, 1e-3);
+    EXPECT_LT(with_m, 1e-4);
+    EXPECT_GT(without_deg, 1.5) << "the straight path should leave the rotation free";
+    EXPECT_GT(without_m, 10 * with_m);
+  }
+}
+
+// Gross errors among the observations are removed by the thresholds (4 px,
+// 0.1 m), and the re-solve is then as exact as without them.
+TEST(JointBundle, OutliersBeyondTheThresholdsAreRemovedAndTheResolveIsExact) {
+  Scene scene = MakeScene(6, false, 8, 5, 2);
+  std::mt19937 rng(11);
+  size_t bad_camera = 0, bad_lidar = 0, bad_joint = 0;
+  for (size_t k = 0; k < scene.start.camera.size(); k += 37, ++bad_camera) {
+    scene.start.camera[k].xy += Eigen::Vector2d(30.0, -20.0) / scene.start.camera[k].focal_px;
+  }
+  for (size_t k = 0; k < scene.start.lidar.size(); k += 41, ++bad_lidar) {
+    scene.start.lidar[k].point_in_lidar_a += 0.6 * scene.start.lidar[k].plane_normal_in_lidar_b;
+  }
+  for (size_t k = 0; k < scene.start.joint.size(); k += 23, ++bad_joint) {
+    scene.start.joint[k].plane_center_in_lidar += 0.5 * scene.start.joint[k].plane_normal_in_lidar;
+  }
+  const size_t num_camera = scene.start.camera.size();
+  JointBundleOptions options;
+  options.max_num_iterations = 100;
+  SolveJointBundle(&scene.start, options);  // Huber keeps the outliers from pulling much
+  const OutlierCounts removed = RemoveJointBundleOutliers(&scene.start, options);
+  // Every gross error is caught; a camera observation of a point left with
+  // one image goes too.
+  EXPECT_GE(removed.camera, bad_camera);
+  EXPECT_LE(removed.camera, bad_camera + 2 * removed.points);
+  EXPECT_EQ(removed.lidar, bad_lidar);
+  EXPECT_GE(removed.joint, bad_joint);
+  EXPECT_EQ(scene.start.camera.size(), num_camera - removed.camera);
+  SolveJointBundle(&scene.start, options);
+  double rotation_deg = 0;
+  EXPECT_LT(MaxStationError(scene.start, scene.truth, &rotation_deg), 1e-4);
+  EXPECT_LT(rotation_deg, 1e-3);
+  EXPECT_LT(RotationErrorDeg(scene.start.lidar_from_rig.rotation,
+                             scene.truth.lidar_from_rig.rotation), 1e-3);
+  const JointBundleStats after = ComputeJointBundleStats(scene.start);
+  EXPECT_LT(after.camera.rms, 1e-3);
+  EXPECT_LT(after.lidar.rms, 1e-5);
+}
+
+TEST(JointBundle, BadOptionsAndIndicesAreRefused) {
+  Scene scene = MakeScene(7, false, 4, 0, 0);
+  JointBundleOptions options;
+  std::string error;
+  options.camera_sigma_px = 0;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_NE(error.find("sigma"), std::string::npos) << error;
+  EXPECT_THROW(SolveJointBundle(&scene.start, options), std::invalid_argument);
+  options = JointBundleOptions();
+  options.min_point_observations = 1;
+  EXPECT_FALSE(options.Check(&error));
+  options = JointBundleOptions();
+  JointBundleProblem bad = scene.start;
+  bad.lidar.front().station_b = bad.lidar.front().station_a;
+  EXPECT_THROW(SolveJointBundle(&bad, options), std::invalid_argument);
+  bad = scene.start;
+  bad.camera.front().point = bad.points_in_world.size();
+  EXPECT_THROW(SolveJointBundle(&bad, options), std::invalid_argument);
+  bad = scene.start;
+  bad.fixed_station = 99;
+  EXPECT_THROW(SolveJointBundle(&bad, options), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace colmap_lidar
