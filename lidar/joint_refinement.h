@@ -1,0 +1,82 @@
+// The outer loop of the joint pose refinement (paper, "Joint Pose
+// Refinement"): each round associates observations with the scans' local
+// planes at the current poses, then solves the joint bundle adjustment
+// (stereo_rig/joint_bundle_adjustment.h), removes the outliers beyond the
+// thresholds and solves again; rounds end when the cost changes little.
+//   - LiDAR observations: key points sampled from each scan, mapped into the
+//     scans of the nearest stations within range, each against the plane
+//     of the nearest patch there (lidar/scan_planes.h);
+//   - joint observations: each visual point against the nearest patch of the
+//     scan of every station whose cameras see it.
+// Camera observations are given and only ever removed (outliers).
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "lidar/scan_planes.h"
+#include "stereo_rig/joint_bundle_adjustment.h"
+
+namespace colmap_lidar {
+
+struct JointRefinementOptions {
+  JointBundleOptions bundle;
+  double key_point_spacing = 0.5;       // m, one key point per voxel of this side
+  size_t max_key_points_per_scan = 800;
+  // LiDAR observations join a scan to its max_neighbour_stations nearest
+  // stations closer than max_station_distance (at the current poses).
+  double max_station_distance = 10;     // m
+  int max_neighbour_stations = 4;
+  // A mapped key point or visual point takes the patch around its nearest
+  // scan point only when that point is this close.
+  double max_association_distance = 0.2;  // m
+  int max_num_rounds = 4;
+  // Rounds stop when |cost - previous cost| <= this * previous cost.
+  double min_relative_cost_change = 1e-3;
+  uint64_t random_seed = 1;
+  int num_threads = 1;
+  bool Check(std::string* error) const;
+};
+
+struct JointRefinementRound {
+  size_t num_camera = 0, num_lidar = 0, num_joint = 0;  // observations associated / kept
+  OutlierCounts removed;
+  JointBundleStats before, after;
+  double final_cost = 0;
+};
+
+struct JointRefinementResult {
+  JointBundleStats initial, final;
+  std::vector<JointRefinementRound> rounds;
+};
+
+// The key points of every scan (empty for stations without planes), sampled
+// once: they stay the same through the rounds.
+std::vector<std::vector<ScanPlanes::KeyPoint>> SampleScanKeyPoints(
+    const std::vector<const ScanPlanes*>& planes_by_station, const JointRefinementOptions& options);
+
+// Refines `problem` in place: its poses, points and lidar_from_rig, and its
+// camera observations (outliers removed); its LiDAR and joint observations
+// are replaced by each round's associations and are those of the last round
+// on return. planes_by_station[s] is station s's scan (nullptr: none);
+// problem->rig_from_world holds every station, only those in `stations`
+// take part. Progress, one line per round, goes to `log` if not null.
+JointRefinementResult RefineJointly(JointBundleProblem* problem,
+                                    const std::vector<int>& stations,
+                                    const std::vector<const ScanPlanes*>& planes_by_station,
+                                    const JointRefinementOptions& options, std::ostream* log);
+
+// The associations of one round at the problem's current state (exposed for
+// tests): LiDAR observations and joint observations.
+std::vector<LidarPlaneObservation> AssociateLidarObservations(
+    const JointBundleProblem& problem, const std::vector<int>& stations,
+    const std::vector<const ScanPlanes*>& planes_by_station,
+    const std::vector<std::vector<ScanPlanes::KeyPoint>>& key_points,
+    const JointRefinementOptions& options);
+std::vector<JointPlaneObservation> AssociateJointObservations(
+    const JointBundleProblem& problem, const std::vector<const ScanPlanes*>& planes_by_station,
+    const JointRefinementOptions& options);
+
+}  // namespace colmap_lidar

@@ -1,0 +1,99 @@
+// Local plane patches of a LiDAR scan for the point-to-plane residuals of the
+// joint bundle adjustment (paper, "Joint Pose Refinement": e = n^T (x - y)
+// against a local patch (y, n)). Everything is in the scan's own frame (sensor
+// at the origin), metres. A patch is the PCA plane of the k scan points nearest
+// a query, kept if small (k-th neighbour within a radius) and flat (RMS below a
+// bound). PCL's KdTreeFLANN finds the neighbours, behind a private struct.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace colmap_lidar {
+
+struct PlanePatch {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  // centroid of the patch's points
+  // Unit; oriented towards the sensor (normal.dot(-center) >= 0), so that the
+  // signed distance normal.dot(x - center) is positive in front of the surface.
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  double rms = 0;  // RMS point-to-plane distance of the patch's points, m
+  int num_points = 0;
+};
+
+struct ScanPlanesOptions {
+  int num_neighbours = 10;        // points of a patch (k nearest of the query)
+  double max_patch_radius = 0.5;  // m: the k-th neighbour farther than this -> no patch
+  double max_plane_rms = 0.03;    // m: a flatter fit is needed
+  // The patch's spread across (square root of the middle eigenvalue of its
+  // covariance) must be at least this fraction of its spread along (the
+  // largest): points from one or two rings of a spinning LiDAR lie near a
+  // line, and the normal of such a patch is poorly defined. 0 rejects only
+  // exactly collinear points.
+  double min_spread_ratio = 0.2;
+  double min_range = 0.3;         // m: closer scan points are ignored (the robot itself)
+  double max_range = 30;          // m: farther points are ignored
+  // Positive finite values, num_neighbours >= 3, min_range < max_range. The
+  // message names the option.
+  bool Check(std::string* error) const;
+};
+
+// The plane patches of one scan. Immutable once built: copies share the index,
+// and every method may be called from several threads at once.
+class ScanPlanes {
+ public:
+  // Builds the index over the finite points within [min_range, max_range]
+  // (range = distance from the sensor). Throws std::invalid_argument for bad
+  // options.
+  ScanPlanes(const std::vector<Eigen::Vector3d>& points_in_scan, const ScanPlanesOptions& options);
+
+  // Points in the index.
+  size_t NumPoints() const;
+  const ScanPlanesOptions& options() const { return options_; }
+
+  // The plane of the num_neighbours indexed points nearest to `query` (scan
+  // frame), fitted by PCA: center = their centroid, normal = the eigenvector of
+  // the smallest eigenvalue of their covariance. When the index holds fewer
+  // than num_neighbours points, all of them make the patch. nullopt when the
+  // index is empty or `query` is not finite, the nearest point is farther than
+  // max_distance from `query`, the farthest of the neighbours is farther than
+  // max_patch_radius from `query`, fewer than 3 points or points on one line
+  // (no plane through them is defined), or the fit's rms exceeds
+  // max_plane_rms.
+  //
+  // Thread-safe: const and without shared mutable state. The KD-tree search
+  // (FLANN's exact single-index k-NN, one core) only reads the tree; its
+  // scratch space is local to the call.
+  std::optional<PlanePatch> NearestPlane(const Eigen::Vector3d& query, double max_distance) const;
+
+  // Key points for LiDAR-LiDAR residuals. The indexed points are thinned to at
+  // most one per voxel of side `spacing` (cell floor(p / spacing)): the point
+  // nearest the centroid of the voxel's points (the lowest index among equally
+  // near ones), so that the key point is a measured point near the middle of
+  // what the voxel saw. A key point is kept only if its own
+  // NearestPlane(point, spacing) exists. If more than max_count would remain,
+  // a uniformly random max_count of them are kept, drawn by a seeded
+  // Fisher-Yates shuffle (std::mt19937_64(seed), bounded draws by rejection, so
+  // the same on every standard library): the same seed gives the same output.
+  // Returned in voxel order (by cell key), with their planes (the normal is
+  // useful for weighting). Throws std::invalid_argument unless spacing > 0 and
+  // max_range / spacing < 2^40 (the cell keys stay exact integers).
+  struct KeyPoint {
+    Eigen::Vector3d point;
+    PlanePatch plane;
+  };
+  std::vector<KeyPoint> SampleKeyPoints(double spacing, size_t max_count, uint64_t seed) const;
+
+ private:
+  struct Index;  // the KD-tree over points_ (PCL), in scan_planes.cc
+
+  ScanPlanesOptions options_;
+  std::vector<Eigen::Vector3d> points_;  // the indexed points, in input order
+  std::shared_ptr<const Index> index_;   // null when points_ is empty
+};
+
+}  // namespace colmap_lidar
