@@ -6,6 +6,7 @@
 #include "tools/lidar_mapper.h"
 
 #include <filesystem>
+#include <iostream>
 #include <tuple>
 #include <random>
 #include <sstream>
@@ -15,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "lidar/scan_io.h"
+#include "stereo_rig/rig_config.h"
 #include "tests/test_support.h"
 #include "tools/evaluation.h"
 #include "tools/synth/render.h"
@@ -22,6 +24,13 @@
 
 namespace colmap_lidar {
 namespace {
+
+// The figures the assertions check, for the log.
+void PrintAccuracy(const ModelEvaluation& e) {
+  std::cout << "ATE rigid " << e.rigid->ate_rmse_m << " m, scale error "
+            << e.similarity->scale_error << ", rotation median "
+            << (e.robust ? e.robust->inlier_rotation_median_deg : -1) << " deg\n";
+}
 
 using test::TempDir;
 using ::testing::HasSubstr;
@@ -35,9 +44,12 @@ struct GeneratedInput {
 
 // A world of `num_stations`, its database (cameras of the rig, keypoints of
 // visible scene points, verified matches among all images that share
-// points), scans, rig.json (the true rig) and the true model.
+// points), scans, rig.json (the true rig, its lidar_from_rig turned by
+// `extrinsic_error_deg` and moved by `extrinsic_error_m` if asked) and the
+// true model.
 GeneratedInput Generate(const TempDir& dir, synth::Trajectory trajectory, uint32_t seed,
-                        int num_stations, const std::vector<int>& scanless_stations = {}) {
+                        int num_stations, const std::vector<int>& scanless_stations = {},
+                        double extrinsic_error_m = 0, double extrinsic_error_deg = 0) {
   synth::WorldOptions options;
   options.trajectory = trajectory;
   options.seed = seed;
@@ -149,6 +161,15 @@ GeneratedInput Generate(const TempDir& dir, synth::Trajectory trajectory, uint32
   rig.cameras[1].image_prefix = "right/";
   rig.cameras[1].cam_from_rig = w.right_from_left;
   rig.lidar_from_rig = w.lidar_from_rig;
+  if (extrinsic_error_m > 0 || extrinsic_error_deg > 0) {
+    std::normal_distribution<double> gauss(0, 1);
+    const Eigen::Vector3d axis = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
+    const Eigen::Vector3d shift = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
+    rig.lidar_from_rig->rotation =
+        Eigen::Quaterniond(Eigen::AngleAxisd(extrinsic_error_deg * M_PI / 180, axis)) *
+        w.lidar_from_rig.rotation;
+    rig.lidar_from_rig->translation += extrinsic_error_m * shift;
+  }
   WriteRigConfig(rig, in.paths.rig_config_path);
   return in;
 }
@@ -167,7 +188,8 @@ TEST(LidarMapper, BuildsOneMetricModelAtTheTruePoses) {
     LidarMapperOptions options;
     options.num_threads = 2;
     ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
-    EXPECT_THAT(out.str(), HasSubstr("[5/5] output"));
+    EXPECT_THAT(out.str(), HasSubstr("[5/6] joint bundle adjustment"));
+    EXPECT_THAT(out.str(), HasSubstr("[6/6] output"));
     EXPECT_FALSE(fs::exists(in.paths.output_path + "/1"));
     const SparseModel model = ReadSparseModel(in.paths.output_path + "/0");
     model.CheckConsistency();
@@ -176,18 +198,19 @@ TEST(LidarMapper, BuildsOneMetricModelAtTheTruePoses) {
     const ModelEvaluation e = EvaluateModel(model, in.truth, std::nullopt, std::nullopt);
     EXPECT_EQ(e.num_registered, static_cast<size_t>(2 * n));
     ASSERT_TRUE(e.similarity.has_value()) << e.alignment_failure;
-    // Pose graph and triangulation only (no bundle adjustment yet), 0.5 px
-    // noise. Rotations from the robust alignment, which uses orientations:
-    // centres on a line leave the roll of a centre-only fit free.
-    EXPECT_LT(e.rigid->ate_rmse_m, 0.03);
-    EXPECT_LT(e.similarity->scale_error, 0.005);
+    // After the joint bundle adjustment, 0.5 px noise. Rotations from the
+    // robust alignment, which uses orientations: centres on a line leave the
+    // roll of a centre-only fit free.
+    PrintAccuracy(e);
+    EXPECT_LT(e.rigid->ate_rmse_m, 0.005);
+    EXPECT_LT(e.similarity->scale_error, 0.002);
     ASSERT_TRUE(e.robust.has_value()) << e.robust_failure;
     EXPECT_EQ(e.robust->NumWrong(), 0u);
-    EXPECT_LT(e.robust->inlier_rotation_median_deg, 0.5);
-    EXPECT_LT(e.robust->inlier_rotation_max_deg, 1.0);
+    EXPECT_LT(e.robust->inlier_rotation_median_deg, 0.05);
+    EXPECT_LT(e.robust->inlier_rotation_max_deg, 0.2);
     double mean_error = 0;
     for (const auto& [id, p] : model.points3D) {
-      EXPECT_GE(p.track.size(), 3u);
+      EXPECT_GE(p.track.size(), 2u);
       mean_error += p.error;
     }
     EXPECT_LT(mean_error / model.points3D.size(), 1.0);
@@ -298,6 +321,54 @@ TEST(Automatic, ColmapMatchingThenThePipelineOnAGeneratedDataset) {
       test::RunCommand(std::string(COLMAP_LIDAR_MAPPER_EXE) + " automatic --dataset_path " + dir.File("nothing"));
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_THAT(bad.err, HasSubstr("nothing/images does not exist"));
+}
+
+// lidar_from_rig starts 5 cm / 2 degrees off (rig.json) and comes back
+// within 1 cm / 0.2 degrees. On a corridor the stations barely turn, so the
+// LiDAR residuals alone leave the extrinsic loose (hand-eye calibration needs
+// turns); without the joint residuals it comes out worse, as the paper
+// reports.
+TEST(LidarMapper, PerturbedExtrinsicIsRecoveredAndJointObservationsMatterOnACorridor) {
+  for (uint32_t seed : {4u, 12u}) {
+    SCOPED_TRACE("corridor seed " + std::to_string(seed));
+    TempDir dir;
+    GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, seed, 10, {}, 0.05, 2.0);
+    auto extrinsic_error = [&](const std::string& out_path, double* deg) {
+      const RigConfig refined = ReadRigConfig(out_path + "/0/rig.json");
+      const Rigid3d diff = *refined.lidar_from_rig * in.world.lidar_from_rig.Inverse();
+      *deg = diff.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180 / M_PI;
+      return (refined.lidar_from_rig->translation - in.world.lidar_from_rig.translation).norm();
+    };
+    const RigConfig start = ReadRigConfig(in.paths.rig_config_path);
+    EXPECT_NEAR((start.lidar_from_rig->translation - in.world.lidar_from_rig.translation).norm(),
+                0.05, 1e-9);
+    LidarMapperOptions options;
+    options.num_threads = 2;
+    std::ostringstream out, err;
+    ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
+    double with_deg = 0;
+    const double with_m = extrinsic_error(in.paths.output_path, &with_deg);
+    std::cout << "with joint observations: " << with_m << " m, " << with_deg << " deg\n";
+    EXPECT_LT(with_m, 0.01);
+    EXPECT_LT(with_deg, 0.2);
+    const ModelEvaluation e = EvaluateModel(ReadSparseModel(in.paths.output_path + "/0"), in.truth,
+                                            std::nullopt, std::nullopt);
+    ASSERT_TRUE(e.rigid.has_value());
+    EXPECT_LT(e.rigid->ate_rmse_m, 0.01);
+
+    options.refinement.bundle.use_joint = false;
+    in.paths.output_path = dir.File("out_without_joint");
+    std::ostringstream out2, err2;
+    ASSERT_EQ(RunLidarMapper(in.paths, options, out2, err2), 0) << err2.str();
+    double without_deg = 0;
+    const double without_m = extrinsic_error(in.paths.output_path, &without_deg);
+    std::cout << "without joint observations: " << without_m << " m, " << without_deg
+              << " deg\n";
+    // Worse: how far the extrinsic's error moves a LiDAR point 5 m away.
+    auto at_5m = [](double m, double deg) { return m + 5.0 * deg * M_PI / 180; };
+    EXPECT_GT(without_deg, with_deg);
+    EXPECT_GT(at_5m(without_m, without_deg), 1.2 * at_5m(with_m, with_deg));
+  }
 }
 
 }  // namespace

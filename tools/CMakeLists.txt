@@ -18,7 +18,7 @@ target_link_libraries(mapper_commands PUBLIC colmap_ext stereo_rig lidar_validat
 add_library(lidar_mapper STATIC lidar_mapper.cc)
 target_include_directories(lidar_mapper PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lidar_mapper
-  PUBLIC colmap_ext stereo_rig lidar_validation
+  PUBLIC colmap_ext stereo_rig lidar_validation lidar_refinement
   PRIVATE nlohmann_json::nlohmann_json stb_image_write)
 
 add_executable(colmap_lidar_mapper colmap_lidar_mapper_main.cc)

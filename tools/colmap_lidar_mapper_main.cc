@@ -62,6 +62,64 @@ int main(int argc, char** argv) {
                  "fewest images of a point")->capture_default_str();
   app.add_option("--Triangulation.min_angle_deg", mapper.triangulation.min_triangulation_angle_deg,
                  "smallest angle between the rays of a sample, degrees")->capture_default_str();
+  bool skip_bundle_adjustment = false, no_lidar_residuals = false, no_joint_residuals = false,
+       fix_lidar_from_rig = false;
+  colmap_lidar::JointBundleOptions& ba = mapper.refinement.bundle;
+  app.add_flag("--BundleAdjustment.skip", skip_bundle_adjustment,
+               "no joint bundle adjustment: poses of the pose graph, points of the triangulation");
+  app.add_flag("--BundleAdjustment.no_lidar", no_lidar_residuals,
+               "leave out the LiDAR point-to-plane residuals between scans");
+  app.add_flag("--BundleAdjustment.no_joint", no_joint_residuals,
+               "leave out the joint residuals (visual points to LiDAR planes)");
+  app.add_flag("--BundleAdjustment.fix_lidar_from_rig", fix_lidar_from_rig,
+               "keep rig.json's lidar_from_rig instead of refining it");
+  app.add_option("--BundleAdjustment.max_reprojection_error_px", ba.max_reprojection_error_px,
+                 "outlier threshold of the camera residuals, pixels")->capture_default_str();
+  app.add_option("--BundleAdjustment.max_lidar_error_m", ba.max_lidar_error_m,
+                 "outlier threshold of the LiDAR residuals, m")->capture_default_str();
+  app.add_option("--BundleAdjustment.max_joint_error_m", ba.max_joint_error_m,
+                 "outlier threshold of the joint residuals, m")->capture_default_str();
+  app.add_option("--BundleAdjustment.camera_sigma_px", ba.camera_sigma_px,
+                 "weight: camera residuals are divided by it, pixels")->capture_default_str();
+  app.add_option("--BundleAdjustment.lidar_sigma_m", ba.lidar_sigma_m,
+                 "weight: LiDAR residuals are divided by it, m")->capture_default_str();
+  app.add_option("--BundleAdjustment.joint_sigma_m", ba.joint_sigma_m,
+                 "weight: joint residuals are divided by it, m")->capture_default_str();
+  app.add_option("--BundleAdjustment.camera_huber_px", ba.camera_huber_px,
+                 "Huber loss scale of the camera residuals, pixels")->capture_default_str();
+  app.add_option("--BundleAdjustment.lidar_huber_m", ba.lidar_huber_m,
+                 "Huber loss scale of the LiDAR residuals, m")->capture_default_str();
+  app.add_option("--BundleAdjustment.joint_huber_m", ba.joint_huber_m,
+                 "Huber loss scale of the joint residuals, m")->capture_default_str();
+  app.add_option("--BundleAdjustment.max_num_iterations", ba.max_num_iterations,
+                 "Ceres iterations per solve")->capture_default_str();
+  app.add_option("--BundleAdjustment.max_num_rounds", mapper.refinement.max_num_rounds,
+                 "outer rounds (associate, solve, remove outliers, solve)")->capture_default_str();
+  app.add_option("--BundleAdjustment.min_relative_cost_change",
+                 mapper.refinement.min_relative_cost_change,
+                 "rounds stop when the cost changes by less than this fraction")
+      ->capture_default_str();
+  app.add_option("--BundleAdjustment.key_point_spacing", mapper.refinement.key_point_spacing,
+                 "LiDAR key points: one per voxel of this side, m")->capture_default_str();
+  app.add_option("--BundleAdjustment.max_key_points_per_scan",
+                 mapper.refinement.max_key_points_per_scan, "LiDAR key points per scan")
+      ->capture_default_str();
+  app.add_option("--BundleAdjustment.max_station_distance",
+                 mapper.refinement.max_station_distance,
+                 "LiDAR residuals join scans of stations closer than this, m")
+      ->capture_default_str();
+  app.add_option("--BundleAdjustment.max_neighbour_stations",
+                 mapper.refinement.max_neighbour_stations,
+                 "LiDAR residuals join each scan to this many nearest stations")
+      ->capture_default_str();
+  app.add_option("--BundleAdjustment.max_association_distance",
+                 mapper.refinement.max_association_distance,
+                 "a point takes a scan's plane only this close to a scan point, m")
+      ->capture_default_str();
+  app.add_option("--BundleAdjustment.plane_neighbours", mapper.planes.num_neighbours,
+                 "scan points of a local plane")->capture_default_str();
+  app.add_option("--BundleAdjustment.max_plane_rms", mapper.planes.max_plane_rms,
+                 "flatness a local plane needs, m")->capture_default_str();
   app.add_option("--Output.type", output_type, "BIN or TXT")
       ->check(CLI::IsMember({"BIN", "TXT"}))->capture_default_str();
   app.add_option("--Output.cloud_voxel_size", mapper.cloud_voxel_size,
@@ -215,10 +273,15 @@ int main(int argc, char** argv) {
     return *exit_code;
   }
 
+  // The pipeline's flags, for the main command and `automatic`.
+  mapper.validation.cycle_check = !no_cycle_check;
+  mapper.format = output_type == "TXT" ? colmap_lidar::ModelFormat::kText
+                                       : colmap_lidar::ModelFormat::kBinary;
+  mapper.joint_bundle_adjustment = !skip_bundle_adjustment;
+  mapper.refinement.bundle.use_lidar = !no_lidar_residuals;
+  mapper.refinement.bundle.use_joint = !no_joint_residuals;
+  mapper.refinement.bundle.refine_lidar_from_rig = !fix_lidar_from_rig;
   if (app.get_subcommands().empty()) {
-    mapper.validation.cycle_check = !no_cycle_check;
-    mapper.format = output_type == "TXT" ? colmap_lidar::ModelFormat::kText
-                                         : colmap_lidar::ModelFormat::kBinary;
     return colmap_lidar::RunLidarMapper(mapper_paths, mapper, std::cout, std::cerr);
   }
   if (info->parsed()) {

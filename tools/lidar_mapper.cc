@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <ostream>
 #include <set>
@@ -22,7 +24,7 @@ namespace colmap_lidar {
 
 bool LidarMapperOptions::Check(std::string* error) const {
   if (!motions.Check(error) || !validation.Check(error) || !pose_graph.Check(error) ||
-      !triangulation.Check(error)) {
+      !triangulation.Check(error) || !refinement.Check(error) || !planes.Check(error)) {
     return false;
   }
   if (!(cloud_voxel_size >= 0)) {
@@ -47,7 +49,7 @@ class Stage {
  public:
   Stage(std::ostream& out, int number, const char* name, Json* report)
       : out_(out), name_(name), report_(report), start_(Clock::now()) {
-    out_ << "[" << number << "/5] " << name << "\n" << std::flush;
+    out_ << "[" << number << "/6] " << name << "\n" << std::flush;
   }
   // Logs `summary` with the stage's time and records both in the report.
   void Done(const std::string& summary, Json counts) {
@@ -149,6 +151,152 @@ PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
   return merged;
 }
 
+// One model's images (views) and points, as triangulation made them and the
+// bundle adjustment refines them.
+struct ModelPoints {
+  std::vector<uint32_t> image_ids;
+  std::map<uint32_t, size_t> view_of_image;
+  std::vector<TriangulationView> views;
+  std::vector<std::vector<TrackElement2D>> tracks;
+  std::vector<std::optional<TriangulatedTrack>> points;
+};
+
+Json StatsJson(const JointBundleStats& stats) {
+  auto one = [](const ResidualStats& r) {
+    return Json{{"count", r.count}, {"rms", r.rms}, {"median", r.median}};
+  };
+  return {{"camera_px", one(stats.camera)}, {"lidar_m", one(stats.lidar)},
+          {"joint_m", one(stats.joint)}};
+}
+
+// Stage 5 for one component: the triangulated points and their inlier
+// observations, the scans' planes, the rounds of RefineJointly; then the
+// refined poses, lidar_from_rig, points and tracks back into the component.
+// Returns the component's part of the report.
+Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const RigConfig& rig,
+                     const LidarMapperOptions& options,
+                     const std::map<uint32_t, std::vector<Keypoint>>& keypoints,
+                     PoseGraphComponent* component, ModelPoints* mp, Rigid3d* lidar_from_rig,
+                     std::ostream& out, std::ostream& err) {
+  JointBundleProblem problem;
+  problem.rig_from_world = component->rig_from_world;
+  problem.fixed_station = component->root;
+  problem.lidar_from_rig = *lidar_from_rig;
+  problem.right_from_left = stereo.right_from_left;
+  std::vector<size_t> track_of_point;
+  for (size_t t = 0; t < mp->tracks.size(); ++t) {
+    if (!mp->points[t]) continue;
+    const size_t p = problem.points_in_world.size();
+    problem.points_in_world.push_back(mp->points[t]->point_in_world);
+    track_of_point.push_back(t);
+    for (size_t k : mp->points[t]->inliers) {
+      const TrackElement2D& e = mp->tracks[t][k];
+      const StationImage& where = stations.station_of_image.at(e.image_id);
+      const Camera& camera = where.camera == kLeftCamera ? stereo.left : stereo.right;
+      const Keypoint& kp = keypoints.at(e.image_id)[e.point2D_idx];
+      BundleCameraObservation o;
+      o.station = where.station_index;
+      o.right = where.camera == kRightCamera;
+      o.point = p;
+      o.xy = camera.CamFromImg(Eigen::Vector2d(kp.x, kp.y));
+      o.focal_px = camera.MeanFocalLength();
+      o.image_id = e.image_id;
+      o.point2D_idx = e.point2D_idx;
+      problem.camera.push_back(o);
+    }
+  }
+
+  // The scans' planes, read in parallel; a scan that cannot be read only
+  // leaves its station without LiDAR residuals.
+  const size_t n = stations.stations.size();
+  std::vector<std::unique_ptr<ScanPlanes>> owned(n);
+  std::vector<const ScanPlanes*> planes(n, nullptr);
+  JointRefinementOptions refinement = options.refinement;
+  refinement.num_threads = options.num_threads;
+  if (rig.lidar_from_rig) {
+    std::mutex err_mutex;
+    ParallelFor(component->stations.size(), options.num_threads, [&](size_t k) {
+      const size_t s = static_cast<size_t>(component->stations[k]);
+      const Station& station = stations.stations[s];
+      if (!station.has_scan()) return;
+      try {
+        owned[s] = std::make_unique<ScanPlanes>(ReadScan(station.lidar_path).points, options.planes);
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(err_mutex);
+        err << "warning: " << e.what() << "; the station has no LiDAR residuals\n";
+      }
+    });
+    for (size_t s = 0; s < n; ++s) planes[s] = owned[s].get();
+  } else {
+    refinement.bundle.use_lidar = false;
+    refinement.bundle.use_joint = false;
+  }
+  const Rigid3d lidar_before = *lidar_from_rig;
+  const JointRefinementResult result =
+      RefineJointly(&problem, component->stations, planes, refinement, &out);
+
+  // Back into the component: poses, the extrinsic, the views.
+  component->rig_from_world = problem.rig_from_world;
+  *lidar_from_rig = problem.lidar_from_rig;
+  for (uint32_t id : mp->image_ids) {
+    const StationImage& where = stations.station_of_image.at(id);
+    const Rigid3d& rig_from_world =
+        problem.rig_from_world[static_cast<size_t>(where.station_index)];
+    mp->views[mp->view_of_image.at(id)].cam_from_world =
+        where.camera == kLeftCamera ? rig_from_world : stereo.right_from_left * rig_from_world;
+  }
+  // Points: their surviving observations make the tracks; fewer than two
+  // and the point goes.
+  const std::vector<double> residuals = CameraResiduals(problem);
+  std::vector<std::vector<size_t>> inliers(problem.points_in_world.size());
+  std::vector<double> error_sum(problem.points_in_world.size(), 0);
+  for (size_t k = 0; k < problem.camera.size(); ++k) {
+    const BundleCameraObservation& o = problem.camera[k];
+    const std::vector<TrackElement2D>& track = mp->tracks[track_of_point[o.point]];
+    const TrackElement2D element{o.image_id, o.point2D_idx};
+    const auto it = std::find(track.begin(), track.end(), element);
+    inliers[o.point].push_back(static_cast<size_t>(it - track.begin()));
+    error_sum[o.point] += residuals[k];
+  }
+  size_t num_points = 0;
+  for (size_t p = 0; p < inliers.size(); ++p) {
+    std::optional<TriangulatedTrack>& point = mp->points[track_of_point[p]];
+    if (inliers[p].size() < 2) {
+      point.reset();
+      continue;
+    }
+    std::sort(inliers[p].begin(), inliers[p].end());
+    point->point_in_world = problem.points_in_world[p];
+    point->mean_error_px = error_sum[p] / inliers[p].size();
+    point->inliers = std::move(inliers[p]);
+    ++num_points;
+  }
+  Json rounds = Json::array();
+  for (const JointRefinementRound& r : result.rounds) {
+    rounds.push_back({{"num_camera", r.num_camera},
+                      {"num_lidar", r.num_lidar},
+                      {"num_joint", r.num_joint},
+                      {"removed_camera", r.removed.camera},
+                      {"removed_lidar", r.removed.lidar},
+                      {"removed_joint", r.removed.joint},
+                      {"removed_points", r.removed.points},
+                      {"before", StatsJson(r.before)},
+                      {"after", StatsJson(r.after)},
+                      {"final_cost", r.final_cost}});
+  }
+  const Rigid3d change = *lidar_from_rig * lidar_before.Inverse();
+  return {{"num_stations", component->stations.size()},
+          {"num_points", num_points},
+          {"residuals_before", StatsJson(result.initial)},
+          {"residuals_after", StatsJson(result.final)},
+          {"rounds", rounds},
+          {"lidar_from_rig_before", lidar_before.ToParams()},
+          {"lidar_from_rig_after", lidar_from_rig->ToParams()},
+          {"lidar_from_rig_change_m", change.translation.norm()},
+          {"lidar_from_rig_change_deg",
+           change.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180.0 / M_PI}};
+}
+
 }  // namespace
 
 int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& options,
@@ -177,7 +325,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
                    {"lidar_path", paths.lidar_path},
                    {"rig_config_path", paths.rig_config_path},
                    {"output_path", paths.output_path},
-                   {"joint_bundle_adjustment", false}};
+                   {"joint_bundle_adjustment", options.joint_bundle_adjustment}};
     const auto total_start = Clock::now();
 
     // 1. Stations and relative motions.
@@ -285,13 +433,6 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     const std::vector<TwoViewGeometryRow> rows = db.ReadAllTwoViewGeometries();
     std::map<uint32_t, DatabaseImage> image_by_id;
     for (const DatabaseImage& image : images) image_by_id[image.image_id] = image;
-    struct ModelPoints {
-      std::vector<uint32_t> image_ids;
-      std::map<uint32_t, size_t> view_of_image;
-      std::vector<TriangulationView> views;
-      std::vector<std::vector<TrackElement2D>> tracks;
-      std::vector<std::optional<TriangulatedTrack>> points;
-    };
     std::vector<ModelPoints> model_points(kept.size());
     std::map<uint32_t, std::vector<Keypoint>> keypoints;
     size_t num_tracks = 0, num_points = 0;
@@ -337,8 +478,27 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
                     " views",
                 {{"num_tracks", num_tracks}, {"num_points", num_points}});
 
-    // 5. Output.
-    Stage stage5(out, 5, "output", &report);
+    // 5. Joint bundle adjustment.
+    Stage stage5(out, 5, "joint bundle adjustment (camera, LiDAR and joint residuals)", &report);
+    std::vector<Rigid3d> lidar_from_rig_of(kept.size(), rig.lidar_from_rig.value_or(Rigid3d()));
+    Json adjusted = Json::array();
+    if (options.joint_bundle_adjustment) {
+      if (!rig.lidar_from_rig) {
+        err << "warning: " << paths.rig_config_path
+            << ": no \"lidar\" extrinsic; the bundle adjustment uses the cameras only\n";
+      }
+      for (size_t c = 0; c < kept.size(); ++c) {
+        adjusted.push_back(AdjustComponent(stations, stereo, rig, options, keypoints, &kept[c],
+                                           &model_points[c], &lidar_from_rig_of[c], out, err));
+      }
+    }
+    stage5.Done(options.joint_bundle_adjustment
+                    ? std::to_string(kept.size()) + " model(s) refined"
+                    : std::string("skipped (--BundleAdjustment.skip)"),
+                {{"models", adjusted}});
+
+    // 6. Output.
+    Stage stage6(out, 6, "output", &report);
     fs::create_directories(paths.output_path);
     ImageColors colors(paths.image_path, err);
     Json models = Json::array();
@@ -396,10 +556,11 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
       fs::remove_all(temp_path);
       WriteSparseModel(model, temp_path, options.format);
       const PointCloud cloud = MergeScans(kept[c].stations, stations, kept[c].rig_from_world,
-                                          rig.lidar_from_rig.value_or(Rigid3d()),
-                                          options.cloud_voxel_size, err);
+                                          lidar_from_rig_of[c], options.cloud_voxel_size, err);
       if (!cloud.points.empty()) WritePly(temp_path + "/lidar_cloud.ply", cloud);
-      WriteRigConfig(rig, temp_path + "/rig.json");
+      RigConfig model_rig = rig;
+      if (rig.lidar_from_rig) model_rig.lidar_from_rig = lidar_from_rig_of[c];
+      WriteRigConfig(model_rig, temp_path + "/rig.json");
       fs::rename(temp_path, final_path);
       models.push_back({{"path", final_path},
                         {"num_stations", kept[c].stations.size()},
@@ -416,7 +577,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     }
     report["models"] = models;
     report["total_seconds"] = std::chrono::duration<double>(Clock::now() - total_start).count();
-    stage5.Done(std::to_string(kept.size()) + " model(s) written", {{"num_models", kept.size()}});
+    stage6.Done(std::to_string(kept.size()) + " model(s) written", {{"num_models", kept.size()}});
     const std::string report_path = paths.output_path + "/report.json";
     {
       std::ofstream file(report_path + ".tmp");

@@ -8,19 +8,20 @@
 //      part (stereo_rig/global_poses.h);
 //   4. RANSAC triangulation of the tracks of COLMAP's verified matches
 //      (stereo_rig/triangulation.h);
-//   5. output: OUT/0, OUT/1, ... (largest first) COLMAP models with both
+//   5. joint bundle adjustment: reprojection, LiDAR point-to-plane and joint
+//      residuals, lidar_from_rig refined, outliers removed, associations
+//      recomputed each round (lidar/joint_refinement.h);
+//   6. output: OUT/0, OUT/1, ... (largest first) COLMAP models with both
 //      images of every station, OUT/k/lidar_cloud.ply (the scans merged in
-//      the model frame, voxel-downsampled), OUT/k/rig.json, and
-//      OUT/report.json.
-// The joint LiDAR-camera bundle adjustment (paper, "Joint Pose Refinement")
-// is not part of this controller yet: poses are the pose graph's, points the
-// triangulation's, lidar_from_rig the one of rig.json.
+//      the model frame, voxel-downsampled), OUT/k/rig.json (with the
+//      refined lidar_from_rig), and OUT/report.json.
 #pragma once
 
 #include <iosfwd>
 #include <string>
 
 #include "colmap_ext/sparse_model.h"
+#include "lidar/joint_refinement.h"
 #include "lidar/pair_validation.h"
 #include "stereo_rig/global_poses.h"
 #include "stereo_rig/relative_motions.h"
@@ -41,11 +42,20 @@ struct LidarMapperOptions {
   PairValidationOptions validation;  // cycle_check on by default here
   PoseGraphOptions pose_graph;
   TriangulationOptions triangulation;
+  bool joint_bundle_adjustment = true;  // stage 5; off: poses of the pose graph
+  JointRefinementOptions refinement;
+  ScanPlanesOptions planes;
   ModelFormat format = ModelFormat::kBinary;
   double cloud_voxel_size = 0.05;  // metres, merged LiDAR cloud; 0 = every point
   int min_component_stations = 2;  // smaller parts are not written
   int num_threads = 0;             // 0 = all cores
-  LidarMapperOptions() { validation.cycle_check = true; }
+  LidarMapperOptions() {
+    validation.cycle_check = true;
+    // 20 scan points per plane: with 10, the range noise (1.5 cm in the
+    // generated scans) tilts the normals by degrees and biases the
+    // extrinsic by centimetres along a corridor.
+    planes.num_neighbours = 20;
+  }
   bool Check(std::string* error) const;
 };
 
