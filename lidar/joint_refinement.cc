@@ -1,6 +1,7 @@
 #include "lidar/joint_refinement.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <iomanip>
 #include <ostream>
@@ -132,7 +133,12 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
   const auto key_points = SampleScanKeyPoints(planes_by_station, options);
   JointRefinementResult result;
   double previous_cost = -1;
+  using Clock = std::chrono::steady_clock;
+  auto seconds_since = [](Clock::time_point t) {
+    return std::chrono::duration<double>(Clock::now() - t).count();
+  };
   for (int round = 0; round < options.max_num_rounds; ++round) {
+    const auto associate_start = Clock::now();
     problem->lidar = options.bundle.use_lidar
                          ? AssociateLidarObservations(*problem, stations, planes_by_station,
                                                       key_points, options)
@@ -141,11 +147,15 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
                          ? AssociateJointObservations(*problem, planes_by_station, options)
                          : std::vector<JointPlaneObservation>();
     JointRefinementRound r;
+    r.associate_seconds = seconds_since(associate_start);
+    const auto solve_start = Clock::now();
     r.before = ComputeJointBundleStats(*problem);
     if (round == 0) result.initial = r.before;
-    SolveJointBundle(problem, bundle);
+    const JointBundleSummary first = SolveJointBundle(problem, bundle);
     r.removed = RemoveJointBundleOutliers(problem, bundle);
     const JointBundleSummary summary = SolveJointBundle(problem, bundle);
+    r.solve_seconds = seconds_since(solve_start);
+    r.num_iterations = first.num_iterations + summary.num_iterations;
     r.after = ComputeJointBundleStats(*problem);
     r.num_camera = problem->camera.size();
     r.num_lidar = problem->lidar.size();
@@ -161,7 +171,9 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
            << " / " << r.removed.lidar << " / " << r.removed.joint << "; RMS "
            << r.before.camera.rms << " -> " << r.after.camera.rms << " px, "
            << r.before.lidar.rms << " -> " << r.after.lidar.rms << " m, " << r.before.joint.rms
-           << " -> " << r.after.joint.rms << " m\n"
+           << " -> " << r.after.joint.rms << " m" << std::setprecision(1) << " (associate "
+           << r.associate_seconds << " s, solve " << r.solve_seconds << " s, "
+           << r.num_iterations << " iterations)\n"
            << std::flush;
       log->flags(flags);
       log->precision(precision);

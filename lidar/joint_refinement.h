@@ -45,6 +45,8 @@ struct JointRefinementRound {
   OutlierCounts removed;
   JointBundleStats before, after;
   double final_cost = 0;
+  double associate_seconds = 0, solve_seconds = 0;
+  int num_iterations = 0;  // of both solves
 };
 
 struct JointRefinementResult {

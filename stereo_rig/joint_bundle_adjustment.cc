@@ -4,6 +4,7 @@
 #include <cmath>
 #include <set>
 #include <stdexcept>
+#include <thread>
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
@@ -302,9 +303,14 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   }
 
   ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
+  // Points are eliminated (Schur); the reduced system over the poses is
+  // small and dense up to a few hundred stations.
+  solver_options.linear_solver_type =
+      stations.size() <= 200 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
   solver_options.max_num_iterations = options.max_num_iterations;
-  solver_options.num_threads = std::max(1, options.num_threads);
+  solver_options.num_threads =
+      options.num_threads > 0 ? options.num_threads
+                              : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   solver_options.function_tolerance = 1e-8;
   solver_options.gradient_tolerance = 1e-12;
   solver_options.parameter_tolerance = 1e-10;
