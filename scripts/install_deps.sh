@@ -15,8 +15,8 @@ PACKAGES=(
   libflann-dev libopengv-dev nlohmann-json3-dev libcli11-dev libstb-dev
   # tests
   libgtest-dev libgmock-dev
-  # benchmarks (peak memory)
-  time
+  # benchmarks (peak memory; bench_mapper.sh reads the database with python3)
+  time python3
   # GUI check of output models (colmap gui under a virtual X server)
   xvfb imagemagick
 )
