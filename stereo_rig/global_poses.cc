@@ -22,6 +22,9 @@ bool PoseGraphOptions::Check(std::string* error) const {
   if (!(huber_scale >= 0)) return fail("pose graph huber_scale must not be negative");
   if (max_num_iterations < 0) return fail("pose graph max_num_iterations must not be negative");
   if (num_threads < 1) return fail("pose graph num_threads must be at least 1");
+  if (!(max_tree_disagreement_deg > 0) || !(max_tree_disagreement_m > 0)) {
+    return fail("pose graph max_tree_disagreement_deg and _m must be positive");
+  }
   return true;
 }
 
@@ -225,7 +228,31 @@ std::vector<PoseGraphComponent> EstimateGlobalPoses(int num_stations,
         frontier.push(other);
       }
     }
-    // Pose graph over every edge of the component, the root held fixed.
+    // Edges that disagree grossly with the tree's poses are left out: a
+    // wrong motion the validation kept (repeated signs along a corridor
+    // shift a station by metres) would otherwise pull the optimisation, and
+    // the SE(3) logarithm of a large disagreement can be lowered by turning
+    // stations half around.
+    std::vector<size_t> consistent;
+    for (size_t e : result.edges) {
+      const PoseGraphEdge& edge = edges[e];
+      const Rigid3d estimated = result.rig_from_world[static_cast<size_t>(edge.station_j)] *
+                                result.rig_from_world[static_cast<size_t>(edge.station_i)].Inverse();
+      const Rigid3d disagreement = edge.j_from_i.Inverse() * estimated;
+      const double angle_deg =
+          disagreement.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180.0 / M_PI;
+      const bool in_tree = std::find(result.tree_edges.begin(), result.tree_edges.end(), e) !=
+                           result.tree_edges.end();
+      if (in_tree || (angle_deg <= options.max_tree_disagreement_deg &&
+                      disagreement.translation.norm() <= options.max_tree_disagreement_m)) {
+        consistent.push_back(e);
+      } else {
+        result.inconsistent_edges.push_back(e);
+      }
+    }
+    result.edges = consistent;
+    // Pose graph over the consistent edges of the component, the root held
+    // fixed.
     ceres::Problem problem;
     ceres::LossFunction* loss =
         options.huber_scale > 0 ? new ceres::HuberLoss(options.huber_scale) : nullptr;

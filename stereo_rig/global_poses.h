@@ -34,6 +34,11 @@ struct PoseGraphOptions {
   double translation_weight = 1.0;
   // Huber loss on the weighted residual norm; 0 = plain least squares.
   double huber_scale = 0.1;
+  // Edges whose motion disagrees with the spanning tree's poses by more than
+  // this are left out of the optimisation (PoseGraphComponent::
+  // inconsistent_edges). Generous: drift along the tree is centimetres.
+  double max_tree_disagreement_deg = 10;
+  double max_tree_disagreement_m = 1.0;
   int max_num_iterations = 100;
   int num_threads = 1;
   bool Check(std::string* error) const;
@@ -43,7 +48,8 @@ struct PoseGraphComponent {
   std::vector<int> stations;             // sorted
   int root = -1;                         // station at the origin
   std::vector<size_t> tree_edges;        // indices into the edges
-  std::vector<size_t> edges;             // all edges within the component
+  std::vector<size_t> edges;             // the edges optimised (tree + consistent)
+  std::vector<size_t> inconsistent_edges;  // left out: too far from the tree's poses
   // By station index (size num_stations); only the component's are set.
   std::vector<Rigid3d> rig_from_world;
   double initial_cost = 0;  // Ceres cost at the spanning-tree poses

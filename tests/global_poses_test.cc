@@ -2,6 +2,7 @@
 // components, and the pose graph against known trajectories.
 #include "stereo_rig/global_poses.h"
 
+#include <algorithm>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -99,6 +100,55 @@ TEST(GlobalPoses, RecoversTrajectoriesFromRedundantNoisyMotions) {
 }
 
 // Maximum spanning forest: the heaviest edges that close no cycle.
+// Wrong motions that got through the validation, lighter than the true
+// chain (as the sign-driven ones along a corridor: a station shifted by
+// the signs' spacing), are left out of the optimisation and the poses stay
+// exact; without the check they bend the trajectory.
+TEST(GlobalPoses, MotionsFarFromTheSpanningTreeAreLeftOut) {
+  for (const uint32_t seed : {5u, 6u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    std::mt19937 rng(seed);
+    const int n = 20;
+    const std::vector<Rigid3d> truth = Trajectory(n, rng);
+    std::vector<PoseGraphEdge> edges;
+    for (int i = 0; i < n; ++i) {
+      for (int j = i + 1; j < std::min(n, i + 3); ++j) {
+        edges.push_back({i, j, truth[static_cast<size_t>(j)] * truth[static_cast<size_t>(i)].Inverse(),
+                         500.0 - 100 * (j - i)});
+      }
+    }
+    // Four wrong motions: the true one shifted 12.9 m, or turned 30 degrees.
+    const std::vector<std::pair<int, int>> wrong = {{1, 13}, {2, 14}, {5, 17}, {7, 9}};
+    std::vector<size_t> wrong_index;
+    for (const auto& [i, j] : wrong) {
+      Rigid3d motion = truth[static_cast<size_t>(j)] * truth[static_cast<size_t>(i)].Inverse();
+      if (j - i > 2) {
+        motion.translation += Eigen::Vector3d(12.9, 0, 0);
+      } else {
+        motion.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.52, Eigen::Vector3d::UnitZ())) *
+                          motion.rotation;
+      }
+      wrong_index.push_back(edges.size());
+      edges.push_back({i, j, motion, 150});
+    }
+    PoseGraphOptions options;
+    const std::vector<PoseGraphComponent> result = EstimateGlobalPoses(n, edges, options);
+    ASSERT_EQ(result.size(), 1u);
+    std::vector<size_t> left_out = result[0].inconsistent_edges;
+    std::sort(left_out.begin(), left_out.end());
+    EXPECT_EQ(left_out, wrong_index);
+    const auto [position, rotation] = WorstError(result[0].rig_from_world, truth, result[0].root);
+    EXPECT_LT(position, 1e-6);
+    EXPECT_LT(rotation, 1e-6);
+    // With the check off (thresholds beyond the errors) the same edges bend it.
+    options.max_tree_disagreement_deg = 180;
+    options.max_tree_disagreement_m = 100;
+    const std::vector<PoseGraphComponent> bent = EstimateGlobalPoses(n, edges, options);
+    EXPECT_TRUE(bent[0].inconsistent_edges.empty());
+    EXPECT_GT(WorstError(bent[0].rig_from_world, truth, bent[0].root).first, 0.05);
+  }
+}
+
 TEST(GlobalPoses, SpanningForestTakesTheHeaviestEdges) {
   // Triangle 0-1-2 (weights 5, 3, 1) and an edge 3-4.
   const std::vector<PoseGraphEdge> edges = {

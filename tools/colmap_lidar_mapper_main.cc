@@ -45,6 +45,15 @@ int main(int argc, char** argv) {
                  "scan range used by the grid, m; 0 = resolution / tan(angular_resolution_deg), "
                  "where one range-image bin spans one cell (11.5 m at 0.1 m cells)")->capture_default_str();
   app.add_flag("--Validation.no_cycle_check", no_cycle_check, "skip the triplet cycle check");
+  app.add_option("--Validation.revalidate", mapper.revalidate,
+                 "1: validate again with the extrinsic the bundle adjustment refined, and redo "
+                 "the stages after it, when it moved by the amounts below")
+      ->capture_default_str();
+  app.add_option("--Validation.revalidate_min_rotation_deg", mapper.revalidate_min_rotation_deg,
+                 "extrinsic change that triggers the second pass, degrees")->capture_default_str();
+  app.add_option("--Validation.revalidate_min_translation_m",
+                 mapper.revalidate_min_translation_m,
+                 "or this change, m")->capture_default_str();
   app.add_option("--Validation.max_rotation_deg", mapper.validation.cycle.max_rotation_deg,
                  "triplet rotation threshold, degrees")->capture_default_str();
   app.add_option("--Validation.max_translation_m", mapper.validation.cycle.max_translation_m,
@@ -55,6 +64,12 @@ int main(int argc, char** argv) {
                  "Huber loss scale of the SE(3) log residual")->capture_default_str();
   app.add_option("--PoseGraph.max_num_iterations", mapper.pose_graph.max_num_iterations,
                  "Ceres iterations")->capture_default_str();
+  app.add_option("--PoseGraph.max_tree_disagreement_deg",
+                 mapper.pose_graph.max_tree_disagreement_deg,
+                 "motions farther than this from the spanning tree's poses are left out, degrees")
+      ->capture_default_str();
+  app.add_option("--PoseGraph.max_tree_disagreement_m", mapper.pose_graph.max_tree_disagreement_m,
+                 "or farther than this, m")->capture_default_str();
   app.add_option("--Triangulation.max_reprojection_error_px",
                  mapper.triangulation.max_reprojection_error_px, "inlier threshold, pixels")
       ->capture_default_str();

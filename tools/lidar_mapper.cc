@@ -351,8 +351,10 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
                  {"num_solved", motions.solved.size()},
                  {"num_failed", motions.failed.size()}});
 
-    // 2. Validation.
-    Stage stage2(out, 2, "validation (grid consistency, triplet cycles)", &report);
+    // Stages 2 to 5; once more when the bundle adjustment moved lidar_from_rig
+    // noticeably, since the grid check depends on the extrinsic (a 2 degree
+    // error moves a cell 10 m away by 35 cm) and the first pass may have
+    // rejected correct motions with it.
     PairValidationOptions validation = options.validation;
     validation.num_threads = options.num_threads;
     if (!rig.lidar_from_rig && validation.grid_check) {
@@ -364,138 +366,186 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     for (const StationPairMotion& m : motions.solved) {
       edges.push_back({m.station_i, m.station_j, m.motion.left_j_from_left_i});
     }
-    const std::vector<PairValidation> validations =
-        ValidateStationPairsWithScans(stations, edges, rig.lidar_from_rig.value_or(Rigid3d()),
-                                      validation, &err)
-            .validations;
-    size_t grid_rejected = 0, cycle_rejected = 0;
-    Json rejected = Json::array();
-    for (const PairValidation& v : validations) {
-      grid_rejected += v.grid_valid ? 0 : 1;
-      cycle_rejected += v.cycle_valid ? 0 : 1;
-      if (!v.valid) {
-        rejected.push_back({{"station_i", stations.stations[static_cast<size_t>(v.station_i)].name},
-                            {"station_j", stations.stations[static_cast<size_t>(v.station_j)].name},
-                            {"by", v.grid_valid ? "cycle" : "grid"}});
-      }
-    }
-    const size_t num_valid = validations.size() - static_cast<size_t>(rejected.size());
-    stage2.Done(std::to_string(num_valid) + " valid; rejected by the grid check " +
-                    std::to_string(grid_rejected) + ", by the cycle check " +
-                    std::to_string(cycle_rejected),
-                {{"num_valid", num_valid},
-                 {"num_rejected_by_grid", grid_rejected},
-                 {"num_rejected_by_cycles", cycle_rejected},
-                 {"rejected_pairs", rejected}});
-
-    // 3. Global poses.
-    Stage stage3(out, 3, "global poses (spanning tree, pose graph)", &report);
-    std::vector<PoseGraphEdge> graph_edges;
-    for (size_t m = 0; m < motions.solved.size(); ++m) {
-      if (!validations[m].valid) continue;
-      const StationPairMotion& motion = motions.solved[m];
-      graph_edges.push_back({motion.station_i, motion.station_j, motion.motion.left_j_from_left_i,
-                             static_cast<double>(std::max(1, motion.motion.num_correspondences))});
-    }
-    PoseGraphOptions pose_graph = options.pose_graph;
-    const int n = static_cast<int>(stations.stations.size());
-    std::vector<PoseGraphComponent> components = EstimateGlobalPoses(n, graph_edges, pose_graph);
-    std::vector<PoseGraphComponent> kept;
-    std::set<int> placed;
-    for (PoseGraphComponent& c : components) {
-      if (static_cast<int>(c.stations.size()) < options.min_component_stations) continue;
-      for (int s : c.stations) placed.insert(s);
-      kept.push_back(std::move(c));
-    }
-    if (kept.empty()) {
-      err << "error: no " << options.min_component_stations
-          << " stations are joined by valid relative motions: nothing to reconstruct ("
-          << motions.solved.size() << " motions solved, " << num_valid << " valid)\n";
-      return 1;
-    }
-    std::vector<std::string> left_out;
-    for (int s = 0; s < n; ++s) {
-      if (placed.count(s) == 0) left_out.push_back(stations.stations[static_cast<size_t>(s)].name);
-    }
-    if (!left_out.empty()) {
-      err << "warning: " << left_out.size() << " stations are in no model (e.g. " << left_out.front()
-          << "): no valid motion joins them to the others\n";
-    }
-    Json sizes = Json::array();
-    for (const PoseGraphComponent& c : kept) sizes.push_back(c.stations.size());
-    stage3.Done(std::to_string(kept.size()) + " model(s), stations " + sizes.dump() + ", " +
-                    std::to_string(left_out.size()) + " stations in none",
-                {{"num_models", kept.size()}, {"stations_per_model", sizes},
-                 {"stations_in_no_model", left_out}});
-
-    // 4. RANSAC triangulation.
-    Stage stage4(out, 4, "RANSAC triangulation", &report);
     const std::vector<TwoViewGeometryRow> rows = db.ReadAllTwoViewGeometries();
     std::map<uint32_t, DatabaseImage> image_by_id;
     for (const DatabaseImage& image : images) image_by_id[image.image_id] = image;
-    std::vector<ModelPoints> model_points(kept.size());
     std::map<uint32_t, std::vector<Keypoint>> keypoints;
-    size_t num_tracks = 0, num_points = 0;
-    for (size_t c = 0; c < kept.size(); ++c) {
-      ModelPoints& mp = model_points[c];
-      for (int s : kept[c].stations) {
-        const Station& station = stations.stations[static_cast<size_t>(s)];
-        const Rigid3d& rig_from_world = kept[c].rig_from_world[static_cast<size_t>(s)];
-        for (StationCamera side : {kLeftCamera, kRightCamera}) {
-          const auto id = station.image_id(side);
-          if (!id) continue;
-          mp.view_of_image[*id] = mp.views.size();
-          mp.image_ids.push_back(*id);
-          mp.views.push_back({side == kLeftCamera ? &stereo.left : &stereo.right,
-                              side == kLeftCamera ? rig_from_world
-                                                  : stereo.right_from_left * rig_from_world});
-          keypoints[*id] = db.ReadKeypoints(*id);
+    std::vector<PoseGraphComponent> kept;
+    std::vector<ModelPoints> model_points;
+    std::vector<Rigid3d> lidar_from_rig_of;
+    Rigid3d validation_extrinsic = rig.lidar_from_rig.value_or(Rigid3d());
+    const int num_passes = options.revalidate && validation.grid_check &&
+                                   options.joint_bundle_adjustment &&
+                                   options.refinement.bundle.refine_lidar_from_rig
+                               ? 2
+                               : 1;
+    for (int pass = 0; pass < num_passes; ++pass) {
+      if (pass == 1) {
+        // The extrinsic of the largest model.
+        const Rigid3d change = lidar_from_rig_of.front() * validation_extrinsic.Inverse();
+        const double change_deg =
+            change.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180.0 / M_PI;
+        const double change_m = change.translation.norm();
+        report["lidar_from_rig_change_first_pass"] = {{"translation_m", change_m},
+                                                      {"rotation_deg", change_deg}};
+        if (change_deg < options.revalidate_min_rotation_deg &&
+            change_m < options.revalidate_min_translation_m) {
+          break;
+        }
+        out << "      lidar_from_rig moved by " << change_m << " m and " << change_deg
+            << " deg: the stages again from the validation, with the refined extrinsic\n";
+        validation_extrinsic = lidar_from_rig_of.front();
+      }
+      // 2. Validation.
+      Stage stage2(out, 2,
+                   pass == 0 ? "validation (grid consistency, triplet cycles)"
+                             : "validation again, with the refined lidar_from_rig",
+                   &report);
+      const std::vector<PairValidation> validations =
+          ValidateStationPairsWithScans(stations, edges, validation_extrinsic, validation, &err)
+              .validations;
+      size_t grid_rejected = 0, cycle_rejected = 0;
+      Json rejected = Json::array();
+      for (const PairValidation& v : validations) {
+        grid_rejected += v.grid_valid ? 0 : 1;
+        cycle_rejected += v.cycle_valid ? 0 : 1;
+        if (!v.valid) {
+          rejected.push_back({{"station_i", stations.stations[static_cast<size_t>(v.station_i)].name},
+                              {"station_j", stations.stations[static_cast<size_t>(v.station_j)].name},
+                              {"by", v.grid_valid ? "cycle" : "grid"}});
         }
       }
-      mp.tracks = BuildTracks(rows, mp.image_ids,
-                              static_cast<size_t>(options.triangulation.min_num_views));
-      mp.points.resize(mp.tracks.size());
-      ParallelFor(mp.tracks.size(), options.num_threads, [&](size_t t) {
-        std::vector<TrackObservation> observations;
-        for (const TrackElement2D& e : mp.tracks[t]) {
-          const std::vector<Keypoint>& kps = keypoints.at(e.image_id);
-          if (e.point2D_idx >= kps.size()) {
-            throw std::runtime_error(paths.database_path + ": a match refers to keypoint " +
-                                     std::to_string(e.point2D_idx) + " of image " +
-                                     std::to_string(e.image_id) + ", which has " +
-                                     std::to_string(kps.size()));
-          }
-          observations.push_back({mp.view_of_image.at(e.image_id),
-                                  Eigen::Vector2d(kps[e.point2D_idx].x, kps[e.point2D_idx].y)});
-        }
-        mp.points[t] = TriangulateTrack(mp.views, observations, options.triangulation, t);
-      });
-      num_tracks += mp.tracks.size();
-      for (const auto& p : mp.points) num_points += p ? 1 : 0;
-    }
-    stage4.Done(std::to_string(num_points) + " points from " + std::to_string(num_tracks) +
-                    " tracks of at least " + std::to_string(options.triangulation.min_num_views) +
-                    " views",
-                {{"num_tracks", num_tracks}, {"num_points", num_points}});
+      const size_t num_valid = validations.size() - static_cast<size_t>(rejected.size());
+      stage2.Done(std::to_string(num_valid) + " valid; rejected by the grid check " +
+                      std::to_string(grid_rejected) + ", by the cycle check " +
+                      std::to_string(cycle_rejected),
+                  {{"num_valid", num_valid},
+                   {"num_rejected_by_grid", grid_rejected},
+                   {"num_rejected_by_cycles", cycle_rejected},
+                   {"rejected_pairs", rejected}});
 
-    // 5. Joint bundle adjustment.
-    Stage stage5(out, 5, "joint bundle adjustment (camera, LiDAR and joint residuals)", &report);
-    std::vector<Rigid3d> lidar_from_rig_of(kept.size(), rig.lidar_from_rig.value_or(Rigid3d()));
-    Json adjusted = Json::array();
-    if (options.joint_bundle_adjustment) {
-      if (!rig.lidar_from_rig) {
-        err << "warning: " << paths.rig_config_path
-            << ": no \"lidar\" extrinsic; the bundle adjustment uses the cameras only\n";
+      // 3. Global poses.
+      Stage stage3(out, 3,
+                   pass == 0 ? "global poses (spanning tree, pose graph)" : "global poses again",
+                   &report);
+      std::vector<PoseGraphEdge> graph_edges;
+      for (size_t m = 0; m < motions.solved.size(); ++m) {
+        if (!validations[m].valid) continue;
+        const StationPairMotion& motion = motions.solved[m];
+        graph_edges.push_back({motion.station_i, motion.station_j, motion.motion.left_j_from_left_i,
+                               static_cast<double>(std::max(1, motion.motion.num_correspondences))});
       }
+      PoseGraphOptions pose_graph = options.pose_graph;
+      const int n = static_cast<int>(stations.stations.size());
+      std::vector<PoseGraphComponent> components = EstimateGlobalPoses(n, graph_edges, pose_graph);
+      kept.clear();
+      std::set<int> placed;
+      for (PoseGraphComponent& c : components) {
+        if (static_cast<int>(c.stations.size()) < options.min_component_stations) continue;
+        for (int s : c.stations) placed.insert(s);
+        kept.push_back(std::move(c));
+      }
+      if (kept.empty()) {
+        err << "error: no " << options.min_component_stations
+            << " stations are joined by valid relative motions: nothing to reconstruct ("
+            << motions.solved.size() << " motions solved, " << num_valid << " valid)\n";
+        return 1;
+      }
+      std::vector<std::string> left_out;
+      for (int s = 0; s < n; ++s) {
+        if (placed.count(s) == 0) left_out.push_back(stations.stations[static_cast<size_t>(s)].name);
+      }
+      if (!left_out.empty()) {
+        err << "warning: " << left_out.size() << " stations are in no model (e.g. " << left_out.front()
+            << "): no valid motion joins them to the others\n";
+      }
+      Json sizes = Json::array();
+      for (const PoseGraphComponent& c : kept) sizes.push_back(c.stations.size());
+      Json inconsistent = Json::array();
+      for (const PoseGraphComponent& c : kept) {
+        for (size_t e : c.inconsistent_edges) {
+          inconsistent.push_back(
+              {{"station_i", stations.stations[static_cast<size_t>(graph_edges[e].station_i)].name},
+               {"station_j", stations.stations[static_cast<size_t>(graph_edges[e].station_j)].name}});
+        }
+      }
+      stage3.Done(std::to_string(kept.size()) + " model(s), stations " + sizes.dump() + ", " +
+                      std::to_string(left_out.size()) + " stations in none; " +
+                      std::to_string(inconsistent.size()) +
+                      " valid motions left out, far from the spanning tree's poses",
+                  {{"num_models", kept.size()}, {"stations_per_model", sizes},
+                   {"stations_in_no_model", left_out},
+                   {"motions_inconsistent_with_tree", inconsistent}});
+
+      // 4. RANSAC triangulation.
+      Stage stage4(out, 4, pass == 0 ? "RANSAC triangulation" : "RANSAC triangulation again",
+                   &report);
+      model_points.assign(kept.size(), ModelPoints());
+      size_t num_tracks = 0, num_points = 0;
       for (size_t c = 0; c < kept.size(); ++c) {
-        adjusted.push_back(AdjustComponent(stations, stereo, rig, options, keypoints, &kept[c],
-                                           &model_points[c], &lidar_from_rig_of[c], out, err));
+        ModelPoints& mp = model_points[c];
+        for (int s : kept[c].stations) {
+          const Station& station = stations.stations[static_cast<size_t>(s)];
+          const Rigid3d& rig_from_world = kept[c].rig_from_world[static_cast<size_t>(s)];
+          for (StationCamera side : {kLeftCamera, kRightCamera}) {
+            const auto id = station.image_id(side);
+            if (!id) continue;
+            mp.view_of_image[*id] = mp.views.size();
+            mp.image_ids.push_back(*id);
+            mp.views.push_back({side == kLeftCamera ? &stereo.left : &stereo.right,
+                                side == kLeftCamera ? rig_from_world
+                                                    : stereo.right_from_left * rig_from_world});
+            keypoints[*id] = db.ReadKeypoints(*id);
+          }
+        }
+        mp.tracks = BuildTracks(rows, mp.image_ids,
+                                static_cast<size_t>(options.triangulation.min_num_views));
+        mp.points.resize(mp.tracks.size());
+        ParallelFor(mp.tracks.size(), options.num_threads, [&](size_t t) {
+          std::vector<TrackObservation> observations;
+          for (const TrackElement2D& e : mp.tracks[t]) {
+            const std::vector<Keypoint>& kps = keypoints.at(e.image_id);
+            if (e.point2D_idx >= kps.size()) {
+              throw std::runtime_error(paths.database_path + ": a match refers to keypoint " +
+                                       std::to_string(e.point2D_idx) + " of image " +
+                                       std::to_string(e.image_id) + ", which has " +
+                                       std::to_string(kps.size()));
+            }
+            observations.push_back({mp.view_of_image.at(e.image_id),
+                                    Eigen::Vector2d(kps[e.point2D_idx].x, kps[e.point2D_idx].y)});
+          }
+          mp.points[t] = TriangulateTrack(mp.views, observations, options.triangulation, t);
+        });
+        num_tracks += mp.tracks.size();
+        for (const auto& p : mp.points) num_points += p ? 1 : 0;
       }
+      stage4.Done(std::to_string(num_points) + " points from " + std::to_string(num_tracks) +
+                      " tracks of at least " + std::to_string(options.triangulation.min_num_views) +
+                      " views",
+                  {{"num_tracks", num_tracks}, {"num_points", num_points}});
+
+      // 5. Joint bundle adjustment.
+      Stage stage5(out, 5,
+                   pass == 0 ? "joint bundle adjustment (camera, LiDAR and joint residuals)"
+                             : "joint bundle adjustment again",
+                   &report);
+      lidar_from_rig_of.assign(kept.size(), validation_extrinsic);
+      Json adjusted = Json::array();
+      if (options.joint_bundle_adjustment) {
+        if (!rig.lidar_from_rig && pass == 0) {
+          err << "warning: " << paths.rig_config_path
+              << ": no \"lidar\" extrinsic; the bundle adjustment uses the cameras only\n";
+        }
+        for (size_t c = 0; c < kept.size(); ++c) {
+          adjusted.push_back(AdjustComponent(stations, stereo, rig, options, keypoints, &kept[c],
+                                             &model_points[c], &lidar_from_rig_of[c], out, err));
+        }
+      }
+      stage5.Done(options.joint_bundle_adjustment
+                      ? std::to_string(kept.size()) + " model(s) refined"
+                      : std::string("skipped (--BundleAdjustment.skip)"),
+                  {{"models", adjusted}});
     }
-    stage5.Done(options.joint_bundle_adjustment
-                    ? std::to_string(kept.size()) + " model(s) refined"
-                    : std::string("skipped (--BundleAdjustment.skip)"),
-                {{"models", adjusted}});
 
     // 6. Output.
     Stage stage6(out, 6, "output", &report);

@@ -43,6 +43,11 @@ struct LidarMapperOptions {
   PoseGraphOptions pose_graph;
   TriangulationOptions triangulation;
   bool joint_bundle_adjustment = true;  // stage 5; off: poses of the pose graph
+  // Stages 2 to 5 once more, validating with the refined extrinsic, when
+  // the bundle adjustment moved lidar_from_rig by at least either amount.
+  bool revalidate = true;
+  double revalidate_min_rotation_deg = 0.2;
+  double revalidate_min_translation_m = 0.01;
   JointRefinementOptions refinement;
   ScanPlanesOptions planes;
   ModelFormat format = ModelFormat::kBinary;
