@@ -264,6 +264,48 @@ TEST(LidarMapper, BadInputIsNamedAndNothingIsWritten) {
 
 // The program: `colmap_lidar_mapper` with the flags, and a model COLMAP's
 // own model_analyzer counts as we wrote it.
+// The program itself on bad input: each case names the flag, file or folder
+// and exits non-zero, and no model appears.
+TEST(LidarMapper, ProgramNamesBadInputAndExitsNonZero) {
+  TempDir dir;
+  const GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 7, 4);
+  const std::string exe = COLMAP_LIDAR_MAPPER_EXE;
+  auto run = [&](const std::string& database, const std::string& lidar, const std::string& rig) {
+    return test::RunCommand(exe + " --database_path " + database + " --lidar_path " + lidar +
+                            " --rig_config " + rig + " --output_path " + in.paths.output_path +
+                            " --num_threads 2");
+  };
+  test::CommandResult r = test::RunCommand(exe);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--database_path is required"));
+  r = run(dir.File("missing.db"), in.paths.lidar_path, in.paths.rig_config_path);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("missing.db: database file does not exist"));
+  r = run(in.paths.database_path, in.paths.lidar_path, dir.File("missing.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("missing.json: cannot open rig config"));
+  r = run(in.paths.database_path, dir.File("no_scans"), in.paths.rig_config_path);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("no_scans: not a folder"));
+  // A rig whose image prefixes fit no image of the database.
+  std::string rig_text = test::ReadFileToString(in.paths.rig_config_path);
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"left/", "cam0/"},
+                                 {"right/", "cam1/"}}) {
+    rig_text.replace(rig_text.find(from), from.size(), to);
+  }
+  test::WriteStringToFile(dir.File("other_rig.json"), rig_text);
+  r = run(in.paths.database_path, in.paths.lidar_path, dir.File("other_rig.json"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr("no database image starts with an image_prefix of the rig config"));
+  EXPECT_FALSE(fs::exists(in.paths.output_path + "/0"));
+  // Scans missing for some stations: a warning naming them, and the model.
+  fs::remove(in.paths.lidar_path + "/" + in.world.stations[1].name + ".pcd");
+  r = run(in.paths.database_path, in.paths.lidar_path, in.paths.rig_config_path);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_THAT(r.err, HasSubstr(in.world.stations[1].name));
+  EXPECT_TRUE(fs::exists(in.paths.output_path + "/0/images.bin"));
+}
+
 TEST(LidarMapper, ProgramRunsAndColmapReadsTheModel) {
   TempDir dir;
   const GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 8, 6);
