@@ -5,12 +5,14 @@
 //      candidate station pair (stereo_rig/relative_motions.h);
 //   2. validation: grid consistency and triplet cycles (lidar/pair_validation.h);
 //   3. global poses: maximum spanning tree + SE(3) pose graph per connected
-//      part (stereo_rig/global_poses.h);
+//      part, motions far from the tree's poses left out (stereo_rig/global_poses.h);
 //   4. RANSAC triangulation of the tracks of COLMAP's verified matches
 //      (stereo_rig/triangulation.h);
 //   5. joint bundle adjustment: reprojection, LiDAR point-to-plane and joint
 //      residuals, lidar_from_rig refined, outliers removed, associations
 //      recomputed each round (lidar/joint_refinement.h);
+//      when it moved lidar_from_rig noticeably, stages 2 to 5 run once more
+//      with the refined extrinsic (the grid check depends on it);
 //   6. output: OUT/0, OUT/1, ... (largest first) COLMAP models with both
 //      images of every station, OUT/k/lidar_cloud.ply (the scans merged in
 //      the model frame, voxel-downsampled), OUT/k/rig.json (with the
