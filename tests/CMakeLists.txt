@@ -82,3 +82,7 @@ colmap_lidar_add_test(lidar_mapper_test
 colmap_lidar_add_test(joint_bundle_adjustment_test
   SOURCES joint_bundle_adjustment_test.cc
   LIBS stereo_rig)
+
+colmap_lidar_add_test(lidar_refinement_test
+  SOURCES joint_refinement_test.cc
+  LIBS lidar_refinement)

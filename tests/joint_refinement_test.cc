@@ -1,0 +1,185 @@
+// The associations of the joint refinement (lidar/joint_refinement.h) on
+// scans of a box room sampled by hand: at the true poses every key point and
+// every visual point meets the plane it lies on; a wrong pose loses them.
+#include "lidar/joint_refinement.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <Eigen/Geometry>
+
+namespace colmap_lidar {
+namespace {
+
+// Points on the floor and the four walls of a 12 x 8 x 3 m room around the
+// origin, 5 cm apart with 3 mm noise.
+std::vector<Eigen::Vector3d> RoomPoints(std::mt19937& rng) {
+  std::normal_distribution<double> noise(0, 0.003);
+  std::vector<Eigen::Vector3d> points;
+  for (double a = -6; a <= 6; a += 0.05) {
+    for (double b = -4; b <= 4; b += 0.05) points.emplace_back(a, b, noise(rng));
+  }
+  for (double a = -6; a <= 6; a += 0.05) {
+    for (double z = 0; z <= 3; z += 0.05) {
+      points.emplace_back(a, 4 + noise(rng), z);
+      points.emplace_back(a, -4 + noise(rng), z);
+    }
+  }
+  for (double b = -4; b <= 4; b += 0.05) {
+    for (double z = 0; z <= 3; z += 0.05) {
+      points.emplace_back(6 + noise(rng), b, z);
+      points.emplace_back(-6 + noise(rng), b, z);
+    }
+  }
+  return points;
+}
+
+struct Room {
+  JointBundleProblem problem;
+  std::vector<ScanPlanes> scans;
+  std::vector<const ScanPlanes*> planes;
+};
+
+// Three stations 1 m apart along x, each scan the room in its LiDAR frame;
+// visual points on the walls and the floor, seen by every station's left
+// camera.
+Room MakeRoom() {
+  std::mt19937 rng(3);
+  const std::vector<Eigen::Vector3d> world = RoomPoints(rng);
+  Room room;
+  JointBundleProblem& p = room.problem;
+  Eigen::Matrix3d lidar_from_cam;
+  lidar_from_cam << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  p.lidar_from_rig = Rigid3d(Eigen::Quaterniond(lidar_from_cam), Eigen::Vector3d(0.1, 0.2, -0.3));
+  p.right_from_left = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-0.4, 0, 0));
+  Eigen::Matrix3d world_from_rig_rotation;  // looking along +y, y down
+  world_from_rig_rotation << 1, 0, 0, 0, 0, 1, 0, -1, 0;
+  for (int s = 0; s < 3; ++s) {
+    const Rigid3d world_from_rig(Eigen::Quaterniond(world_from_rig_rotation),
+                                 Eigen::Vector3d(-1.0 + s, 0.3 * s, 1.5));
+    p.rig_from_world.push_back(world_from_rig.Inverse());
+  }
+  p.fixed_station = 0;
+  ScanPlanesOptions options;
+  options.num_neighbours = 20;
+  for (int s = 0; s < 3; ++s) {
+    const Rigid3d lidar_from_world = p.lidar_from_rig * p.rig_from_world[static_cast<size_t>(s)];
+    std::vector<Eigen::Vector3d> scan;
+    for (const Eigen::Vector3d& x : world) scan.push_back(lidar_from_world * x);
+    room.scans.emplace_back(scan, options);
+  }
+  for (const ScanPlanes& scan : room.scans) room.planes.push_back(&scan);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int k = 0; k < 400; ++k) {
+    // The wall the rig faces, the floor before it, the side walls: planes
+    // of three directions, so that the joint residuals fix every direction
+    // of the extrinsic.
+    const Eigen::Vector3d x = k % 4 == 0   ? Eigen::Vector3d(3 * u(rng), 4, 1.5 + u(rng))
+                              : k % 4 == 1 ? Eigen::Vector3d(2 * u(rng), 2.5 + u(rng), 0)
+                              : k % 4 == 2 ? Eigen::Vector3d(6, 2.5 + u(rng), 1.5 + u(rng))
+                                           : Eigen::Vector3d(-6, 2.5 + u(rng), 1.5 + u(rng));
+    for (int s = 0; s < 3; ++s) {
+      const Eigen::Vector3d in_cam = p.rig_from_world[static_cast<size_t>(s)] * x;
+      p.camera.push_back({s, false, p.points_in_world.size(), in_cam.head<2>() / in_cam.z(), 800});
+    }
+    p.points_in_world.push_back(x);
+  }
+  return room;
+}
+
+TEST(JointRefinement, AtTheTruePosesEveryPointMeetsItsPlane) {
+  Room room = MakeRoom();
+  JointRefinementOptions options;
+  options.num_threads = 2;
+  const auto key_points = SampleScanKeyPoints(room.planes, options);
+  ASSERT_EQ(key_points.size(), 3u);
+  for (const auto& keys : key_points) {
+    EXPECT_GT(keys.size(), 300u);
+    EXPECT_LE(keys.size(), options.max_key_points_per_scan);
+  }
+  room.problem.lidar =
+      AssociateLidarObservations(room.problem, {0, 1, 2}, room.planes, key_points, options);
+  // Each scan's key points against both other scans: nearly all find a plane.
+  size_t num_keys = 0;
+  for (const auto& keys : key_points) num_keys += keys.size();
+  EXPECT_GT(room.problem.lidar.size(), 2 * num_keys * 9 / 10);
+  for (const LidarPlaneObservation& o : room.problem.lidar) EXPECT_NE(o.station_a, o.station_b);
+  const ResidualStats lidar = ComputeJointBundleStats(room.problem).lidar;
+  EXPECT_LT(lidar.rms, 0.004);  // the scans' 3 mm noise
+  room.problem.joint = AssociateJointObservations(room.problem, room.planes, options);
+  EXPECT_EQ(room.problem.joint.size(), 3 * room.problem.points_in_world.size());
+  const ResidualStats joint = ComputeJointBundleStats(room.problem).joint;
+  EXPECT_LT(joint.rms, 0.003);
+  // Station 1 raised by 0.5 m: the floor's key points, mapped into its scan,
+  // float 0.5 m above the floor and meet no plane (the walls, vertical,
+  // still match).
+  JointBundleProblem raised = room.problem;
+  raised.rig_from_world[1] =
+      (raised.rig_from_world[1].Inverse() * Rigid3d(Eigen::Quaterniond::Identity(),
+                                                      raised.rig_from_world[1].rotation *
+                                                          Eigen::Vector3d(0, 0, 0.5)))
+          .Inverse();
+  ASSERT_NEAR((raised.rig_from_world[1].Inverse().translation -
+               room.problem.rig_from_world[1].Inverse().translation).norm(), 0.5, 1e-9);
+  auto into_1 = [](const std::vector<LidarPlaneObservation>& list) {
+    size_t n = 0;
+    for (const LidarPlaneObservation& o : list) n += o.station_b == 1 ? 1 : 0;
+    return n;
+  };
+  const size_t true_into_1 = into_1(room.problem.lidar);
+  const size_t raised_into_1 =
+      into_1(AssociateLidarObservations(raised, {0, 1, 2}, room.planes, key_points, options));
+  EXPECT_LT(raised_into_1, true_into_1 * 3 / 4);
+  EXPECT_GT(raised_into_1, true_into_1 / 4);
+  // Only the nearest stations within range: none within 0.5 m, none at all.
+  options.max_station_distance = 0.5;
+  EXPECT_TRUE(
+      AssociateLidarObservations(room.problem, {0, 1, 2}, room.planes, key_points, options).empty());
+  // A station without a scan takes part in neither kind.
+  std::vector<const ScanPlanes*> without_1 = room.planes;
+  without_1[1] = nullptr;
+  options = JointRefinementOptions();
+  for (const LidarPlaneObservation& o :
+       AssociateLidarObservations(room.problem, {0, 1, 2}, without_1, key_points, options)) {
+    EXPECT_NE(o.station_a, 1);
+    EXPECT_NE(o.station_b, 1);
+  }
+  for (const JointPlaneObservation& o : AssociateJointObservations(room.problem, without_1, options)) {
+    EXPECT_NE(o.station, 1);
+  }
+}
+
+// From a pose 10 cm / 1 degree off and an extrinsic 5 cm / 2 degrees off,
+// the rounds bring both back.
+TEST(JointRefinement, RoundsRecoverAPerturbedPoseAndExtrinsic) {
+  Room room = MakeRoom();
+  const JointBundleProblem truth = room.problem;
+  JointBundleProblem& p = room.problem;
+  p.rig_from_world[2] =
+      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitY())),
+              Eigen::Vector3d(0.06, -0.05, 0.06)) *
+      p.rig_from_world[2];
+  p.lidar_from_rig =
+      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(2 * M_PI / 180,
+                                                   Eigen::Vector3d(1, 2, 3).normalized())),
+              Eigen::Vector3d(0.03, -0.03, 0.03)) *
+      p.lidar_from_rig;
+  JointRefinementOptions options;
+  options.num_threads = 2;
+  options.max_association_distance = 0.3;
+  const JointRefinementResult result = RefineJointly(&p, {0, 1, 2}, room.planes, options, nullptr);
+  ASSERT_FALSE(result.rounds.empty());
+  EXPECT_GT(result.initial.joint.rms, 0.02);
+  EXPECT_LT(result.final.joint.rms, 0.004);
+  const Rigid3d pose_error = p.rig_from_world[2] * truth.rig_from_world[2].Inverse();
+  EXPECT_LT(pose_error.translation.norm(), 0.005);
+  EXPECT_LT(pose_error.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180 / M_PI, 0.05);
+  const Rigid3d extrinsic_error = p.lidar_from_rig * truth.lidar_from_rig.Inverse();
+  EXPECT_LT((p.lidar_from_rig.translation - truth.lidar_from_rig.translation).norm(), 0.01);
+  EXPECT_LT(extrinsic_error.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180 / M_PI,
+            0.2);
+}
+
+}  // namespace
+}  // namespace colmap_lidar
