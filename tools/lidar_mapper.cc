@@ -373,6 +373,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     std::vector<PoseGraphComponent> kept;
     std::vector<ModelPoints> model_points;
     std::vector<Rigid3d> lidar_from_rig_of;
+    std::vector<std::string> left_out;  // stations in no model, of the last pass
     Rigid3d validation_extrinsic = rig.lidar_from_rig.value_or(Rigid3d());
     const int num_passes = options.revalidate && validation.grid_check &&
                                    options.joint_bundle_adjustment &&
@@ -451,13 +452,9 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
             << motions.solved.size() << " motions solved, " << num_valid << " valid)\n";
         return 1;
       }
-      std::vector<std::string> left_out;
+      left_out.clear();
       for (int s = 0; s < n; ++s) {
         if (placed.count(s) == 0) left_out.push_back(stations.stations[static_cast<size_t>(s)].name);
-      }
-      if (!left_out.empty()) {
-        err << "warning: " << left_out.size() << " stations are in no model (e.g. " << left_out.front()
-            << "): no valid motion joins them to the others\n";
       }
       Json sizes = Json::array();
       for (const PoseGraphComponent& c : kept) sizes.push_back(c.stations.size());
@@ -545,6 +542,12 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
                       ? std::to_string(kept.size()) + " model(s) refined"
                       : std::string("skipped (--BundleAdjustment.skip)"),
                   {{"models", adjusted}});
+    }
+
+    // Warned once, for the pass that makes the models.
+    if (!left_out.empty()) {
+      err << "warning: " << left_out.size() << " stations are in no model (e.g. " << left_out.front()
+          << "): no valid motion joins them to the others\n";
     }
 
     // 6. Output.
