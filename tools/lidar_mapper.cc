@@ -161,6 +161,46 @@ struct ModelPoints {
   std::vector<std::optional<TriangulatedTrack>> points;
 };
 
+// The scans' plane patches, each read and indexed once for every model and
+// both passes of the mapper; a scan that cannot be read is warned about once
+// and leaves its station without LiDAR residuals.
+class ScanPlanesCache {
+ public:
+  ScanPlanesCache(const StationSet& stations, const ScanPlanesOptions& options)
+      : stations_(stations),
+        options_(options),
+        planes_(stations.stations.size()),
+        tried_(stations.stations.size(), 0) {}
+
+  // By station index: the planes of the `wanted` stations that have a usable
+  // scan, null for every other station. Reads the missing ones in parallel.
+  std::vector<const ScanPlanes*> For(const std::vector<int>& wanted, int num_threads,
+                                     std::ostream& err) {
+    std::mutex err_mutex;
+    ParallelFor(wanted.size(), num_threads, [&](size_t k) {
+      const size_t s = static_cast<size_t>(wanted[k]);
+      const Station& station = stations_.stations[s];
+      if (tried_[s] || !station.has_scan()) return;
+      tried_[s] = 1;
+      try {
+        planes_[s] = std::make_unique<ScanPlanes>(ReadScan(station.lidar_path).points, options_);
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(err_mutex);
+        err << "warning: " << e.what() << "; the station has no LiDAR residuals\n";
+      }
+    });
+    std::vector<const ScanPlanes*> result(planes_.size(), nullptr);
+    for (int s : wanted) result[static_cast<size_t>(s)] = planes_[static_cast<size_t>(s)].get();
+    return result;
+  }
+
+ private:
+  const StationSet& stations_;
+  ScanPlanesOptions options_;
+  std::vector<std::unique_ptr<ScanPlanes>> planes_;
+  std::vector<char> tried_;  // char, not bool: written from several threads
+};
+
 Json StatsJson(const JointBundleStats& stats) {
   auto one = [](const ResidualStats& r) {
     return Json{{"count", r.count}, {"rms", r.rms}, {"median", r.median}};
@@ -176,8 +216,9 @@ Json StatsJson(const JointBundleStats& stats) {
 Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const RigConfig& rig,
                      const LidarMapperOptions& options,
                      const std::map<uint32_t, std::vector<Keypoint>>& keypoints,
-                     PoseGraphComponent* component, ModelPoints* mp, Rigid3d* lidar_from_rig,
-                     std::ostream& out, std::ostream& err) {
+                     ScanPlanesCache* scan_planes, PoseGraphComponent* component,
+                     ModelPoints* mp, Rigid3d* lidar_from_rig, std::ostream& out,
+                     std::ostream& err) {
   JointBundleProblem problem;
   problem.rig_from_world = component->rig_from_world;
   problem.fixed_station = component->root;
@@ -206,27 +247,12 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
     }
   }
 
-  // The scans' planes, read in parallel; a scan that cannot be read only
-  // leaves its station without LiDAR residuals.
-  const size_t n = stations.stations.size();
-  std::vector<std::unique_ptr<ScanPlanes>> owned(n);
-  std::vector<const ScanPlanes*> planes(n, nullptr);
+  // The component's scans' planes (others null).
+  std::vector<const ScanPlanes*> planes(stations.stations.size(), nullptr);
   JointRefinementOptions refinement = options.refinement;
   refinement.num_threads = options.num_threads;
   if (rig.lidar_from_rig) {
-    std::mutex err_mutex;
-    ParallelFor(component->stations.size(), options.num_threads, [&](size_t k) {
-      const size_t s = static_cast<size_t>(component->stations[k]);
-      const Station& station = stations.stations[s];
-      if (!station.has_scan()) return;
-      try {
-        owned[s] = std::make_unique<ScanPlanes>(ReadScan(station.lidar_path).points, options.planes);
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(err_mutex);
-        err << "warning: " << e.what() << "; the station has no LiDAR residuals\n";
-      }
-    });
-    for (size_t s = 0; s < n; ++s) planes[s] = owned[s].get();
+    planes = scan_planes->For(component->stations, options.num_threads, err);
   } else {
     refinement.bundle.use_lidar = false;
     refinement.bundle.use_joint = false;
@@ -374,6 +400,8 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     std::vector<ModelPoints> model_points;
     std::vector<Rigid3d> lidar_from_rig_of;
     std::vector<std::string> left_out;  // stations in no model, of the last pass
+    StationGrids grids;                 // of the first pass, reused in the second
+    ScanPlanesCache scan_planes(stations, options.planes);
     Rigid3d validation_extrinsic = rig.lidar_from_rig.value_or(Rigid3d());
     const int num_passes = options.revalidate && validation.grid_check &&
                                    options.joint_bundle_adjustment &&
@@ -402,9 +430,16 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
                    pass == 0 ? "validation (grid consistency, triplet cycles)"
                              : "validation again, with the refined lidar_from_rig",
                    &report);
-      const std::vector<PairValidation> validations =
-          ValidateStationPairsWithScans(stations, edges, validation_extrinsic, validation, &err)
-              .validations;
+      // The grids do not depend on the extrinsic: built in the first pass only.
+      std::vector<PairValidation> validations;
+      if (pass == 0) {
+        StationPairsValidation first =
+            ValidateStationPairsWithScans(stations, edges, validation_extrinsic, validation, &err);
+        grids = std::move(first.grids);
+        validations = std::move(first.validations);
+      } else {
+        validations = ValidateStationPairs(edges, grids, validation_extrinsic, validation, &err);
+      }
       size_t grid_rejected = 0, cycle_rejected = 0;
       Json rejected = Json::array();
       for (const PairValidation& v : validations) {
@@ -534,8 +569,9 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
               << ": no \"lidar\" extrinsic; the bundle adjustment uses the cameras only\n";
         }
         for (size_t c = 0; c < kept.size(); ++c) {
-          adjusted.push_back(AdjustComponent(stations, stereo, rig, options, keypoints, &kept[c],
-                                             &model_points[c], &lidar_from_rig_of[c], out, err));
+          adjusted.push_back(AdjustComponent(stations, stereo, rig, options, keypoints,
+                                             &scan_planes, &kept[c], &model_points[c],
+                                             &lidar_from_rig_of[c], out, err));
         }
       }
       stage5.Done(options.joint_bundle_adjustment
