@@ -482,6 +482,22 @@ std::vector<Keypoint> Database::ReadKeypoints(uint32_t image_id) const {
   return keypoints;
 }
 
+Database::Descriptors Database::ReadDescriptors(uint32_t image_id) const {
+  Statement stmt(db_, path_, "SELECT rows, cols, data FROM descriptors WHERE image_id = ?");
+  stmt.BindInt64(1, image_id);
+  Descriptors descriptors;
+  if (!stmt.Step()) return descriptors;
+  const std::string where = path_ + ": descriptors: image_id " + std::to_string(image_id);
+  const int64_t rows = stmt.Int64(0);
+  const int64_t cols = stmt.Int64(1);
+  descriptors.data = ReadBlob<uint8_t>(stmt, 2, rows, cols, where);
+  if (!descriptors.data.empty()) {
+    descriptors.rows = static_cast<size_t>(rows);
+    descriptors.cols = static_cast<size_t>(cols);
+  }
+  return descriptors;
+}
+
 FeatureMatches Database::ReadMatches(uint32_t image_id1,
                                      uint32_t image_id2) const {
   Statement stmt(db_, path_,

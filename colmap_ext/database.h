@@ -147,6 +147,16 @@ class Database {
   std::vector<Camera> ReadAllCameras() const;
   std::vector<DatabaseImage> ReadAllImages() const;
   std::vector<Keypoint> ReadKeypoints(uint32_t image_id) const;
+  // The image's feature descriptors, row-major rows x cols uint8 (COLMAP's
+  // SIFT: 128 columns, one row per keypoint); empty rows (and cols 0) when
+  // the image has none. Throws DatabaseError for a blob whose size does not
+  // match its rows and cols.
+  struct Descriptors {
+    size_t rows = 0;
+    size_t cols = 0;
+    std::vector<uint8_t> data;
+  };
+  Descriptors ReadDescriptors(uint32_t image_id) const;
   // Matches of the pair, columns in the order (image_id1, image_id2) asked.
   // Empty if the pair has no row.
   FeatureMatches ReadMatches(uint32_t image_id1, uint32_t image_id2) const;

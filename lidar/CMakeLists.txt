@@ -19,7 +19,7 @@ target_include_directories(lidar PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 # lidar_validation: the LiDAR checks of the relative motions between stations
 # (grid consistency, then cycle checks) and their rejections in COLMAP's
 # database. Joins the LiDAR core with the stations (stereo_rig, colmap_ext).
-add_library(lidar_validation pair_validation.cc)
+add_library(lidar_validation pair_validation.cc image_consistency.cc)
 target_include_directories(lidar_validation PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lidar_validation PUBLIC lidar stereo_rig colmap_ext Threads::Threads)
 

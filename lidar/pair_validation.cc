@@ -22,8 +22,16 @@ bool PairValidationOptions::Check(std::string* error) const {
     return false;
   }
   if (grid_check && !grid.Check(error)) return false;
+  if (image_check && !image.Check(error)) return false;
   if (cycle_check && !cycle.Check(error)) return false;
   return true;
+}
+
+std::string PairValidation::RejectedBy() const {
+  if (!grid_valid) return "grid";
+  if (!image_valid) return "image";
+  if (!cycle_valid) return "cycle";
+  return "";
 }
 
 size_t StationGrids::NumUsable() const {
@@ -107,7 +115,8 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
                                                  const StationGrids& grids,
                                                  const Rigid3d& lidar_from_rig,
                                                  const PairValidationOptions& options,
-                                                 std::ostream* log) {
+                                                 std::ostream* log,
+                                                 const StationImageEvidence* images) {
   std::string error;
   if (!options.Check(&error)) throw std::invalid_argument(error);
   std::vector<PairValidation> results(motions.size());
@@ -140,9 +149,30 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
       }
     });
   }
+  if (options.image_check && images != nullptr) {
+    if (images->stations.size() != grids.grids.size()) {
+      throw std::invalid_argument("image evidence of " + std::to_string(images->stations.size()) +
+                                  " stations for " + std::to_string(grids.grids.size()));
+    }
+    std::atomic<size_t> done{0};
+    std::mutex log_mutex;
+    ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
+      PairValidation& r = results[m];
+      r.image = CheckImageConsistency(*images, motions[m].station_i, motions[m].station_j,
+                                      motions[m].j_from_i, options.image);
+      r.image_valid = r.image.valid;
+      const size_t n = ++done;
+      if (log && (n % 500 == 0 || n == motions.size())) {
+        std::lock_guard<std::mutex> lock(log_mutex);
+        *log << "image check: " << n << " of " << motions.size() << " station pairs\n";
+      }
+    });
+  }
   if (options.cycle_check) {
     std::vector<bool> kept(motions.size());
-    for (size_t m = 0; m < motions.size(); ++m) kept[m] = results[m].grid_valid;
+    for (size_t m = 0; m < motions.size(); ++m) {
+      kept[m] = results[m].grid_valid && results[m].image_valid;
+    }
     const std::vector<std::optional<EdgeCycleResult>> cycles =
         CheckTripletCyclesAmong(motions, kept, options.cycle);
     for (size_t m = 0; m < motions.size(); ++m) {
@@ -153,7 +183,7 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
       r.cycle_valid = cycles[m]->valid;
     }
   }
-  for (PairValidation& r : results) r.valid = r.grid_valid && r.cycle_valid;
+  for (PairValidation& r : results) r.valid = r.grid_valid && r.image_valid && r.cycle_valid;
   return results;
 }
 
@@ -161,7 +191,8 @@ StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
                                                      const std::vector<MotionEdge>& motions,
                                                      const Rigid3d& lidar_from_rig,
                                                      const PairValidationOptions& options,
-                                                     std::ostream* log) {
+                                                     std::ostream* log, const Database* database,
+                                                     const StereoRig* rig) {
   StationPairsValidation result;
   result.grids.grids.resize(stations.stations.size());
   if (options.grid_check) {
@@ -170,8 +201,55 @@ StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
       for (const std::string& warning : result.grids.warnings) *log << "warning: " << warning << "\n";
     }
   }
-  result.validations = ValidateStationPairs(motions, result.grids, lidar_from_rig, options, log);
+  const bool image_check = options.image_check && database != nullptr && rig != nullptr;
+  if (image_check) {
+    result.images = BuildStationImageEvidence(*database, stations, *rig, lidar_from_rig,
+                                              options.image, options.num_threads, log);
+    if (log) {
+      for (const std::string& warning : result.images.warnings) *log << "warning: " << warning << "\n";
+    }
+  }
+  result.validations = ValidateStationPairs(motions, result.grids, lidar_from_rig, options, log,
+                                            image_check ? &result.images : nullptr);
   return result;
+}
+
+std::vector<PairValidation> FindModelScanContradictions(
+    const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
+    const StationGrids& grids, const Rigid3d& lidar_from_rig, double max_distance_m,
+    double min_consistency_ratio, int num_threads, size_t* num_checked) {
+  std::vector<std::pair<int, int>> pairs;
+  for (size_t a = 0; a < model_stations.size(); ++a) {
+    for (size_t b = a + 1; b < model_stations.size(); ++b) {
+      const int i = model_stations[a], j = model_stations[b];
+      if (i < 0 || j < 0 || static_cast<size_t>(std::max(i, j)) >= grids.grids.size() ||
+          static_cast<size_t>(std::max(i, j)) >= rig_from_world.size()) {
+        throw std::invalid_argument("model station index outside the grids or poses");
+      }
+      if (!grids.grids[static_cast<size_t>(i)] || !grids.grids[static_cast<size_t>(j)]) continue;
+      const Eigen::Vector3d ci = rig_from_world[static_cast<size_t>(i)].Inverse().translation;
+      const Eigen::Vector3d cj = rig_from_world[static_cast<size_t>(j)].Inverse().translation;
+      if (max_distance_m > 0 && (ci - cj).norm() > max_distance_m) continue;
+      pairs.emplace_back(i, j);
+    }
+  }
+  std::vector<PairValidation> checks(pairs.size());
+  ParallelFor(pairs.size(), num_threads, [&](size_t p) {
+    const auto [i, j] = pairs[p];
+    checks[p].station_i = i;
+    checks[p].station_j = j;
+    const Rigid3d left_j_from_left_i =
+        rig_from_world[static_cast<size_t>(j)] * rig_from_world[static_cast<size_t>(i)].Inverse();
+    CheckGridConsistency(*grids.grids[static_cast<size_t>(i)], *grids.grids[static_cast<size_t>(j)],
+                         left_j_from_left_i, lidar_from_rig, min_consistency_ratio, &checks[p]);
+    checks[p].valid = checks[p].grid_valid;
+  });
+  if (num_checked) *num_checked = checks.size();
+  std::vector<PairValidation> contradictions;
+  for (const PairValidation& v : checks) {
+    if (!v.grid_valid) contradictions.push_back(v);
+  }
+  return contradictions;
 }
 
 RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSet& stations,
@@ -225,7 +303,8 @@ void WritePairValidationCsv(const std::string& path, const StationSet& stations,
   {
     std::ofstream out(temp);
     if (!out) throw std::runtime_error(path + ": cannot write the validation table");
-    out << "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid\n";
+    out << "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
+           "image_distinct_rate,image_conflict_rate,image_valid,rejected_by\n";
     auto number = [](bool computed, double value) {
       if (!computed) return std::string("nan");
       char text[32];
@@ -238,7 +317,10 @@ void WritePairValidationCsv(const std::string& path, const StationSet& stations,
           << number(v.grid_checked, v.rc_ij.ratio) << "," << number(v.grid_checked, v.rc_ji.ratio)
           << "," << (v.grid_valid ? 1 : 0) << ","
           << number(v.cycle_checked, v.cycle.success_rate) << "," << (v.cycle_valid ? 1 : 0)
-          << "," << (v.valid ? 1 : 0) << "\n";
+          << "," << (v.valid ? 1 : 0) << ","
+          << number(v.image.checked, v.image.distinct_rate) << ","
+          << number(v.image.checked, v.image.conflict_rate) << ","
+          << (v.image_valid ? 1 : 0) << "," << v.RejectedBy() << "\n";
     }
     out.close();
     if (!out) throw std::runtime_error(path + ": cannot write the validation table");

@@ -23,6 +23,7 @@
 
 #include "colmap_ext/database.h"
 #include "colmap_ext/rigid3.h"
+#include "lidar/image_consistency.h"
 #include "lidar/occupancy_grid.h"
 #include "stereo_rig/cycle_check.h"
 #include "stereo_rig/stations.h"
@@ -34,6 +35,10 @@ struct PairValidationOptions {
   ScanGridOptions grid;
   // r_c threshold: a pair passes if r_c(i -> j) and r_c(j -> i) both exceed it.
   double min_consistency_ratio = 0.6;
+  // Image evidence through LiDAR depth (lidar/image_consistency.h): run
+  // where the validation is given the stations' images (a database).
+  bool image_check = true;
+  ImageConsistencyOptions image;
   bool cycle_check = false;
   // Run on the pairs that passed the grid check (all pairs without it).
   CycleCheckOptions cycle;
@@ -72,10 +77,15 @@ struct PairValidation {
   ConsistencyRatio rc_ij;     // cells of scan i in the grid of scan j
   ConsistencyRatio rc_ji;
   bool grid_valid = true;
+  ImageConsistency image;      // image.checked: both stations usable and image_check on
+  bool image_valid = true;
   bool cycle_checked = false;  // cycle_check on and the pair took part
   EdgeCycleResult cycle;       // success rate r_s over the triplets
   bool cycle_valid = true;
-  bool valid = true;  // grid_valid && cycle_valid
+  bool valid = true;  // grid_valid && image_valid && cycle_valid
+  // Why the pair was rejected: "grid", "image", "cycle" (the first check
+  // that failed), empty when valid.
+  std::string RejectedBy() const;
 };
 
 // The grid check of one motion, both ways (equation (1)).
@@ -86,24 +96,45 @@ void CheckGridConsistency(const ScanOccupancyGrid& grid_i, const ScanOccupancyGr
 // Validates `motions` (station indices into `grids.grids`), results in the
 // same order. Throws std::invalid_argument for bad options or station indices
 // outside the grids.
+// With `images` (not null, options.image_check on) the image check runs on
+// every motion as well; the cycle check then takes the motions that passed
+// both the grid and the image check.
 std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& motions,
                                                  const StationGrids& grids,
                                                  const Rigid3d& lidar_from_rig,
                                                  const PairValidationOptions& options,
-                                                 std::ostream* log);
+                                                 std::ostream* log,
+                                                 const StationImageEvidence* images = nullptr);
 
 // The whole validation of `motions` between `stations`: the grids of their
 // scans when options.grid_check (each unusable scan's warning written to
 // `log` as "warning: ..."), then ValidateStationPairs. Progress to `log`.
+// With `database` and `rig` (both not null) and options.image_check, the
+// image evidence of the stations is read as well and the image check runs.
 struct StationPairsValidation {
   StationGrids grids;  // empty grids without the grid check
+  StationImageEvidence images;  // no stations without the image check
   std::vector<PairValidation> validations;
 };
 StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
                                                      const std::vector<MotionEdge>& motions,
                                                      const Rigid3d& lidar_from_rig,
                                                      const PairValidationOptions& options,
-                                                     std::ostream* log);
+                                                     std::ostream* log,
+                                                     const Database* database = nullptr,
+                                                     const StereoRig* rig = nullptr);
+
+// A finished model against its own scans: every pair of the model's
+// stations with usable grids whose sensors are at most max_distance_m apart
+// (0: the grids' range) is grid-checked at the model's poses
+// (rig_from_world by station index). The pairs returned fail: one scan's
+// surfaces lie in the other's seen-through space (r_c at most
+// min_consistency_ratio one way) although the model puts them together.
+// `num_checked` (not null) receives the number of pairs checked.
+std::vector<PairValidation> FindModelScanContradictions(
+    const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
+    const StationGrids& grids, const Rigid3d& lidar_from_rig, double max_distance_m,
+    double min_consistency_ratio, int num_threads, size_t* num_checked = nullptr);
 
 struct RejectionSummary {
   size_t station_pairs_rejected = 0;
@@ -126,9 +157,12 @@ RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSe
                                              bool reject_unvalidated = false);
 
 // The CSV contract, header exactly
-//   station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid
-// one row per validation in order, station names, the ratios and r_s with 6
-// decimals ("nan" where not computed), flags 0/1. Written through a temporary
+//   station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,
+//   image_distinct_rate,image_conflict_rate,image_valid,rejected_by
+// (the first eight as before, the image check's numbers and the reason
+// after them), one row per validation in order, station names, the ratios
+// and r_s with 6 decimals ("nan" where not computed), flags 0/1, rejected_by
+// one of grid, image, cycle or empty. Written through a temporary
 // file renamed into place.
 void WritePairValidationCsv(const std::string& path, const StationSet& stations,
                             const std::vector<PairValidation>& validations);

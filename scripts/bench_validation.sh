@@ -69,12 +69,14 @@ step "relative motions"
 step "Table I (rig.json's extrinsic, off by $LIDAR_PERTURBATION_DEG deg / $LIDAR_PERTURBATION_M m)"
 "$TOOLS/colmap_lidar_eval_validation" --motions_path "$WORK/motions.csv" \
   --rig_config "$DATA/rig.json" --lidar_path "$DATA/lidar" \
-  --ground_truth_path "$DATA/ground_truth" --output_path "$WORK/table1.json" | tee "$WORK/table1.md"
+  --ground_truth_path "$DATA/ground_truth" --database_path "$WORK/database_unfiltered.db" \
+  --output_path "$WORK/table1.json" | tee "$WORK/table1.md"
 
 step "Table I with the true extrinsic (ground_truth/rig.json)"
 "$TOOLS/colmap_lidar_eval_validation" --motions_path "$WORK/motions.csv" \
   --rig_config "$DATA/ground_truth/rig.json" --lidar_path "$DATA/lidar" \
-  --ground_truth_path "$DATA/ground_truth" --output_path "$WORK/table1_true_extrinsic.json" \
+  --ground_truth_path "$DATA/ground_truth" --database_path "$WORK/database_unfiltered.db" \
+  --output_path "$WORK/table1_true_extrinsic.json" \
   | tee "$WORK/table1_true_extrinsic.md"
 
 if [ "$SKIP_MAPPER" = 1 ]; then exit 0; fi

@@ -72,7 +72,7 @@ colmap_lidar_add_test(cycle_check_test
   LIBS stereo_rig)
 
 colmap_lidar_add_test(lidar_validation_test
-  SOURCES pair_validation_test.cc
+  SOURCES pair_validation_test.cc image_consistency_test.cc
   LIBS lidar_validation synth)
 
 colmap_lidar_add_test(lidar_mapper_test

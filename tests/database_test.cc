@@ -163,6 +163,32 @@ TEST(Database, WrittenRowsReadBackInEitherOrder) {
   EXPECT_EQ(db.ReadAllMatches().size(), 6u);
 }
 
+TEST(Database, DescriptorsReadBackAsWritten) {
+  TempDir dir;
+  const std::string path = dir.File("db.db");
+  std::vector<std::array<uint8_t, 128>> written(5);
+  for (size_t r = 0; r < written.size(); ++r) {
+    for (size_t c = 0; c < 128; ++c) written[r][c] = static_cast<uint8_t>((r * 131 + c * 7) % 256);
+  }
+  {
+    Database db = Database::Create(path);
+    Camera camera = Camera::FromFocalLength(CameraModelId::kPinhole, 500, 640, 480);
+    const uint32_t camera_id = db.WriteCamera(camera);
+    const uint32_t a = db.WriteImage({0, "a.png", camera_id});
+    db.WriteImage({0, "b.png", camera_id});
+    db.WriteDescriptors(a, written);
+  }
+  const Database db = Database::Open(path);
+  const Database::Descriptors read = db.ReadDescriptors(1);
+  ASSERT_EQ(read.rows, 5u);
+  ASSERT_EQ(read.cols, 128u);
+  for (size_t r = 0; r < 5; ++r) {
+    for (size_t c = 0; c < 128; ++c) ASSERT_EQ(read.data[r * 128 + c], written[r][c]);
+  }
+  EXPECT_EQ(db.ReadDescriptors(2).rows, 0u);  // no row
+  EXPECT_EQ(db.ReadDescriptors(99).rows, 0u);
+}
+
 TEST(Database, SummaryEqualsWhatSqliteCounts) {
   TempDir dir;
   std::mt19937 rng(4);

@@ -365,9 +365,10 @@ TEST(WritePairValidationCsv, HeaderIsTheContractAndChecksNotRunAreNan) {
   v[1].cycle.success_rate = 0.75;
   WritePairValidationCsv(dir.File("v.csv"), s.stations, v);
   EXPECT_EQ(test::ReadFileToString(dir.File("v.csv")),
-            "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid\n"
-            "000000,000001,0.875000,0.500000,0,nan,1,0\n"
-            "000001,000002,nan,nan,1,0.750000,1,1\n");
+            "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
+            "image_distinct_rate,image_conflict_rate,image_valid,rejected_by\n"
+            "000000,000001,0.875000,0.500000,0,nan,1,0,nan,nan,1,grid\n"
+            "000001,000002,nan,nan,1,0.750000,1,1,nan,nan,1,\n");
 }
 
 // filter_pairs as a user runs it, on a generated world: a database of six
@@ -460,13 +461,16 @@ TEST(FilterPairs, RejectsWrongMotionsMarksTheDatabaseAndWarnsAboutABrokenScan) {
   std::istringstream csv(test::ReadFileToString(dir.File("validation.csv")));
   std::string line;
   std::getline(csv, line);
-  EXPECT_EQ(line, "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid");
+  EXPECT_EQ(line,
+            "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
+            "image_distinct_rate,image_conflict_rate,image_valid,rejected_by");
   while (std::getline(csv, line)) rows[line.substr(0, 13)] = line;
   ASSERT_EQ(rows.size(), 12u);
-  EXPECT_THAT(rows["000000,000003"], ::testing::EndsWith(",0,nan,1,0"));
-  EXPECT_EQ(rows["000002,000005"], "000002,000005,nan,nan,1,0.000000,0,0");
-  EXPECT_THAT(rows["000003,000005"], ::testing::EndsWith(",1,0.500000,1,1"));
-  EXPECT_THAT(rows["000000,000001"], ::testing::EndsWith(",1,1.000000,1,1"));
+  // The database has no descriptors: the image check cannot run.
+  EXPECT_THAT(rows["000000,000003"], ::testing::EndsWith(",0,nan,1,0,nan,nan,1,grid"));
+  EXPECT_EQ(rows["000002,000005"], "000002,000005,nan,nan,1,0.000000,0,0,nan,nan,1,cycle");
+  EXPECT_THAT(rows["000003,000005"], ::testing::EndsWith(",1,0.500000,1,1,nan,nan,1,"));
+  EXPECT_THAT(rows["000000,000001"], ::testing::EndsWith(",1,1.000000,1,1,nan,nan,1,"));
   const Database db = Database::Open(db_path, Database::Mode::kReadOnly);
   EXPECT_EQ(db.NumBackedUpTwoViewGeometries(), 8u);
 }

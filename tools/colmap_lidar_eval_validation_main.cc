@@ -19,6 +19,9 @@ int main(int argc, char** argv) {
   app.add_option("--ground_truth_path", options.ground_truth_path,
                  "DATASET/ground_truth (true poses, images.txt)")->required();
   app.add_option("--output_path", options.output_path, "JSON report with a row per motion");
+  app.add_option("--database_path", options.database_path,
+                 "COLMAP database of the motions: adds the image check (IC, GC+IC, "
+                 "GC+IC+SR(0.6))");
   app.add_option("--outlier_rotation_deg", options.labels.max_rotation_deg,
                  "a motion is an outlier beyond this rotation error")->capture_default_str();
   app.add_option("--outlier_translation_m", options.labels.max_translation_m,

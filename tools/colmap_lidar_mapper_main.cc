@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   colmap_lidar::LidarMapperOptions mapper;
   std::string output_type = "BIN";
   bool no_cycle_check = false;
+  bool no_image_check = false;
   app.add_option("--database_path", mapper_paths.database_path,
                  "COLMAP database after feature extraction and matching");
   app.add_option("--image_path", mapper_paths.image_path,
@@ -45,6 +46,9 @@ int main(int argc, char** argv) {
                  "scan range used by the grid, m; 0 = resolution / tan(angular_resolution_deg), "
                  "where one range-image bin spans one cell (11.5 m at 0.1 m cells)")->capture_default_str();
   app.add_flag("--Validation.no_cycle_check", no_cycle_check, "skip the triplet cycle check");
+  app.add_flag("--Validation.no_image_check", no_image_check,
+               "skip the image check (keypoints carried through the scans' depth must find "
+               "their match all over the co-visible region)");
   app.add_option("--Validation.revalidate", mapper.revalidate,
                  "1: validate again with the extrinsic the bundle adjustment refined, and redo "
                  "the stages after it, when it moved by the amounts below")
@@ -148,6 +152,7 @@ int main(int argc, char** argv) {
   colmap_lidar::FilterPairsOptions filter_options;
   colmap_lidar::PairValidationOptions& validation = filter_options.validation;
   bool no_grid_check = false;
+  bool no_filter_image_check = false;
   std::string cycle_mode = "transform";
 
   CLI::App* info = app.add_subcommand(
@@ -228,6 +233,9 @@ int main(int argc, char** argv) {
                      "bin of the range image that gives free space, degrees")
       ->capture_default_str();
   filter->add_flag("--no_grid_check", no_grid_check, "skip the grid check (cycle check only)");
+  filter->add_flag("--no_image_check", no_filter_image_check,
+                   "skip the image check (keypoints carried through the scans' depth must find "
+                   "their match all over the co-visible region)");
   filter->add_flag("--cycle_check", validation.cycle_check,
                    "also run the triplet cycle check on the pairs the grid check keeps");
   filter->add_option("--cycle_mode", cycle_mode,
@@ -290,6 +298,7 @@ int main(int argc, char** argv) {
 
   // The pipeline's flags, for the main command and `automatic`.
   mapper.validation.cycle_check = !no_cycle_check;
+  mapper.validation.image_check = !no_image_check;
   mapper.format = output_type == "TXT" ? colmap_lidar::ModelFormat::kText
                                        : colmap_lidar::ModelFormat::kBinary;
   mapper.joint_bundle_adjustment = !skip_bundle_adjustment;
@@ -316,6 +325,7 @@ int main(int argc, char** argv) {
   }
   if (filter->parsed()) {
     validation.grid_check = !no_grid_check;
+    validation.image_check = !no_filter_image_check && !filter_paths.lidar_path.empty();
     validation.cycle.mode = cycle_mode == "rotation"
                                 ? colmap_lidar::CycleCheckOptions::Mode::kRotation
                                 : colmap_lidar::CycleCheckOptions::Mode::kTransform;

@@ -44,6 +44,22 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 using Json = nlohmann::ordered_json;
 
+// A validated station pair for report.json: the stations, what rejected it
+// (empty when valid) and each check's numbers (null where it did not run).
+Json PairValidationToJson(const PairValidation& v, const StationSet& stations) {
+  auto number = [](bool computed, double value) { return computed ? Json(value) : Json(); };
+  return {{"station_i", stations.stations[static_cast<size_t>(v.station_i)].name},
+          {"station_j", stations.stations[static_cast<size_t>(v.station_j)].name},
+          {"by", v.RejectedBy()},
+          {"rc_ij", number(v.grid_checked, v.rc_ij.ratio)},
+          {"rc_ji", number(v.grid_checked, v.rc_ji.ratio)},
+          {"image_distinct_rate", number(v.image.checked, v.image.distinct_rate)},
+          {"image_repeated_rate", number(v.image.checked, v.image.repeated_rate)},
+          {"image_conflict_rate", number(v.image.checked, v.image.conflict_rate)},
+          {"image_reason", v.image.reason},
+          {"success_rate", number(v.cycle_checked, v.cycle.success_rate)}};
+}
+
 // Logs the start of a stage and, from Done(), its time.
 class Stage {
  public:
@@ -388,6 +404,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
           << ": no \"lidar\" extrinsic; the grid check is skipped\n";
       validation.grid_check = false;
     }
+    if (!rig.lidar_from_rig) validation.image_check = false;  // no depth for the images
     std::vector<MotionEdge> edges;
     for (const StationPairMotion& m : motions.solved) {
       edges.push_back({m.station_i, m.station_j, m.motion.left_j_from_left_i});
@@ -431,32 +448,39 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
                              : "validation again, with the refined lidar_from_rig",
                    &report);
       // The grids do not depend on the extrinsic: built in the first pass only.
+      // The image check's depth images do: built again with the refined one.
       std::vector<PairValidation> validations;
       if (pass == 0) {
-        StationPairsValidation first =
-            ValidateStationPairsWithScans(stations, edges, validation_extrinsic, validation, &err);
+        StationPairsValidation first = ValidateStationPairsWithScans(
+            stations, edges, validation_extrinsic, validation, &err, &db, &stereo);
         grids = std::move(first.grids);
         validations = std::move(first.validations);
       } else {
-        validations = ValidateStationPairs(edges, grids, validation_extrinsic, validation, &err);
+        StationImageEvidence images;
+        if (validation.image_check) {
+          images = BuildStationImageEvidence(db, stations, stereo, validation_extrinsic,
+                                             validation.image, validation.num_threads, &err);
+        }
+        validations = ValidateStationPairs(edges, grids, validation_extrinsic, validation, &err,
+                                           validation.image_check ? &images : nullptr);
       }
-      size_t grid_rejected = 0, cycle_rejected = 0;
+      size_t grid_rejected = 0, image_rejected = 0, cycle_rejected = 0;
       Json rejected = Json::array();
       for (const PairValidation& v : validations) {
-        grid_rejected += v.grid_valid ? 0 : 1;
-        cycle_rejected += v.cycle_valid ? 0 : 1;
-        if (!v.valid) {
-          rejected.push_back({{"station_i", stations.stations[static_cast<size_t>(v.station_i)].name},
-                              {"station_j", stations.stations[static_cast<size_t>(v.station_j)].name},
-                              {"by", v.grid_valid ? "cycle" : "grid"}});
-        }
+        const std::string by = v.RejectedBy();
+        grid_rejected += by == "grid" ? 1 : 0;
+        image_rejected += by == "image" ? 1 : 0;
+        cycle_rejected += by == "cycle" ? 1 : 0;
+        if (!v.valid) rejected.push_back(PairValidationToJson(v, stations));
       }
       const size_t num_valid = validations.size() - static_cast<size_t>(rejected.size());
       stage2.Done(std::to_string(num_valid) + " valid; rejected by the grid check " +
-                      std::to_string(grid_rejected) + ", by the cycle check " +
+                      std::to_string(grid_rejected) + ", by the image check " +
+                      std::to_string(image_rejected) + ", by the cycle check " +
                       std::to_string(cycle_rejected),
                   {{"num_valid", num_valid},
                    {"num_rejected_by_grid", grid_rejected},
+                   {"num_rejected_by_image", image_rejected},
                    {"num_rejected_by_cycles", cycle_rejected},
                    {"rejected_pairs", rejected}});
 
@@ -651,7 +675,33 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
       if (rig.lidar_from_rig) model_rig.lidar_from_rig = lidar_from_rig_of[c];
       WriteRigConfig(model_rig, temp_path + "/rig.json");
       fs::rename(temp_path, final_path);
+      // The model against its own scans: stations it puts together whose
+      // scans disagree (one's surfaces in the other's free space).
+      Json contradictions = Json::array();
+      size_t num_scan_pairs_checked = 0;
+      if (validation.grid_check && rig.lidar_from_rig) {
+        for (const PairValidation& v : FindModelScanContradictions(
+                 kept[c].stations, kept[c].rig_from_world, grids, lidar_from_rig_of[c],
+                 validation.grid.EffectiveMaxRange(), validation.min_consistency_ratio,
+                 options.num_threads, &num_scan_pairs_checked)) {
+          contradictions.push_back(PairValidationToJson(v, stations));
+        }
+        if (!contradictions.empty()) {
+          err << "warning: model " << c << " contradicts its own LiDAR: " << contradictions.size()
+              << " of " << num_scan_pairs_checked << " station pairs it puts within "
+              << validation.grid.EffectiveMaxRange()
+              << " m of each other have scans that disagree (r_c at most "
+              << validation.min_consistency_ratio << " one way, e.g. "
+              << contradictions.front()["station_i"].get<std::string>() << "-"
+              << contradictions.front()["station_j"].get<std::string>()
+              << "); some of its stations may be placed wrong\n";
+        }
+      }
       models.push_back({{"path", final_path},
+                        {"lidar_contradictions",
+                         {{"num_station_pairs_checked", num_scan_pairs_checked},
+                          {"num_contradicting", contradictions.size()},
+                          {"pairs", contradictions}}},
                         {"num_stations", kept[c].stations.size()},
                         {"num_images", model.images.size()},
                         {"num_points3D", model.points3D.size()},

@@ -183,16 +183,30 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
       motions.push_back({station_index[r.station_i], station_index[r.station_j],
                          r.left_j_from_left_i});
     }
+    // The image check reads the stations' keypoints and descriptors; it needs
+    // the rig's two cameras and the extrinsic for the scans' depth.
+    std::optional<StereoRig> stereo;
+    if (options.image_check && rig.lidar_from_rig) {
+      try {
+        stereo = StereoRigFromConfig(rig, db, stations);
+      } catch (const std::exception& e) {
+        err << "warning: " << paths.rig_config_path << ": " << e.what()
+            << "; the image check is skipped\n";
+      }
+    }
     const StationPairsValidation checked = ValidateStationPairsWithScans(
-        stations, motions, rig.lidar_from_rig.value_or(Rigid3d()), options, &err);
+        stations, motions, rig.lidar_from_rig.value_or(Rigid3d()), options, &err,
+        stereo ? &db : nullptr, stereo ? &*stereo : nullptr);
     const StationGrids& grids = checked.grids;
     const std::vector<PairValidation>& validations = checked.validations;
     WritePairValidationCsv(paths.output_path, stations, validations);
-    size_t grid_checked = 0, grid_rejected = 0, cycle_checked = 0, cycle_rejected = 0,
-           no_triplet = 0, valid = 0;
+    size_t grid_checked = 0, grid_rejected = 0, image_checked = 0, image_rejected = 0,
+           cycle_checked = 0, cycle_rejected = 0, no_triplet = 0, valid = 0;
     for (const PairValidation& v : validations) {
       grid_checked += v.grid_checked ? 1 : 0;
       grid_rejected += v.grid_valid ? 0 : 1;
+      image_checked += v.image.checked ? 1 : 0;
+      image_rejected += v.image_valid ? 0 : 1;
       cycle_checked += v.cycle_checked ? 1 : 0;
       cycle_rejected += v.cycle_valid ? 0 : 1;
       no_triplet += v.cycle_checked && v.cycle.num_checks == 0 ? 1 : 0;
@@ -208,6 +222,13 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
           << stations.stations.size() << " scans usable): " << grid_checked << " checked, "
           << grid_rejected << " rejected, " << validations.size() - grid_checked
           << " not checked (a scan missing or unusable)\n";
+    }
+    if (stereo) {
+      out << "image check (keypoints carried through the scans' depth, "
+          << checked.images.NumUsableStations() << " of " << stations.stations.size()
+          << " stations usable): " << image_checked << " checked, " << image_rejected
+          << " rejected, " << validations.size() - image_checked
+          << " not checked (too little co-visible with depth, or a station unusable)\n";
     }
     if (options.cycle_check) {
       out << "cycle check ("

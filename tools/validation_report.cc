@@ -55,7 +55,8 @@ ConfusionMatrix Confuse(const std::vector<bool>& outlier, const std::vector<bool
 
 std::vector<ValidationMethod> CompareValidationMethods(
     const std::vector<MotionEdge>& motions, const std::vector<bool>& outlier,
-    const std::vector<PairValidation>& grid_check, const CycleCheckOptions& cycle) {
+    const std::vector<PairValidation>& grid_check, const CycleCheckOptions& cycle,
+    bool with_image_check) {
   if (grid_check.size() != motions.size() || outlier.size() != motions.size()) {
     throw std::invalid_argument("motions, labels and grid checks differ in number");
   }
@@ -67,6 +68,7 @@ std::vector<ValidationMethod> CompareValidationMethods(
     bool cycles;
     CycleCheckOptions::Mode mode;
     double min_success_rate;
+    bool image = false;
   };
   const CycleCheckOptions::Mode kRotation = CycleCheckOptions::Mode::kRotation;
   const CycleCheckOptions::Mode kTransform = CycleCheckOptions::Mode::kTransform;
@@ -76,14 +78,21 @@ std::vector<ValidationMethod> CompareValidationMethods(
       {"SR(0.6)", false, true, kTransform, 0.6},    {"GC+SR(0.9)", true, true, kTransform, 0.9},
       {"GC+SR(0.6)", true, true, kTransform, 0.6},
   };
+  std::vector<Spec> all_specs = specs;
+  if (with_image_check) {
+    all_specs.push_back({"IC", false, false, kTransform, 0, true});
+    all_specs.push_back({"GC+IC", true, false, kTransform, 0, true});
+    all_specs.push_back({"GC+IC+SR(0.6)", true, true, kTransform, 0.6, true});
+  }
   std::vector<ValidationMethod> methods;
-  for (const Spec& spec : specs) {
+  for (const Spec& spec : all_specs) {
     ValidationMethod method;
     method.name = spec.name;
     method.rejected.assign(motions.size(), false);
     std::vector<bool> kept(motions.size());
     for (size_t m = 0; m < motions.size(); ++m) {
-      method.rejected[m] = spec.grid && !grid_check[m].grid_valid;
+      method.rejected[m] = (spec.grid && !grid_check[m].grid_valid) ||
+                           (spec.image && !grid_check[m].image_valid);
       kept[m] = !method.rejected[m];
     }
     if (spec.cycles) {
@@ -204,10 +213,32 @@ int RunValidationReport(const ValidationReportOptions& options, std::ostream& ou
     const StationGrids grids = BuildStationGrids(scan_paths, grid_only.grid,
                                                  grid_only.num_threads, &err);
     for (const std::string& warning : grids.warnings) err << "warning: " << warning << "\n";
+    // The image check needs the stations' images: those of the database, in
+    // the order of `names`.
+    StationImageEvidence images;
+    const bool with_image_check = !options.database_path.empty() && grid_only.image_check;
+    if (with_image_check) {
+      const Database db = Database::Open(options.database_path);
+      const StationSet all = GroupImagesIntoStations(db.ReadAllImages(), rig, options.lidar_path);
+      StationSet ordered;
+      for (const std::string& name : names) {
+        Station station;
+        station.name = name;
+        for (const Station& s : all.stations) {
+          if (s.name == name) station = s;
+        }
+        ordered.stations.push_back(station);
+      }
+      const StereoRig stereo = StereoRigFromConfig(rig, db, ordered);
+      images = BuildStationImageEvidence(db, ordered, stereo, *rig.lidar_from_rig, grid_only.image,
+                                         grid_only.num_threads, &err);
+      for (const std::string& warning : images.warnings) err << "warning: " << warning << "\n";
+    }
     const std::vector<PairValidation> grid_check =
-        ValidateStationPairs(motions, grids, *rig.lidar_from_rig, grid_only, &err);
-    const std::vector<ValidationMethod> methods =
-        CompareValidationMethods(motions, outlier, grid_check, options.validation.cycle);
+        ValidateStationPairs(motions, grids, *rig.lidar_from_rig, grid_only, &err,
+                             with_image_check ? &images : nullptr);
+    const std::vector<ValidationMethod> methods = CompareValidationMethods(
+        motions, outlier, grid_check, options.validation.cycle, with_image_check);
     const int num_outliers = static_cast<int>(std::count(outlier.begin(), outlier.end(), true));
     out << motions.size() << " motions, " << num_outliers << " outliers (more than "
         << options.labels.max_rotation_deg << " deg or " << options.labels.max_translation_m
@@ -233,6 +264,14 @@ int RunValidationReport(const ValidationReportOptions& options, std::ostream& ou
                         {"outlier", errors[m].outlier},
                         {"rc_ij", ratio(grid_check[m].rc_ij)},
                         {"rc_ji", ratio(grid_check[m].rc_ji)},
+                        {"image_checked", grid_check[m].image.checked},
+                        {"image_reason", grid_check[m].image.reason},
+                        {"image_distinct_covisible", grid_check[m].image.num_distinct_covisible},
+                        {"image_distinct_confirmed", grid_check[m].image.num_distinct_confirmed},
+                        {"image_distinct_searched", grid_check[m].image.num_distinct_searched},
+                        {"image_distinct_conflicting", grid_check[m].image.num_distinct_conflicting},
+                        {"image_repeated_covisible", grid_check[m].image.num_repeated_covisible},
+                        {"image_repeated_confirmed", grid_check[m].image.num_repeated_confirmed},
                         {"rejected", rejected}});
       }
       const nlohmann::ordered_json report = {

@@ -66,7 +66,8 @@ struct ValidationMethod {
 // success rate are set per method).
 std::vector<ValidationMethod> CompareValidationMethods(
     const std::vector<MotionEdge>& motions, const std::vector<bool>& outlier,
-    const std::vector<PairValidation>& grid_check, const CycleCheckOptions& cycle);
+    const std::vector<PairValidation>& grid_check, const CycleCheckOptions& cycle,
+    bool with_image_check = false);
 
 // Markdown: | method | confusion matrix | recall | precision |.
 std::string ValidationTable(const std::vector<ValidationMethod>& methods);
@@ -78,6 +79,9 @@ struct ValidationReportOptions {
   std::string lidar_path;         // folder of <station>.pcd|.ply|.bin
   std::string ground_truth_path;  // DATASET/ground_truth (images.txt with left/<station>.*)
   std::string output_path;        // JSON report; empty: none
+  // COLMAP database of the motions (keypoints, descriptors): adds the image
+  // check's rows (IC, GC+IC, GC+IC+SR(0.6)); empty: none.
+  std::string database_path;
   MotionLabelOptions labels;
   PairValidationOptions validation;  // grid options, r_c threshold, cycle thresholds, threads
 };

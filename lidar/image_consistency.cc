@@ -1,0 +1,408 @@
+#include "lidar/image_consistency.h"
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <mutex>
+#include <ostream>
+#include <stdexcept>
+
+#include "colmap_ext/parallel.h"
+#include "lidar/scan_io.h"
+
+namespace colmap_lidar {
+
+bool ImageConsistencyOptions::Check(std::string* error) const {
+  auto fail = [error](const std::string& message) {
+    if (error) *error = "image check: " + message;
+    return false;
+  };
+  if (!(depth_cell_px >= 1 && depth_cell_px <= 64)) return fail("depth_cell_px must be in [1, 64]");
+  if (!(max_relative_depth_spread > 0)) return fail("max_relative_depth_spread must be positive");
+  if (!(occlusion_margin >= 0)) return fail("occlusion_margin must not be negative");
+  if (!(base_radius_px > 0 && max_radius_px >= base_radius_px)) {
+    return fail("base_radius_px must be positive and at most max_radius_px");
+  }
+  if (!(translation_uncertainty_m >= 0 && relative_translation_uncertainty >= 0)) {
+    return fail("the translation uncertainties must not be negative");
+  }
+  if (!(max_descriptor_angle > 0 && max_descriptor_angle < M_PI)) {
+    return fail("max_descriptor_angle must be in (0, pi)");
+  }
+  if (!(repeat_min_distance_px >= 0) || max_conflict_searches < 0 || min_conflicts < 0 ||
+      min_covisible < 1) {
+    return fail("repeat_min_distance_px, max_conflict_searches and min_conflicts must not be "
+                "negative, min_covisible at least 1");
+  }
+  if (!(max_conflict_ratio >= 0)) return fail("max_conflict_ratio must not be negative");
+  if (!(min_distinct_rate >= 0 && min_distinct_rate <= 1)) {
+    return fail("min_distinct_rate must be in [0, 1]");
+  }
+  if (!(min_distinct_to_repeated >= 0)) return fail("min_distinct_to_repeated must not be negative");
+  return true;
+}
+
+DepthImage::DepthImage(const Camera& camera, const std::vector<Eigen::Vector3d>& points_in_cam,
+                       double cell_px)
+    : cols_(static_cast<int>(std::ceil(static_cast<double>(camera.width) / cell_px))),
+      rows_(static_cast<int>(std::ceil(static_cast<double>(camera.height) / cell_px))),
+      cell_px_(cell_px),
+      depth_(static_cast<size_t>(cols_) * static_cast<size_t>(rows_), 0.0f) {
+  for (const Eigen::Vector3d& p : points_in_cam) {
+    if (!(p.z() > 0.05) || !p.allFinite()) continue;
+    const Eigen::Vector2d pixel = camera.ImgFromCam(p.hnormalized());
+    if (!pixel.allFinite()) continue;
+    const int c = static_cast<int>(std::floor(pixel.x() / cell_px_));
+    const int r = static_cast<int>(std::floor(pixel.y() / cell_px_));
+    if (c < 0 || r < 0 || c >= cols_ || r >= rows_) continue;
+    float& d = depth_[static_cast<size_t>(r) * cols_ + c];
+    const float z = static_cast<float>(p.z());
+    if (d == 0 || z < d) d = z;
+  }
+}
+
+double DepthImage::NearestAt(const Eigen::Vector2d& pixel) const {
+  const int c = static_cast<int>(std::floor(pixel.x() / cell_px_));
+  const int r = static_cast<int>(std::floor(pixel.y() / cell_px_));
+  if (c < 0 || r < 0 || c >= cols_ || r >= rows_) return 0;
+  return depth_[static_cast<size_t>(r) * cols_ + c];
+}
+
+double DepthImage::DepthAt(const Eigen::Vector2d& pixel, double max_relative_spread) const {
+  const int c0 = static_cast<int>(std::floor(pixel.x() / cell_px_));
+  const int r0 = static_cast<int>(std::floor(pixel.y() / cell_px_));
+  double lo = 0, hi = 0, sum = 0;
+  int n = 0;
+  for (int r = r0 - 1; r <= r0 + 1; ++r) {
+    for (int c = c0 - 1; c <= c0 + 1; ++c) {
+      if (c < 0 || r < 0 || c >= cols_ || r >= rows_) continue;
+      const double d = depth_[static_cast<size_t>(r) * cols_ + c];
+      if (d <= 0) continue;
+      lo = n == 0 ? d : std::min(lo, d);
+      hi = n == 0 ? d : std::max(hi, d);
+      sum += d;
+      ++n;
+    }
+  }
+  if (n == 0 || hi - lo > max_relative_spread * lo) return 0;
+  return sum / n;
+}
+
+void ImageFeatures::BuildBuckets(double width, double height) {
+  bucket_cols = std::max(1, static_cast<int>(std::ceil(width / bucket_px)));
+  bucket_rows = std::max(1, static_cast<int>(std::ceil(height / bucket_px)));
+  buckets.assign(static_cast<size_t>(bucket_cols) * bucket_rows, {});
+  for (size_t k = 0; k < keypoints.size(); ++k) {
+    const int c = std::clamp(static_cast<int>(keypoints[k].x() / bucket_px), 0, bucket_cols - 1);
+    const int r = std::clamp(static_cast<int>(keypoints[k].y() / bucket_px), 0, bucket_rows - 1);
+    buckets[static_cast<size_t>(r) * bucket_cols + c].push_back(static_cast<uint32_t>(k));
+  }
+}
+
+double ImageFeatures::NearestDescriptorAngle(const Eigen::Vector2d& center, double radius,
+                                             const uint8_t* descriptor,
+                                             float inverse_norm) const {
+  double best = 10;
+  if (inverse_norm == 0 || buckets.empty()) return best;
+  const int c0 = std::max(0, static_cast<int>((center.x() - radius) / bucket_px));
+  const int c1 = std::min(bucket_cols - 1, static_cast<int>((center.x() + radius) / bucket_px));
+  const int r0 = std::max(0, static_cast<int>((center.y() - radius) / bucket_px));
+  const int r1 = std::min(bucket_rows - 1, static_cast<int>((center.y() + radius) / bucket_px));
+  const double radius_sq = radius * radius;
+  double best_cos = -2;
+  for (int r = r0; r <= r1; ++r) {
+    for (int c = c0; c <= c1; ++c) {
+      for (uint32_t k : buckets[static_cast<size_t>(r) * bucket_cols + c]) {
+        const Eigen::Vector2d d = keypoints[k].cast<double>() - center;
+        if (d.squaredNorm() > radius_sq || inverse_norms[k] == 0) continue;
+        const uint8_t* other = &descriptors[static_cast<size_t>(k) * 128];
+        int dot = 0;
+        for (int e = 0; e < 128; ++e) dot += static_cast<int>(descriptor[e]) * other[e];
+        best_cos = std::max(best_cos, dot * static_cast<double>(inverse_norm) * inverse_norms[k]);
+      }
+    }
+  }
+  if (best_cos > -2) best = std::acos(std::clamp(best_cos, -1.0, 1.0));
+  return best;
+}
+
+namespace {
+
+inline int Dot128(const uint8_t* a, const uint8_t* b) {
+  int dot = 0;
+  for (int e = 0; e < 128; ++e) dot += static_cast<int>(a[e]) * static_cast<int>(b[e]);
+  return dot;
+}
+
+}  // namespace
+
+double ImageFeatures::NearestDescriptorAngleOutside(const Eigen::Vector2d& center, double radius,
+                                                    const uint8_t* descriptor,
+                                                    float inverse_norm) const {
+  if (inverse_norm == 0) return 10;
+  const double radius_sq = radius * radius;
+  double best_cos = -2;
+  for (size_t k = 0; k < keypoints.size(); ++k) {
+    if (inverse_norms[k] == 0) continue;
+    if ((keypoints[k].cast<double>() - center).squaredNorm() <= radius_sq) continue;
+    const double c = Dot128(descriptor, &descriptors[k * 128]) * static_cast<double>(inverse_norm) *
+                     inverse_norms[k];
+    best_cos = std::max(best_cos, c);
+  }
+  return best_cos > -2 ? std::acos(std::clamp(best_cos, -1.0, 1.0)) : 10;
+}
+
+void ImageFeatures::FindRepeated(double min_distance_px, double max_angle) {
+  const double min_cos = std::cos(max_angle);
+  const double min_distance_sq = min_distance_px * min_distance_px;
+  repeated.assign(keypoints.size(), 0);
+  for (size_t a = 0; a < keypoints.size(); ++a) {
+    if (inverse_norms[a] == 0) continue;
+    for (size_t b = a + 1; b < keypoints.size(); ++b) {
+      if (inverse_norms[b] == 0) continue;
+      if ((keypoints[a] - keypoints[b]).squaredNorm() <= min_distance_sq) continue;
+      const double c = Dot128(&descriptors[a * 128], &descriptors[b * 128]) *
+                       static_cast<double>(inverse_norms[a]) * inverse_norms[b];
+      if (c > min_cos) repeated[a] = repeated[b] = 1;
+    }
+  }
+}
+
+size_t StationImageEvidence::NumUsableStations() const {
+  size_t n = 0;
+  for (const auto& views : stations) n += (views[0].usable || views[1].usable) ? 1 : 0;
+  return n;
+}
+
+namespace {
+
+ImageFeatures ReadFeatures(const Database& database, uint32_t image_id, const Camera& camera) {
+  ImageFeatures features;
+  features.image_id = image_id;
+  const std::vector<Keypoint> keypoints = database.ReadKeypoints(image_id);
+  const Database::Descriptors descriptors = database.ReadDescriptors(image_id);
+  if (descriptors.rows != keypoints.size() || descriptors.cols != 128) return features;
+  features.keypoints.reserve(keypoints.size());
+  for (const Keypoint& k : keypoints) features.keypoints.emplace_back(k.x, k.y);
+  features.descriptors = descriptors.data;
+  features.inverse_norms.resize(keypoints.size());
+  for (size_t k = 0; k < keypoints.size(); ++k) {
+    double sq = 0;
+    for (int e = 0; e < 128; ++e) {
+      const double v = features.descriptors[k * 128 + static_cast<size_t>(e)];
+      sq += v * v;
+    }
+    features.inverse_norms[k] = sq > 0 ? static_cast<float>(1.0 / std::sqrt(sq)) : 0.0f;
+  }
+  features.BuildBuckets(static_cast<double>(camera.width), static_cast<double>(camera.height));
+  return features;
+}
+
+}  // namespace
+
+StationImageEvidence BuildStationImageEvidence(const Database& database,
+                                               const StationSet& stations, const StereoRig& rig,
+                                               const Rigid3d& lidar_from_rig,
+                                               const ImageConsistencyOptions& options,
+                                               int num_threads, std::ostream* log) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  StationImageEvidence evidence;
+  evidence.rig = rig;
+  evidence.stations.resize(stations.stations.size());
+  std::vector<std::string> problems(stations.stations.size());
+  const Rigid3d rig_from_lidar = lidar_from_rig.Inverse();
+  const std::array<Rigid3d, 2> cam_from_rig = {Rigid3d(), rig.right_from_left};
+  const std::array<const Camera*, 2> cameras = {&rig.left, &rig.right};
+  // SQLite connections are not shared across threads: features read first.
+  for (size_t s = 0; s < stations.stations.size(); ++s) {
+    const Station& station = stations.stations[s];
+    if (!station.has_scan()) continue;
+    for (int c : {kLeftCamera, kRightCamera}) {
+      const auto id = station.image_id(static_cast<StationCamera>(c));
+      if (id) evidence.stations[s][c].features = ReadFeatures(database, *id, *cameras[c]);
+    }
+  }
+  std::atomic<size_t> done{0};
+  std::mutex log_mutex;
+  ParallelFor(stations.stations.size(), num_threads, [&](size_t s) {
+    const Station& station = stations.stations[s];
+    if (!station.has_scan()) return;
+    try {
+      const PointCloud cloud = ReadScan(station.lidar_path);
+      for (int c : {kLeftCamera, kRightCamera}) {
+        StationImageEvidence::View& view = evidence.stations[s][c];
+        if (view.features.keypoints.empty()) continue;
+        const Rigid3d cam_from_lidar = cam_from_rig[c] * rig_from_lidar;
+        std::vector<Eigen::Vector3d> points;
+        points.reserve(cloud.points.size());
+        for (const Eigen::Vector3d& p : cloud.points) {
+          if (p.allFinite()) points.push_back(cam_from_lidar * p);
+        }
+        view.depth = DepthImage(*cameras[c], points, options.depth_cell_px);
+        view.features.FindRepeated(options.repeat_min_distance_px, options.max_descriptor_angle);
+        view.usable = true;
+      }
+    } catch (const std::exception& e) {
+      problems[s] = e.what();
+      for (auto& view : evidence.stations[s]) view.usable = false;
+    }
+    const size_t n = ++done;
+    if (log && (n % 50 == 0 || n == stations.stations.size())) {
+      std::lock_guard<std::mutex> lock(log_mutex);
+      *log << "image check: depth images of " << n << " of " << stations.stations.size()
+           << " stations\n";
+    }
+  });
+  for (const std::string& problem : problems) {
+    if (!problem.empty()) {
+      evidence.warnings.push_back("unusable scan, its station takes no part in the image check: " +
+                                  problem);
+    }
+  }
+  return evidence;
+}
+
+namespace {
+
+struct Counts {
+  size_t distinct_covisible = 0, distinct_confirmed = 0, distinct_searched = 0,
+         distinct_conflicting = 0, repeated_covisible = 0, repeated_confirmed = 0;
+};
+
+// Station i's keypoints of one camera carried into station j's image of the
+// same camera, counted.
+void CountOneWay(const StationImageEvidence::View& source, const StationImageEvidence::View& target,
+                 const Camera& camera, const Rigid3d& cam_j_from_cam_i,
+                 const ImageConsistencyOptions& options, Counts* counts) {
+  const double width = static_cast<double>(camera.width);
+  const double height = static_cast<double>(camera.height);
+  const double focal = camera.MeanFocalLength();
+  const double motion_uncertainty = options.translation_uncertainty_m +
+                                    options.relative_translation_uncertainty *
+                                        cam_j_from_cam_i.translation.norm();
+  const ImageFeatures& features = source.features;
+  struct Unconfirmed {
+    size_t keypoint;
+    Eigen::Vector2d predicted;
+    double radius;
+  };
+  std::vector<Unconfirmed> unconfirmed;
+  for (size_t k = 0; k < features.keypoints.size(); ++k) {
+    const Eigen::Vector2d pixel = features.keypoints[k].cast<double>();
+    const double depth = source.depth.DepthAt(pixel, options.max_relative_depth_spread);
+    if (depth <= 0) continue;
+    const Eigen::Vector2d ray = camera.CamFromImg(pixel);
+    const Eigen::Vector3d point_in_i(ray.x() * depth, ray.y() * depth, depth);
+    const Eigen::Vector3d point_in_j = cam_j_from_cam_i * point_in_i;
+    if (!(point_in_j.z() > 0.1)) continue;
+    const Eigen::Vector2d predicted = camera.ImgFromCam(point_in_j.hnormalized());
+    if (!predicted.allFinite() || predicted.x() < 0 || predicted.y() < 0 ||
+        predicted.x() >= width || predicted.y() >= height) {
+      continue;
+    }
+    const double target_depth = target.depth.NearestAt(predicted);
+    if (target_depth > 0 &&
+        target_depth < point_in_j.z() * (1 - options.occlusion_margin) - 0.05) {
+      continue;  // hidden behind what station j's scan sees there
+    }
+    const double radius = std::min(
+        options.max_radius_px,
+        options.base_radius_px + focal * motion_uncertainty / point_in_j.z());
+    const uint8_t* descriptor = &features.descriptors[k * 128];
+    const double angle = target.features.NearestDescriptorAngle(predicted, radius, descriptor,
+                                                                features.inverse_norms[k]);
+    const bool confirmed = angle < options.max_descriptor_angle;
+    const bool repeated = !features.repeated.empty() && features.repeated[k];
+    if (repeated) {
+      ++counts->repeated_covisible;
+      counts->repeated_confirmed += confirmed ? 1 : 0;
+      continue;
+    }
+    ++counts->distinct_covisible;
+    if (confirmed) {
+      ++counts->distinct_confirmed;
+    } else {
+      unconfirmed.push_back({k, predicted, radius});
+    }
+  }
+  // Unconfirmed distinctive keypoints found elsewhere in the target image:
+  // the view is there, but not where the motion puts it. An even sample.
+  const size_t num_searches =
+      std::min(unconfirmed.size(), static_cast<size_t>(options.max_conflict_searches));
+  for (size_t s = 0; s < num_searches; ++s) {
+    const Unconfirmed& u = unconfirmed[s * unconfirmed.size() / num_searches];
+    ++counts->distinct_searched;
+    const double angle = target.features.NearestDescriptorAngleOutside(
+        u.predicted, u.radius, &features.descriptors[u.keypoint * 128],
+        features.inverse_norms[u.keypoint]);
+    if (angle < options.max_descriptor_angle) ++counts->distinct_conflicting;
+  }
+}
+
+}  // namespace
+
+ImageConsistency CheckImageConsistency(const StationImageEvidence& evidence, int station_i,
+                                       int station_j, const Rigid3d& left_j_from_left_i,
+                                       const ImageConsistencyOptions& options) {
+  ImageConsistency result;
+  const size_t n = evidence.stations.size();
+  if (station_i < 0 || station_j < 0 || static_cast<size_t>(station_i) >= n ||
+      static_cast<size_t>(station_j) >= n) {
+    throw std::invalid_argument("image check: station index outside the evidence");
+  }
+  const auto& views_i = evidence.stations[static_cast<size_t>(station_i)];
+  const auto& views_j = evidence.stations[static_cast<size_t>(station_j)];
+  const std::array<Rigid3d, 2> cam_from_rig = {Rigid3d(), evidence.rig.right_from_left};
+  const std::array<const Camera*, 2> cameras = {&evidence.rig.left, &evidence.rig.right};
+  std::vector<Counts> all;
+  for (int c : {kLeftCamera, kRightCamera}) {
+    const Rigid3d cam_j_from_cam_i = cam_from_rig[c] * left_j_from_left_i * cam_from_rig[c].Inverse();
+    const auto& vi = views_i[c];
+    const auto& vj = views_j[c];
+    if (!vi.usable || !vj.usable) continue;
+    Counts forward, backward;
+    CountOneWay(vi, vj, *cameras[c], cam_j_from_cam_i, options, &forward);
+    CountOneWay(vj, vi, *cameras[c], cam_j_from_cam_i.Inverse(), options, &backward);
+    all.push_back(std::move(forward));
+    all.push_back(std::move(backward));
+  }
+  for (const Counts& counts : all) {
+    result.num_distinct_covisible += counts.distinct_covisible;
+    result.num_distinct_confirmed += counts.distinct_confirmed;
+    result.num_distinct_searched += counts.distinct_searched;
+    result.num_distinct_conflicting += counts.distinct_conflicting;
+    result.num_repeated_covisible += counts.repeated_covisible;
+    result.num_repeated_confirmed += counts.repeated_confirmed;
+  }
+  if (result.num_distinct_covisible < static_cast<size_t>(options.min_covisible)) return result;
+  result.checked = true;
+  result.distinct_rate = static_cast<double>(result.num_distinct_confirmed) /
+                         static_cast<double>(result.num_distinct_covisible);
+  if (result.num_repeated_covisible > 0) {
+    result.repeated_rate = static_cast<double>(result.num_repeated_confirmed) /
+                           static_cast<double>(result.num_repeated_covisible);
+  }
+  if (result.num_distinct_searched > 0) {
+    result.conflict_rate = static_cast<double>(result.num_distinct_conflicting) /
+                           static_cast<double>(result.num_distinct_searched);
+  }
+  // The conflicts among all unconfirmed distinctive keypoints, from the sample.
+  const double unconfirmed =
+      static_cast<double>(result.num_distinct_covisible - result.num_distinct_confirmed);
+  const double conflicts = result.conflict_rate * unconfirmed;
+  if (result.num_distinct_conflicting >= static_cast<size_t>(options.min_conflicts) &&
+      conflicts > options.max_conflict_ratio * static_cast<double>(result.num_distinct_confirmed)) {
+    result.reason = "conflicts";
+  } else if (result.distinct_rate < options.min_distinct_rate) {
+    result.reason = "unconfirmed";
+  } else if (result.num_repeated_covisible >= static_cast<size_t>(options.min_covisible) &&
+             result.distinct_rate < options.min_distinct_to_repeated * result.repeated_rate) {
+    result.reason = "only_repeated";
+  }
+  result.valid = result.reason.empty();
+  return result;
+}
+
+}  // namespace colmap_lidar
