@@ -27,8 +27,9 @@ bool ImageConsistencyOptions::Check(std::string* error) const {
   if (!(translation_uncertainty_m >= 0 && relative_translation_uncertainty >= 0)) {
     return fail("the translation uncertainties must not be negative");
   }
-  if (!(max_descriptor_angle > 0 && max_descriptor_angle < M_PI)) {
-    return fail("max_descriptor_angle must be in (0, pi)");
+  if (!(max_descriptor_angle > 0 && max_descriptor_angle < M_PI) ||
+      !(max_repeat_angle > 0 && max_repeat_angle < M_PI)) {
+    return fail("max_descriptor_angle and max_repeat_angle must be in (0, pi)");
   }
   if (!(repeat_min_distance_px >= 0) || max_conflict_searches < 0 || min_conflicts < 0 ||
       min_covisible < 1) {
@@ -36,10 +37,20 @@ bool ImageConsistencyOptions::Check(std::string* error) const {
                 "negative, min_covisible at least 1");
   }
   if (!(max_conflict_ratio >= 0)) return fail("max_conflict_ratio must not be negative");
+  if (cells_x < 1 || cells_y < 1 || min_cells < 1 || !(min_expected_per_cell > 0)) {
+    return fail("cells_x, cells_y and min_cells must be at least 1, min_expected_per_cell positive");
+  }
+  if (!(dead_cell_rate >= 0 && dead_cell_rate <= 1) ||
+      !(max_dead_cell_fraction >= 0 && max_dead_cell_fraction <= 1)) {
+    return fail("dead_cell_rate and max_dead_cell_fraction must be in [0, 1]");
+  }
   if (!(min_distinct_rate >= 0 && min_distinct_rate <= 1)) {
     return fail("min_distinct_rate must be in [0, 1]");
   }
   if (!(min_distinct_to_repeated >= 0)) return fail("min_distinct_to_repeated must not be negative");
+  if (min_repeated_covisible < 0 || !(min_repeated_share >= 0 && min_repeated_share <= 1)) {
+    return fail("min_repeated_covisible must not be negative, min_repeated_share in [0, 1]");
+  }
   return true;
 }
 
@@ -241,7 +252,7 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
           if (p.allFinite()) points.push_back(cam_from_lidar * p);
         }
         view.depth = DepthImage(*cameras[c], points, options.depth_cell_px);
-        view.features.FindRepeated(options.repeat_min_distance_px, options.max_descriptor_angle);
+        view.features.FindRepeated(options.repeat_min_distance_px, options.max_repeat_angle);
         view.usable = true;
       }
     } catch (const std::exception& e) {
@@ -267,6 +278,8 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
 namespace {
 
 struct Counts {
+  // Distinctive keypoints per cell of the source image (row-major).
+  std::vector<int> cell_covisible, cell_confirmed;
   size_t distinct_covisible = 0, distinct_confirmed = 0, distinct_searched = 0,
          distinct_conflicting = 0, repeated_covisible = 0, repeated_confirmed = 0;
 };
@@ -282,6 +295,8 @@ void CountOneWay(const StationImageEvidence::View& source, const StationImageEvi
   const double motion_uncertainty = options.translation_uncertainty_m +
                                     options.relative_translation_uncertainty *
                                         cam_j_from_cam_i.translation.norm();
+  counts->cell_covisible.assign(static_cast<size_t>(options.cells_x * options.cells_y), 0);
+  counts->cell_confirmed = counts->cell_covisible;
   const ImageFeatures& features = source.features;
   struct Unconfirmed {
     size_t keypoint;
@@ -321,6 +336,13 @@ void CountOneWay(const StationImageEvidence::View& source, const StationImageEvi
       continue;
     }
     ++counts->distinct_covisible;
+    const int cx = std::clamp(static_cast<int>(pixel.x() / width * options.cells_x), 0,
+                              options.cells_x - 1);
+    const int cy = std::clamp(static_cast<int>(pixel.y() / height * options.cells_y), 0,
+                              options.cells_y - 1);
+    const size_t cell = static_cast<size_t>(cy * options.cells_x + cx);
+    ++counts->cell_covisible[cell];
+    counts->cell_confirmed[cell] += confirmed ? 1 : 0;
     if (confirmed) {
       ++counts->distinct_confirmed;
     } else {
@@ -388,6 +410,20 @@ ImageConsistency CheckImageConsistency(const StationImageEvidence& evidence, int
     result.conflict_rate = static_cast<double>(result.num_distinct_conflicting) /
                            static_cast<double>(result.num_distinct_searched);
   }
+  // Cells where the pair's rate leads to expect a few confirmations, and
+  // those of them with far fewer: dead.
+  for (const Counts& counts : all) {
+    for (size_t cell = 0; cell < counts.cell_covisible.size(); ++cell) {
+      const double expected = counts.cell_covisible[cell] * result.distinct_rate;
+      if (expected < options.min_expected_per_cell) continue;
+      ++result.num_cells;
+      if (counts.cell_confirmed[cell] < options.dead_cell_rate * expected) ++result.num_dead_cells;
+    }
+  }
+  if (result.num_cells > 0) {
+    result.dead_cell_fraction =
+        static_cast<double>(result.num_dead_cells) / static_cast<double>(result.num_cells);
+  }
   // The conflicts among all unconfirmed distinctive keypoints, from the sample.
   const double unconfirmed =
       static_cast<double>(result.num_distinct_covisible - result.num_distinct_confirmed);
@@ -397,7 +433,14 @@ ImageConsistency CheckImageConsistency(const StationImageEvidence& evidence, int
     result.reason = "conflicts";
   } else if (result.distinct_rate < options.min_distinct_rate) {
     result.reason = "unconfirmed";
-  } else if (result.num_repeated_covisible >= static_cast<size_t>(options.min_covisible) &&
+  } else if (result.num_cells >= options.min_cells &&
+             result.dead_cell_fraction > options.max_dead_cell_fraction) {
+    result.reason = "concentrated";
+  } else if (result.num_repeated_covisible >=
+                 static_cast<size_t>(options.min_repeated_covisible) &&
+             static_cast<double>(result.num_repeated_covisible) >=
+                 options.min_repeated_share * static_cast<double>(result.num_repeated_covisible +
+                                                                  result.num_distinct_covisible) &&
              result.distinct_rate < options.min_distinct_to_repeated * result.repeated_rate) {
     result.reason = "only_repeated";
   }

@@ -56,10 +56,12 @@ struct ImageConsistencyOptions {
   double relative_translation_uncertainty = 0.05;
   double max_radius_px = 40;
   // Descriptors agree below this angle (radians; COLMAP's matcher: 0.7).
-  double max_descriptor_angle = 0.55;
-  // A keypoint with a look-alike farther than this in its own image belongs
-  // to a repeated pattern: it says nothing about where the view is.
+  double max_descriptor_angle = 0.3;
+  // A keypoint with a look-alike (descriptor angle below max_repeat_angle)
+  // farther than repeat_min_distance_px in its own image belongs to a
+  // repeated pattern: it says nothing about where the view is.
   double repeat_min_distance_px = 12;
+  double max_repeat_angle = 0.3;
   // Distinctive keypoints (no look-alike in their own image) that are not
   // confirmed are looked for all over the target image, at most this many
   // per direction and camera: found elsewhere, they contradict the motion.
@@ -77,11 +79,31 @@ struct ImageConsistencyOptions {
   //   repeated pattern agrees.
   // With fewer than min_covisible distinctive co-visible keypoints the motion
   // is not judged (passes).
+  //   or the confirmations gather in a few places (the repeated pattern):
+  //   of the cells (cells_x x cells_y of each source image) where the pair's
+  //   rate leads to expect at least min_expected_per_cell confirmations,
+  //   more than max_dead_cell_fraction are dead, with fewer than
+  //   dead_cell_rate times the expected (judged with min_cells such cells);
   double max_conflict_ratio = 0.5;
+  int cells_x = 6;
+  int cells_y = 4;
+  double min_expected_per_cell = 4;
+  double dead_cell_rate = 0.25;
+  double max_dead_cell_fraction = 1.0;
+  int min_cells = 6;
   int min_conflicts = 10;
-  double min_distinct_rate = 0.1;
-  double min_distinct_to_repeated = 0.3;
+  double min_distinct_rate = 0.005;
+  double min_distinct_to_repeated = 0.5;
   int min_covisible = 40;
+  // The only_repeated rule needs a view dominated by a repeated pattern:
+  // at least min_repeated_covisible repeated co-visible keypoints, and at
+  // least min_repeated_share of all co-visible ones. (Elsewhere, as on
+  // KITTI, the repeated keypoints are the strong man-made corners and
+  // confirm more often than the distinctive ones, vegetation among them,
+  // under the true motion: 16-20% of KITTI 02's co-visible keypoints are
+  // repeated, 26% and more on the facade scenes.)
+  int min_repeated_covisible = 200;
+  double min_repeated_share = 0.2;
   bool Check(std::string* error) const;
 };
 
@@ -114,7 +136,7 @@ struct ImageFeatures {
   std::vector<uint8_t> descriptors;  // 128 per keypoint
   std::vector<float> inverse_norms;  // 1 / |descriptor|, 0 for a zero one
   // 1 where the image has a look-alike of the keypoint (descriptor angle
-  // below the check's max_descriptor_angle) more than repeat_min_distance_px
+  // below the check's max_repeat_angle) more than repeat_min_distance_px
   // away: a keypoint of a repeated pattern. Empty: none computed.
   std::vector<uint8_t> repeated;
   // Buckets of bucket_px pixels, row-major, keypoint indices.
@@ -172,8 +194,12 @@ struct ImageConsistency {
   double distinct_rate = 0;   // num_distinct_confirmed / num_distinct_covisible
   double repeated_rate = 0;   // num_repeated_confirmed / num_repeated_covisible (0 if none)
   double conflict_rate = 0;   // num_distinct_conflicting / num_distinct_searched (0 if none)
+  int num_cells = 0;          // cells judged
+  int num_dead_cells = 0;
+  double dead_cell_fraction = 0;  // num_dead_cells / num_cells (0 if none)
   bool valid = true;          // passes (also when not checked)
-  // Why it failed: "conflicts", "unconfirmed" or "only_repeated"; empty
+  // Why it failed: "conflicts", "unconfirmed", "concentrated" or
+  // "only_repeated"; empty
   // when valid.
   std::string reason;
 };

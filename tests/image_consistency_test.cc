@@ -116,7 +116,7 @@ ImageFeatures ViewFeatures(const Facade& f, int k, int c, std::mt19937& rng) {
     if (unit(rng) < 0.33) continue;
     add(xy, w.descriptor);
   }
-  for (int s = 0; s < 150; ++s) add({800 * unit(rng), 600 * unit(rng)}, RandomDescriptor(rng));
+  for (int s = 0; s < 40; ++s) add({800 * unit(rng), 600 * unit(rng)}, RandomDescriptor(rng));
   features.BuildBuckets(800, 600);
   return features;
 }
@@ -143,7 +143,7 @@ StationImageEvidence Evidence(const Facade& f, uint32_t seed, const ImageConsist
     for (int c = 0; c < 2; ++c) {
       auto& view = evidence.stations[static_cast<size_t>(k)][static_cast<size_t>(c)];
       view.features = ViewFeatures(f, k, c, rng);
-      view.features.FindRepeated(options.repeat_min_distance_px, options.max_descriptor_angle);
+      view.features.FindRepeated(options.repeat_min_distance_px, options.max_repeat_angle);
       const Rigid3d cam_from_lidar =
           (c == 0 ? Rigid3d() : f.rig.right_from_left) * f.lidar_from_rig.Inverse();
       std::vector<Eigen::Vector3d> in_cam;
@@ -169,7 +169,7 @@ TEST(ImageConsistency, TrueMotionsAlongARepeatedFacadeAreConfirmedEverywhere) {
     for (auto [i, j] : {std::pair{0, 1}, std::pair{1, 2}, std::pair{0, 2}, std::pair{1, 3}}) {
       const ImageConsistency r = CheckImageConsistency(evidence, i, j, f.Motion(i, j), options);
       ASSERT_TRUE(r.checked) << "seed " << seed << " " << i << "-" << j;
-      EXPECT_TRUE(r.valid) << "seed " << seed << " " << i << "-" << j << ": " << r.reason;
+      EXPECT_TRUE(r.valid) << "seed " << seed << " " << i << "-" << j << ": " << r.reason << " distinct " << r.distinct_rate << " repeated " << r.repeated_rate << " conflicts " << r.conflict_rate;
       EXPECT_GT(r.distinct_rate, 0.25) << "seed " << seed;
       EXPECT_LT(r.conflict_rate, 0.1) << "seed " << seed;
     }

@@ -266,6 +266,8 @@ int RunValidationReport(const ValidationReportOptions& options, std::ostream& ou
                         {"rc_ji", ratio(grid_check[m].rc_ji)},
                         {"image_checked", grid_check[m].image.checked},
                         {"image_reason", grid_check[m].image.reason},
+                        {"image_cells", grid_check[m].image.num_cells},
+                        {"image_dead_cells", grid_check[m].image.num_dead_cells},
                         {"image_distinct_covisible", grid_check[m].image.num_distinct_covisible},
                         {"image_distinct_confirmed", grid_check[m].image.num_distinct_confirmed},
                         {"image_distinct_searched", grid_check[m].image.num_distinct_searched},
