@@ -65,7 +65,7 @@ struct ImageConsistencyOptions {
   // Distinctive keypoints (no look-alike in their own image) that are not
   // confirmed are looked for all over the target image, at most this many
   // per direction and camera: found elsewhere, they contradict the motion.
-  int max_conflict_searches = 300;
+  int max_conflict_searches = 100;
   // The verdict, over both directions and both cameras, on the distinctive
   // co-visible keypoints (no look-alike in their own image): the motion
   // fails when
