@@ -1,5 +1,8 @@
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
+#include <map>
 #include <random>
 
 #include <gmock/gmock.h>
@@ -139,7 +142,8 @@ std::vector<double> DepthErrors(const PointCloud& scan, const Rigid3d& cam_from_
 // LiDAR points moved into a camera with the true poses land where the
 // camera's rendered depth says the surface is.
 TEST(Synth, LidarPointsAgreeWithRenderedDepth) {
-  for (const Trajectory trajectory : {Trajectory::kLoop, Trajectory::kCorridor, Trajectory::kSparse}) {
+  for (const Trajectory trajectory : {Trajectory::kLoop, Trajectory::kCorridor, Trajectory::kSparse,
+                                      Trajectory::kFacade}) {
     for (const uint32_t seed : {1u, 17u}) {
       WorldOptions options;
       options.num_stations = 30;  // loop and sparse differ from 30 stations on
@@ -302,6 +306,231 @@ TEST(Synth, SignHeightsSpreadAsAsked) {
   std::string error;
   EXPECT_FALSE(bad.Check(&error));
   EXPECT_THAT(error, ::testing::HasSubstr("sign_height_spread"));
+}
+
+// The share of a station's left-image pixels whose ray hits a panel (a
+// decal), on a coarse grid of the image.
+double PanelCoverage(const World& world, const Station& station, const CameraRays& rays) {
+  const Rigid3d world_from_cam = station.rig_from_world.Inverse();
+  const std::vector<int> near = world.scene.PrimitivesNear(world_from_cam.translation, 60);
+  int on_panel = 0;
+  for (const Eigen::Vector3d& ray : rays.rays) {
+    Hit hit;
+    if (world.scene.Intersect(world_from_cam.translation, world_from_cam.rotation * ray, 60,
+                              &near, &hit) &&
+        world.scene.DecalAt(hit) != nullptr) {
+      ++on_panel;
+    }
+  }
+  return static_cast<double>(on_panel) / static_cast<double>(rays.rays.size());
+}
+
+// The facade trajectory: four bare walls on a rectangle, the ground, nothing
+// else; one grid of identical panels per wall at constant spacing; the
+// cameras facing the walls, the panels filling most of every view.
+TEST(Synth, FacadePanelsFillTheViewsOfABareRectangularBuilding) {
+  // The benchmark's scenes (docs/BENCHMARKS.md, "Facade scenes"): 30
+  // stations 3 m from the walls of a 7.9 x 5.2 m building, seeds 1 to 3.
+  for (const uint32_t seed : {1u, 2u, 3u}) {
+    const int num_stations = 30;
+    const double standoff = 3.0;
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    WorldOptions options;
+    options.trajectory = Trajectory::kFacade;
+    options.num_stations = num_stations;
+    options.seed = seed;
+    options.standoff = standoff;
+    options.width = 800;
+    options.height = 600;
+    const World world = BuildWorld(options);
+    EXPECT_GE(world.spacing, 1.5 - 1e-9);
+    // Primitives: the four walls and the ground, all rectangles.
+    const auto& primitives = world.scene.primitives();
+    ASSERT_EQ(primitives.size(), 5u);
+    ASSERT_EQ(world.walls.size(), 4u);
+    for (const Primitive& p : primitives) EXPECT_EQ(p.kind, Primitive::Kind::kRectangle);
+    const Rectangle& ground = primitives[4].rectangle;
+    EXPECT_NEAR(std::abs(primitives[4].rectangle_normal.z()), 1.0, 1e-12);
+    EXPECT_NEAR(ground.origin.z(), 0, 1e-12);
+    EXPECT_TRUE(primitives[4].decals.empty());
+    // The walls: vertical, 8 m high, each ending where the next begins at a
+    // right angle, opposite walls of equal length: a rectangle.
+    std::vector<double> lengths;
+    for (size_t k = 0; k < 4; ++k) {
+      const Rectangle& r = primitives[static_cast<size_t>(world.walls[k])].rectangle;
+      const Rectangle& next = primitives[static_cast<size_t>(world.walls[(k + 1) % 4])].rectangle;
+      EXPECT_NEAR(r.axis_v.z(), 1.0, 1e-12);
+      EXPECT_NEAR(r.origin.z(), 0, 1e-12);
+      EXPECT_NEAR(r.size_v, 8.0, 1e-12);
+      // Walls run clockwise: wall k + 1 ends where wall k starts.
+      EXPECT_LT((next.origin + next.size_u * next.axis_u - r.origin).norm(), 1e-9);
+      EXPECT_NEAR(r.axis_u.dot(next.axis_u), 0, 1e-12);
+      lengths.push_back(r.size_u);
+    }
+    EXPECT_NEAR(lengths[0], lengths[2], 1e-9);
+    EXPECT_NEAR(lengths[1], lengths[3], 1e-9);
+    EXPECT_GE(std::min(lengths[0], lengths[1]), 4.0 - 1e-9);  // at least 6 x 4 m
+    // Panels: one design, one size, rows at 0.1, 1.45, ..., 6.85 m,
+    // centres 1.5 m apart along every row, inside the wall.
+    for (const int wall : world.walls) {
+      const Primitive& p = primitives[static_cast<size_t>(wall)];
+      std::map<double, std::vector<double>> rows;  // v0 -> u0s
+      for (const Decal& d : p.decals) {
+        EXPECT_EQ(d.design, 0u);
+        EXPECT_EQ(d.width, kPanelWidth);
+        EXPECT_EQ(d.height, kPanelHeight);
+        EXPECT_GE(d.u0, 0.15 - 1e-9);
+        EXPECT_LE(d.u0 + d.width, p.rectangle.size_u - 0.15 + 1e-9);
+        rows[d.v0].push_back(d.u0);
+      }
+      ASSERT_EQ(rows.size(), 6u);
+      double v_expected = kPanelFirstRow;
+      for (const auto& [v0, u0s] : rows) {
+        EXPECT_NEAR(v0, v_expected, 1e-9);
+        v_expected += kPanelRowPitch;
+        EXPECT_EQ(u0s, rows.begin()->second);  // the same columns in every row
+        ASSERT_GE(u0s.size(), 2u);
+        for (size_t c = 1; c < u0s.size(); ++c) EXPECT_NEAR(u0s[c] - u0s[c - 1], 1.5, 1e-9);
+      }
+    }
+    // The stations walk the loop at the standoff from the footprint (a
+    // rectangle centred at the origin), each camera facing the nearest point
+    // of the footprint to within its jitter (yaw 4, pitch 8 degrees).
+    const double half_x = 0.5 * std::max(lengths[0], lengths[1]);
+    const double half_y = 0.5 * std::min(lengths[0], lengths[1]);
+    for (const Station& station : world.stations) {
+      const Rigid3d world_from_cam = station.rig_from_world.Inverse();
+      const Eigen::Vector3d& c = world_from_cam.translation;
+      const Eigen::Vector2d nearest(std::clamp(c.x(), -half_x, half_x),
+                                    std::clamp(c.y(), -half_y, half_y));
+      const Eigen::Vector2d to_building = nearest - c.head<2>();
+      EXPECT_NEAR(to_building.norm(), standoff, 0.16) << station.name;
+      const Eigen::Vector3d forward = world_from_cam.rotation * Eigen::Vector3d::UnitZ();
+      EXPECT_GT(forward.head<2>().normalized().dot(to_building.normalized()),
+                std::cos(4.5 * M_PI / 180))
+          << station.name;
+      EXPECT_LT(std::abs(forward.z()), std::sin(8.5 * M_PI / 180)) << station.name;
+    }
+    // Panel coverage of the left views (an 80 x 60 grid of the 800 x 600
+    // image): at least half on average and for most stations.
+    const CameraRays rays(Resized(world.left_camera, 80, 60));
+    double sum = 0, lowest = 1;
+    int at_least_half = 0;
+    for (const Station& station : world.stations) {
+      const double coverage = PanelCoverage(world, station, rays);
+        sum += coverage;
+      lowest = std::min(lowest, coverage);
+      if (coverage >= 0.5) ++at_least_half;
+    }
+    const double mean = sum / world.stations.size();
+    EXPECT_GE(mean, /*min_mean_panel_coverage=*/0.5);
+    std::cout << "facade seed " << seed << ", " << num_stations << " stations, standoff " << standoff << ": mean panel coverage "
+              << mean << ", lowest " << lowest << ", " << at_least_half << " at least half\n";
+    // The stations facing a wall see 0.7 to 0.85 panels; those on the
+    // corners' arcs see the ground and the sky beside the building too.
+    EXPECT_GE(at_least_half, /*two thirds of the stations*/ 20);
+    EXPECT_GT(lowest, 0.2);
+    const std::string key = "seed" + std::to_string(seed) + "_n" + std::to_string(num_stations);
+    RecordProperty(key + "_mean_panel_coverage", std::to_string(mean));
+    RecordProperty(key + "_lowest_panel_coverage", std::to_string(lowest));
+    RecordProperty(key + "_stations_at_least_half", std::to_string(at_least_half));
+  }
+}
+
+// A shift along a wall by the panel spacing leaves the panels where they
+// were: the panel coverage of a view and the panels' pixels are unchanged
+// (only the texture between panels differs).
+TEST(Synth, FacadeShiftByThePanelSpacingLooksTheSameOnThePanels) {
+  WorldOptions options;
+  options.trajectory = Trajectory::kFacade;
+  options.num_stations = 30;
+  options.standoff = 3;
+  const World world = BuildWorld(options);
+  const Primitive& wall = world.scene.primitives()[static_cast<size_t>(world.walls[0])];
+  const Decal& first = wall.decals.front();
+  int same = 0, compared = 0, panel_points = 0, panel_equal = 0;
+  // Points off the panels' edges (0.1 + 1.35 k and 1.25 + 1.35 k up, 0 and
+  // 1.3 m along), where rounding could put the two on either side.
+  for (double u = 0.025; u < 1.5; u += 0.05) {
+    for (double v = 0.025; v < 2.7; v += 0.05) {
+      Hit a, b;
+      a.primitive = b.primitive = world.walls[0];
+      a.uv = Eigen::Vector2d(first.u0 + u, v);
+      b.uv = Eigen::Vector2d(first.u0 + u + 1.5, v);
+      a.normal = b.normal = wall.rectangle_normal;
+      const bool on_panel = world.scene.DecalAt(a) != nullptr;
+      EXPECT_EQ(on_panel, world.scene.DecalAt(b) != nullptr);
+      const bool equal = (world.scene.Shade(a, 0.005) - world.scene.Shade(b, 0.005)).norm() < 1e-6f;
+      if (on_panel) {
+        ++panel_points;
+        if (equal) ++panel_equal;
+      } else {
+        ++compared;
+        if (equal) ++same;
+      }
+    }
+  }
+  // On the panels the colours agree.
+  ASSERT_GT(panel_points, 500);
+  EXPECT_EQ(panel_equal, panel_points);
+  // Between the panels the wall's own texture differs under the shift.
+  ASSERT_GT(compared, 200);
+  EXPECT_LT(same, compared / 4);
+  std::cout << "shift by the panel spacing: " << panel_equal << " of " << panel_points
+            << " panel points and " << same << " of " << compared
+            << " wall points keep their colour\n";
+}
+
+TEST(Synth, FacadeDatasetIsDeterministicAndLeavesTheOtherTrajectoriesAlone) {
+  TempDir dir;
+  SynthOptions options = SmallOptions(4, Trajectory::kFacade, 2);
+  options.num_threads = 1;
+  WriteSynthDataset(options, dir.File("a"), nullptr);
+  options.num_threads = 2;
+  WriteSynthDataset(options, dir.File("b"), nullptr);
+  size_t num_files = 0;
+  for (const auto& entry : fs::recursive_directory_iterator(dir.File("a"))) {
+    if (!entry.is_regular_file()) continue;
+    const fs::path relative = fs::relative(entry.path(), dir.File("a"));
+    EXPECT_EQ(test::ReadFileToString(entry.path()),
+              test::ReadFileToString(fs::path(dir.File("b")) / relative))
+        << relative;
+    ++num_files;
+  }
+  EXPECT_EQ(num_files, 4u * 3 + 1 + 6);
+  EXPECT_THAT(test::ReadFileToString(dir.File("a/ground_truth/synth.json")),
+              ::testing::HasSubstr("\"panel_spacing_m\": 1.5"));
+  // The panel options do not reach the other trajectories.
+  for (const Trajectory trajectory : {Trajectory::kLoop, Trajectory::kCorridor, Trajectory::kSparse}) {
+    WorldOptions plain;
+    plain.trajectory = trajectory;
+    plain.num_stations = 30;
+    WorldOptions panels = plain;
+    panels.panel_spacing = 2.5;
+    panels.panel_designs = 3;
+    const World a = BuildWorld(plain), b = BuildWorld(panels);
+    ASSERT_EQ(a.scene.primitives().size(), b.scene.primitives().size());
+    for (size_t k = 0; k < a.scene.primitives().size(); ++k) {
+      EXPECT_EQ(a.scene.primitives()[k].texture_seed, b.scene.primitives()[k].texture_seed);
+      EXPECT_EQ(a.scene.primitives()[k].bound_center, b.scene.primitives()[k].bound_center);
+      EXPECT_EQ(a.scene.primitives()[k].decals.size(), b.scene.primitives()[k].decals.size());
+    }
+    for (size_t k = 0; k < a.stations.size(); ++k) {
+      EXPECT_EQ(a.stations[k].rig_from_world.ToParams(), b.stations[k].rig_from_world.ToParams());
+    }
+  }
+  EXPECT_EQ(TrajectoryFromName("facade"), Trajectory::kFacade);
+  EXPECT_EQ(TrajectoryName(Trajectory::kFacade), "facade");
+  WorldOptions bad;
+  bad.trajectory = Trajectory::kFacade;
+  bad.panel_spacing = 1.0;  // panels would overlap
+  std::string error;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_THAT(error, ::testing::HasSubstr("panel_spacing"));
+  bad.panel_spacing = 0;
+  bad.panel_designs = 0;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_THAT(error, ::testing::HasSubstr("panel_designs"));
 }
 
 TEST(Synth, BadOptionsAreRejectedWithReasons) {

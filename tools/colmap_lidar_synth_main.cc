@@ -17,17 +17,20 @@ int main(int argc, char** argv) {
   app.add_option("--output_path", output_path, "dataset folder to create")->required();
   app.add_option("--num_stations", w.num_stations, "stations (left + right image + scan)")
       ->capture_default_str();
-  app.add_option("--trajectory", trajectory, "loop | corridor | sparse")->capture_default_str();
+  app.add_option("--trajectory", trajectory,
+                 "loop | corridor | sparse | facade (the loop around a bare building whose "
+                 "walls carry a grid of identical panels)")
+      ->capture_default_str();
   app.add_option("--seed", w.seed, "random seed (scene, textures, poses, noise)")
       ->capture_default_str();
   app.add_option("--standoff", w.standoff, "distance from the cameras to the facade, m")
       ->capture_default_str();
   app.add_option("--station_spacing", w.station_spacing,
-                 "metres between stations; 0 = 1.0 (loop, corridor) or 2.2 (sparse)")
+                 "metres between stations; 0 = 1.0 (loop, corridor), 2.2 (sparse) or 1.5 (facade)")
       ->capture_default_str();
   app.add_option("--pose_jitter", w.pose_jitter, "scale of the random pose perturbation")
       ->capture_default_str();
-  app.add_option("--num_sign_designs", w.num_sign_designs, "distinct repeated signs")
+  app.add_option("--num_sign_designs", w.num_sign_designs, "distinct repeated signs (not facade: its panels replace them)")
       ->capture_default_str();
   app.add_option("--sign_instances", w.sign_instances,
                  "places each sign design appears (at most num_stations/4 signs in all)")
@@ -35,6 +38,13 @@ int main(int argc, char** argv) {
   app.add_option("--sign_height_spread", w.sign_height_spread,
                  "metres over which the signs' heights spread (repeated windows on different "
                  "floors); 0 = all at 1.8 m")
+      ->capture_default_str();
+  app.add_option("--panel_spacing", w.panel_spacing,
+                 "facade: metres between the centres of the 1.3 m wide panels along a wall; "
+                 "0 = 1.5")
+      ->capture_default_str();
+  app.add_option("--panel_designs", w.panel_designs,
+                 "facade: panel designs cycled along each row; 1 = all panels identical")
       ->capture_default_str();
   app.add_option("--width", w.width, "image width, pixels")->capture_default_str();
   app.add_option("--height", w.height, "image height, pixels")->capture_default_str();

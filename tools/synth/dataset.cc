@@ -340,6 +340,10 @@ SynthSummary WriteSynthDataset(const SynthOptions& options, const std::string& o
         {"sign_stations", nlohmann::json::array()},
         {"sign_designs_seen", nlohmann::ordered_json::object()},
     };
+    if (options.world.trajectory == Trajectory::kFacade) {  // other datasets unchanged
+      info["panel_spacing_m"] = options.world.PanelSpacingOrDefault();
+      info["panel_designs"] = options.world.panel_designs;
+    }
     for (int s : world.sign_stations) {
       info["sign_stations"].push_back(world.stations[static_cast<size_t>(s)].name);
     }

@@ -120,6 +120,7 @@ std::string TrajectoryName(Trajectory trajectory) {
     case Trajectory::kLoop: return "loop";
     case Trajectory::kCorridor: return "corridor";
     case Trajectory::kSparse: return "sparse";
+    case Trajectory::kFacade: return "facade";
   }
   return "unknown";
 }
@@ -128,13 +129,19 @@ Trajectory TrajectoryFromName(const std::string& name) {
   if (name == "loop") return Trajectory::kLoop;
   if (name == "corridor") return Trajectory::kCorridor;
   if (name == "sparse") return Trajectory::kSparse;
+  if (name == "facade") return Trajectory::kFacade;
   throw std::invalid_argument("unknown trajectory '" + name +
-                              "' (choose loop, corridor or sparse)");
+                              "' (choose loop, corridor, sparse or facade)");
 }
 
 double WorldOptions::SpacingOrDefault() const {
   if (station_spacing > 0) return station_spacing;
-  return trajectory == Trajectory::kSparse ? 2.2 : 1.0;
+  if (trajectory == Trajectory::kSparse) return 2.2;
+  return trajectory == Trajectory::kFacade ? 1.5 : 1.0;
+}
+
+double WorldOptions::PanelSpacingOrDefault() const {
+  return panel_spacing > 0 ? panel_spacing : 1.5;
 }
 
 bool WorldOptions::Check(std::string* error) const {
@@ -151,6 +158,10 @@ bool WorldOptions::Check(std::string* error) const {
   if (!(sign_height_spread >= 0 && sign_height_spread <= 1)) {
     return fail("sign_height_spread must be in [0, 1] m");
   }
+  if (!(panel_spacing == 0 || (panel_spacing >= kPanelWidth + 0.1 && panel_spacing <= 10))) {
+    return fail("panel_spacing must be 0 (default) or in [1.4, 10] m");
+  }
+  if (panel_designs < 1 || panel_designs > 16) return fail("panel_designs must be in [1, 16]");
   if (num_sign_designs < 0 || sign_instances < 0) {
     return fail("num_sign_designs and sign_instances must not be negative");
   }
@@ -235,19 +246,44 @@ World BuildWorld(const WorldOptions& options) {
       // for a camera outside looking in.
       AddFacade(c[(k + 1) % 4], c[k], height, rng, &scene, &facades);
     }
-    for (const Facade& f : facades) DecorateFacade(f, height, rng, &scene);
-    // Trees outside the path, for the LiDAR and the background.
-    for (double s = 0; s < true_perimeter; s += 6 + 4 * unit(rng)) {
-      const PathPose p = LoopPose(s, w, dd, d + 3.0 + 2 * unit(rng));
-      Cylinder tree;
-      tree.center_xy = p.position;
-      tree.radius = 0.2 + 0.2 * unit(rng);
-      tree.z_max = 4 + 2 * unit(rng);
-      scene.AddCylinder(tree, Color(rng, 0.2f, 0.5f));
+    if (options.trajectory == Trajectory::kFacade) {
+      // Bare walls with a regular grid of panels: the columns centred on
+      // each wall, constant spacing, rows at fixed heights. Nothing in front
+      // of the walls and no trees: a shift along a wall changes only what
+      // the gaps between the panels show.
+      const double spacing = options.PanelSpacingOrDefault();
+      for (const Facade& f : facades) {
+        const int columns =
+            1 + static_cast<int>(std::floor((f.length - 0.3 - kPanelWidth) / spacing));
+        const double u_first = 0.5 * (f.length - (columns - 1) * spacing - kPanelWidth);
+        for (double v0 = kPanelFirstRow; v0 + kPanelHeight <= height; v0 += kPanelRowPitch) {
+          for (int c = 0; c < columns; ++c) {
+            Decal panel;
+            panel.u0 = u_first + c * spacing;
+            panel.v0 = v0;
+            panel.width = kPanelWidth;
+            panel.height = kPanelHeight;
+            panel.design = static_cast<uint32_t>(c % options.panel_designs);
+            scene.AddDecal(f.primitive, panel);
+          }
+        }
+      }
+    } else {
+      for (const Facade& f : facades) DecorateFacade(f, height, rng, &scene);
+      // Trees outside the path, for the LiDAR and the background.
+      for (double s = 0; s < true_perimeter; s += 6 + 4 * unit(rng)) {
+        const PathPose p = LoopPose(s, w, dd, d + 3.0 + 2 * unit(rng));
+        Cylinder tree;
+        tree.center_xy = p.position;
+        tree.radius = 0.2 + 0.2 * unit(rng);
+        tree.z_max = 4 + 2 * unit(rng);
+        scene.AddCylinder(tree, Color(rng, 0.2f, 0.5f));
+      }
     }
     for (int k = 0; k < n; ++k) path[k] = LoopPose(k * world.spacing, w, dd, d);
     ground_extent = std::max(w, dd) / 2 + d + 30;
   }
+  for (const Facade& f : facades) world.walls.push_back(f.primitive);
   Rectangle ground;
   ground.origin = Eigen::Vector3d(-ground_extent, -ground_extent, 0);
   ground.axis_u = Eigen::Vector3d::UnitX();
@@ -275,7 +311,7 @@ World BuildWorld(const WorldOptions& options) {
 
   // Repeated signs: identical designs on the facade in front of stations
   // spread along the path, at least 4 stations apart.
-  const int num_signs = options.num_sign_designs == 0
+  const int num_signs = options.num_sign_designs == 0 || options.trajectory == Trajectory::kFacade
                             ? 0
                             : std::min(options.num_sign_designs * options.sign_instances, n / 4);
   for (int s = 0; s < num_signs; ++s) {

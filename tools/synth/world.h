@@ -17,8 +17,14 @@ enum class Trajectory {
   kLoop,      // around a rectangular building, cameras facing its facades
   kCorridor,  // a straight line along a wall (degenerate for the extrinsic)
   kSparse,    // the loop with wide spacing: little overlap between stations
+  // The loop around a bare rectangular building (flat walls, flat ground, no
+  // pillars, boxes or trees) whose walls carry a regular grid of identical
+  // window-like panels filling most of each view: shifts along a wall by the
+  // panel spacing, and turns by the footprint's symmetry, look the same to
+  // the cameras and to the LiDAR (issue 11).
+  kFacade,
 };
-// "loop", "corridor", "sparse"; TrajectoryFromName throws
+// "loop", "corridor", "sparse", "facade"; TrajectoryFromName throws
 // std::invalid_argument naming the unknown trajectory.
 std::string TrajectoryName(Trajectory trajectory);
 Trajectory TrajectoryFromName(const std::string& name);
@@ -28,14 +34,21 @@ struct WorldOptions {
   Trajectory trajectory = Trajectory::kLoop;
   uint32_t seed = 1;                  // scene, textures and pose jitter
   double standoff = 4.0;              // metres from the cameras to the facade
-  double station_spacing = 0;         // metres; 0 = 1.0 (loop, corridor), 2.2 (sparse)
+  double station_spacing = 0;         // metres; 0 = 1.0 (loop, corridor), 2.2 (sparse), 1.5 (facade)
   double pose_jitter = 1.0;           // scale of the random pose perturbation, 0 = none
+  // Repeated signs (loop, corridor, sparse; the facade's panels replace them).
   int num_sign_designs = 2;           // distinct repeated signs
   int sign_instances = 4;             // places each design appears (at most N/4 in all)
   // Metres over which the signs' heights spread (centres in 1.8 +- spread/2,
   // at most 1 m): identical signs at different heights, as repeated windows
   // on different floors. 0 = every sign at 1.8 m.
   double sign_height_spread = 0;
+  // Facade panels: 1.3 x 1.15 m, in rows 1.35 m apart from 0.1 m up, their
+  // centres `panel_spacing` apart along each wall (0 = 1.5 m; at least
+  // 1.4 m), designs 0 .. panel_designs - 1 cycled along each row (1 = every
+  // panel identical).
+  double panel_spacing = 0;
+  int panel_designs = 1;
   // Cameras: PINHOLE, or OPENCV with small distortion.
   int width = 1024;                   // pixels
   int height = 768;                   // pixels
@@ -44,7 +57,14 @@ struct WorldOptions {
   bool distortion = false;            // OPENCV k1 = -0.04, k2 = 0.01, p1, p2 = 5e-4
   bool Check(std::string* error) const;
   double SpacingOrDefault() const;
+  double PanelSpacingOrDefault() const;
 };
+
+// The facade trajectory's panels (metres).
+constexpr double kPanelWidth = 1.3;
+constexpr double kPanelHeight = 1.15;
+constexpr double kPanelRowPitch = 1.35;
+constexpr double kPanelFirstRow = 0.1;  // lower edge of the lowest row
 
 struct Station {
   std::string name;  // "000000", ...: the file name stem of its images and scan
@@ -58,6 +78,7 @@ struct World {
   Rigid3d right_from_left;           // cam_from_rig of the right camera
   Rigid3d lidar_from_rig;            // the true extrinsic
   std::vector<int> sign_stations;    // stations that face a sign
+  std::vector<int> walls;            // the facades' primitives (corridor: faced wall, then the one behind)
   double spacing = 0;                // station spacing used, metres
 };
 
