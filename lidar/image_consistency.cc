@@ -165,17 +165,32 @@ double ImageFeatures::NearestDescriptorAngleOutside(const Eigen::Vector2d& cente
 }
 
 void ImageFeatures::FindRepeated(double min_distance_px, double max_angle) {
+  // All pairs' cosines as a product of unit descriptors, by blocks of rows.
   const double min_cos = std::cos(max_angle);
   const double min_distance_sq = min_distance_px * min_distance_px;
+  const Eigen::Index n = static_cast<Eigen::Index>(keypoints.size());
   repeated.assign(keypoints.size(), 0);
-  for (size_t a = 0; a < keypoints.size(); ++a) {
-    if (inverse_norms[a] == 0) continue;
-    for (size_t b = a + 1; b < keypoints.size(); ++b) {
-      if (inverse_norms[b] == 0) continue;
-      if ((keypoints[a] - keypoints[b]).squaredNorm() <= min_distance_sq) continue;
-      const double c = Dot128(&descriptors[a * 128], &descriptors[b * 128]) *
-                       static_cast<double>(inverse_norms[a]) * inverse_norms[b];
-      if (c > min_cos) repeated[a] = repeated[b] = 1;
+  Eigen::MatrixXf unit(128, n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    for (int e = 0; e < 128; ++e) {
+      unit(e, k) = descriptors[static_cast<size_t>(k) * 128 + static_cast<size_t>(e)] *
+                   inverse_norms[static_cast<size_t>(k)];
+    }
+  }
+  constexpr Eigen::Index kBlock = 512;
+  for (Eigen::Index start = 0; start < n; start += kBlock) {
+    const Eigen::Index rows = std::min(kBlock, n - start);
+    const Eigen::MatrixXf cosines = unit.middleCols(start, rows).transpose() * unit;
+    for (Eigen::Index r = 0; r < rows; ++r) {
+      const size_t a = static_cast<size_t>(start + r);
+      for (Eigen::Index b = 0; b < n; ++b) {
+        if (cosines(r, b) <= min_cos || static_cast<size_t>(b) == a) continue;
+        if ((keypoints[a] - keypoints[static_cast<size_t>(b)]).squaredNorm() <= min_distance_sq) {
+          continue;
+        }
+        repeated[a] = 1;
+        break;
+      }
     }
   }
 }
@@ -351,15 +366,44 @@ void CountOneWay(const StationImageEvidence::View& source, const StationImageEvi
   }
   // Unconfirmed distinctive keypoints found elsewhere in the target image:
   // the view is there, but not where the motion puts it. An even sample.
+  // All searches at once: the cosines of the sample against every target
+  // keypoint as one product of unit descriptors.
   const size_t num_searches =
       std::min(unconfirmed.size(), static_cast<size_t>(options.max_conflict_searches));
+  const ImageFeatures& other = target.features;
+  if (num_searches == 0 || other.keypoints.empty()) return;
+  const Eigen::Index num_targets = static_cast<Eigen::Index>(other.keypoints.size());
+  Eigen::MatrixXf queries(128, static_cast<Eigen::Index>(num_searches));
+  std::vector<const Unconfirmed*> sample(num_searches);
   for (size_t s = 0; s < num_searches; ++s) {
-    const Unconfirmed& u = unconfirmed[s * unconfirmed.size() / num_searches];
+    sample[s] = &unconfirmed[s * unconfirmed.size() / num_searches];
+    const size_t k = sample[s]->keypoint;
+    for (int e = 0; e < 128; ++e) {
+      queries(e, static_cast<Eigen::Index>(s)) =
+          features.descriptors[k * 128 + static_cast<size_t>(e)] * features.inverse_norms[k];
+    }
+  }
+  Eigen::MatrixXf targets(128, num_targets);
+  for (Eigen::Index t = 0; t < num_targets; ++t) {
+    for (int e = 0; e < 128; ++e) {
+      targets(e, t) = other.descriptors[static_cast<size_t>(t) * 128 + static_cast<size_t>(e)] *
+                      other.inverse_norms[static_cast<size_t>(t)];
+    }
+  }
+  const Eigen::MatrixXf cosines = queries.transpose() * targets;
+  const float min_cos = static_cast<float>(std::cos(options.max_descriptor_angle));
+  for (size_t s = 0; s < num_searches; ++s) {
     ++counts->distinct_searched;
-    const double angle = target.features.NearestDescriptorAngleOutside(
-        u.predicted, u.radius, &features.descriptors[u.keypoint * 128],
-        features.inverse_norms[u.keypoint]);
-    if (angle < options.max_descriptor_angle) ++counts->distinct_conflicting;
+    const double radius_sq = sample[s]->radius * sample[s]->radius;
+    for (Eigen::Index t = 0; t < num_targets; ++t) {
+      if (cosines(static_cast<Eigen::Index>(s), t) <= min_cos) continue;
+      if ((other.keypoints[static_cast<size_t>(t)].cast<double>() - sample[s]->predicted)
+              .squaredNorm() <= radius_sq) {
+        continue;
+      }
+      ++counts->distinct_conflicting;
+      break;
+    }
   }
 }
 
