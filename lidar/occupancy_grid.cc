@@ -325,6 +325,40 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
     float& bin = max_range_[static_cast<size_t>(binning_.BinOf(p))];
     bin = std::max(bin, static_cast<float>(range));
   }
+  if (options_.grazing_margin) {
+    // Per bin, tan(g) from the one-sided range differences to the
+    // neighbouring bins (in elevation, and in azimuth scaled by the
+    // elevation's cosine); bins without a neighbouring return on an axis
+    // have no slope along it.
+    const int num_azimuth = binning_.NumAzimuthBins(), num_elevation = binning_.NumElevationBins();
+    const double step = M_PI / num_elevation;  // radians, per bin on both axes
+    free_margin_.assign(max_range_.size(), static_cast<float>(options_.resolution));
+    auto range_at = [&](int elevation, int azimuth) -> double {
+      if (elevation < 0 || elevation >= num_elevation) return 0;
+      azimuth = (azimuth + num_azimuth) % num_azimuth;
+      return max_range_[static_cast<size_t>(elevation * num_azimuth + azimuth)];
+    };
+    auto slope = [](double range, double before, double after, double spacing) {
+      double d = -1;
+      if (before > 0) d = std::abs(range - before);
+      if (after > 0) d = d < 0 ? std::abs(after - range) : std::min(d, std::abs(after - range));
+      return d < 0 ? 0.0 : d / spacing;  // metres per radian
+    };
+    for (int e = 0; e < num_elevation; ++e) {
+      const double cos_elevation = std::max(1e-3, std::cos(-M_PI / 2 + (e + 0.5) * step));
+      for (int a = 0; a < num_azimuth; ++a) {
+        const double range = range_at(e, a);
+        if (range <= 0) continue;
+        const double along_elevation = slope(range, range_at(e - 1, a), range_at(e + 1, a), step);
+        const double along_azimuth =
+            slope(range, range_at(e, a - 1), range_at(e, a + 1), step * cos_elevation);
+        const double gradient = std::hypot(along_elevation, along_azimuth);
+        if (gradient * options_.resolution <= range * options_.resolution) continue;  // tan g >= 1
+        free_margin_[static_cast<size_t>(e * num_azimuth + a)] =
+            static_cast<float>(options_.resolution * gradient / range);
+      }
+    }
+  }
   occupied_centers_.reserve(occupied_.size());
   for (const CellKey& key : occupied_.Keys()) {
     occupied_centers_.push_back(CenterOfKey(key, options_.resolution));
@@ -339,11 +373,19 @@ CellState ScanOccupancyGrid::StateAt(const Eigen::Vector3d& point) const {
   if (occupied_.Contains(key)) return CellState::kOccupied;
   // A cell centre is never at the sensor: |centre| >= resolution * sqrt(3) / 2.
   const Eigen::Vector3d center = CenterOfKey(key, options_.resolution);
-  const float measured = max_range_[static_cast<size_t>(binning_.BinOf(center))];
+  const size_t bin = static_cast<size_t>(binning_.BinOf(center));
+  const float measured = max_range_[bin];
   const double distance = center.norm();
   if (distance > options_.max_range) return CellState::kUnknown;
-  // Free if a beam in this direction went on beyond the whole cell.
-  return measured > distance + options_.resolution ? CellState::kFree : CellState::kUnknown;
+  // Free if a beam in this direction went on beyond the whole cell, by the
+  // margin of a grazing return.
+  const double margin = free_margin_.empty() ? options_.resolution : free_margin_[bin];
+  return measured > distance + margin ? CellState::kFree : CellState::kUnknown;
+}
+
+double ScanOccupancyGrid::FreeMarginAt(const Eigen::Vector3d& direction) const {
+  if (free_margin_.empty()) return options_.resolution;
+  return free_margin_[static_cast<size_t>(binning_.BinOf(direction))];
 }
 
 namespace {

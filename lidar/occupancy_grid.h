@@ -149,10 +149,24 @@ class RangeImageBinning {
 // The grid of one scan, in the scan's frame with the sensor at the origin:
 // a cell is occupied if a point falls in it; free if it lies along a
 // measured beam, i.e. the scan measured a longer range in the cell centre's
-// direction, past the whole cell (max range in the centre's bin >
-// centre distance + resolution; the range image of RangeImageBinning stands
+// direction, past the whole cell by a margin (max range in the centre's bin
+// > centre distance + margin; the range image of RangeImageBinning stands
 // in for casting every ray); unknown otherwise (behind surfaces, beyond
 // max_range, directions with no return).
+//
+// The margin (grazing_margin, the default). A beam that meets its surface
+// at a grazing angle g runs within one cell side of that surface for the
+// last resolution / tan(g) metres before its return: the cells there may
+// hold the surface (the ground between two rings of a multi-beam scanner,
+// which the beam passed just above), so they are not known to be free. The
+// grid measures g per range-image bin from the scan itself: the range's
+// rate of change across the neighbouring bins, in elevation and azimuth,
+// gives tan(g) = range / |d range / d angle| (the smaller one-sided
+// difference on each axis, so that a depth edge does not count as a
+// slope). The margin is resolution / min(1, tan g): one cell side for a
+// beam meeting its surface at 45 degrees or steeper (the paper's rule),
+// 0.59 m for KITTI's ground 10 m out (tan g = 0.17). With
+// grazing_margin = false the margin is the resolution everywhere.
 struct ScanGridOptions {
   double resolution = 0.1;          // metres, cell side
   // Metres; farther points are ignored and farther cells are unknown. 0:
@@ -164,6 +178,9 @@ struct ScanGridOptions {
   // through it, and correct motions between distant stations fail the check.
   double max_range = 0;
   double angular_resolution_deg = 0.5;  // range-image bin, degrees
+  // Free space ends resolution / tan(grazing angle) short of each return
+  // (above); false: one resolution short, the paper's rule.
+  bool grazing_margin = true;
   // max_range as used: the value given, or the derived one for 0.
   double EffectiveMaxRange() const;
   // Also requires the effective max_range / resolution below
@@ -183,6 +200,9 @@ class ScanOccupancyGrid final : public OccupancyGrid {
   // its look-ups in the other grid mostly hit the cache.
   const std::vector<Eigen::Vector3d>& occupied_centers() const { return occupied_centers_; }
   size_t NumOccupied() const { return occupied_.size(); }
+  // The free-space margin behind the cell centre's direction (metres): the
+  // resolution, or more for a grazing return (ScanGridOptions::grazing_margin).
+  double FreeMarginAt(const Eigen::Vector3d& direction) const;
 
  private:
   ScanGridOptions options_;
@@ -194,6 +214,9 @@ class ScanOccupancyGrid final : public OccupancyGrid {
   std::vector<Eigen::Vector3d> occupied_centers_;
   RangeImageBinning binning_;
   std::vector<float> max_range_;  // metres, per bin; 0 where nothing returned
+  // metres, per bin: how far short of max_range_ free space ends (grazing
+  // margin); empty without grazing_margin (the resolution everywhere).
+  std::vector<float> free_margin_;
 };
 
 struct ConsistencyRatio {

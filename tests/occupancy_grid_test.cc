@@ -457,6 +457,7 @@ std::vector<Eigen::Vector3d> RoomScan(const Eigen::Vector3d& sensor, int num_ray
 
 TEST(ScanOccupancyGrid, StatesAreThoseOfAPlainReferenceGrid) {
   ScanGridOptions options;
+  options.grazing_margin = false;  // the reference has the plain margin
   options.max_range = 8;  // the far walls are out of range
   options.angular_resolution_deg = 1.5;  // 240 x 120 bins, most with returns
   const std::vector<Eigen::Vector3d> scan = RoomScan(Eigen::Vector3d(0.3, -0.2, 0.1), 60000, 3);
@@ -497,6 +498,7 @@ TEST(ScanOccupancyGrid, StatesAreThoseOfAPlainReferenceGrid) {
 // counts.
 TEST(ConsistencyRatio, ScanGridsGiveTheCountsOfThePlainDefinition) {
   ScanGridOptions options;
+  options.grazing_margin = false;  // the reference has the plain margin
   options.max_range = 8;
   options.angular_resolution_deg = 1.5;
   const Eigen::Vector3d sensor_a(0.3, -0.2, 0.1), sensor_b(1.45, 0.6, 0.05);
@@ -603,6 +605,169 @@ TEST(VoxelGrid, PointsBeyondTheKeyRangeAreUnknownAndHaveNoKey) {
   // Far but within int32 cells: keys as usual.
   EXPECT_EQ(grid.KeyOf(Eigen::Vector3d(-1e8 - 0.05, 2e8 + 0.05, 0)),
             CellKey(-1000000001, 2000000000, 0));
+}
+
+}  // namespace
+}  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+// A street seen by a KITTI-like scanner: 64 beams 0.4 degrees apart in
+// elevation (+2 to -23.2 degrees), 0.2 degrees in azimuth, 1.73 m above a
+// gently rolling road with facades 4-6 m to either side, parked cars and
+// poles. On the road the beams land in rings up to half a metre apart
+// 10 m out, at grazing angles.
+struct StreetBox { Eigen::Vector3d lo, hi; };
+struct Street { double ground_z; std::vector<StreetBox> boxes; double amp = 0.04, fx = 1.7, fy = 2.3;
+  double Height(double x, double y) const { return ground_z + amp * std::sin(fx * x) * std::cos(fy * y) + 0.02 * x; } };
+Street MakeStreet(unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  Street s; s.ground_z = -1.73;
+  const double left = 4 + 2 * u(rng), right = -(4 + 2 * u(rng));
+  // Facades in segments with gaps.
+  for (double side : {left, right}) {
+    for (double x = -60; x < 60;) {
+      const double len = 6 + 14 * u(rng);
+      const double depth = side > 0 ? side + 0.5 * u(rng) : side - 0.5 * u(rng);
+      StreetBox b; b.lo = Eigen::Vector3d(x, std::min(depth, depth + (side > 0 ? 3 : -3)), s.ground_z);
+      b.hi = Eigen::Vector3d(x + len, std::max(depth, depth + (side > 0 ? 3 : -3)), 8 + 6 * u(rng));
+      s.boxes.push_back(b);
+      x += len + 3 * u(rng);
+    }
+    // Parked cars along the kerb.
+    for (double x = -40; x < 40; x += 5 + 8 * u(rng)) {
+      const double y = side > 0 ? side - 1.2 - 1.8 : side + 1.2;
+      StreetBox b; b.lo = Eigen::Vector3d(x, y, s.ground_z); b.hi = Eigen::Vector3d(x + 4.2, y + 1.8, s.ground_z + 1.5);
+      s.boxes.push_back(b);
+    }
+    // Poles.
+    for (double x = -40; x < 40; x += 8 + 10 * u(rng)) {
+      const double y = side > 0 ? side - 0.4 : side + 0.2;
+      StreetBox b; b.lo = Eigen::Vector3d(x, y, s.ground_z); b.hi = Eigen::Vector3d(x + 0.2, y + 0.2, s.ground_z + 5);
+      s.boxes.push_back(b);
+    }
+  }
+  return s;
+}
+double Hit(const Street& s, const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  double best = 1e9;
+  if (d.z() < 0) {
+    double t = (s.ground_z - o.z()) / d.z();
+    for (int it = 0; it < 20 && t > 0; ++it) { const Eigen::Vector3d p = o + t * d; t = (s.Height(p.x(), p.y()) - o.z()) / d.z(); }
+    if (t > 0) best = t;
+  }
+  for (const StreetBox& b : s.boxes) {
+    double t0 = 0, t1 = best;
+    bool ok = true;
+    for (int a = 0; a < 3 && ok; ++a) {
+      if (std::abs(d[a]) < 1e-12) { ok = o[a] >= b.lo[a] && o[a] <= b.hi[a]; continue; }
+      double ta = (b.lo[a] - o[a]) / d[a], tb = (b.hi[a] - o[a]) / d[a];
+      if (ta > tb) std::swap(ta, tb);
+      t0 = std::max(t0, ta); t1 = std::min(t1, tb);
+      ok = t0 <= t1;
+    }
+    if (ok && t0 > 0 && t0 < best) best = t0;
+  }
+  return best;
+}
+// 64 beams 0.4 deg apart from +2 to -23.2 deg, azimuth step 0.2 deg, from a
+// sensor at `world_from_sensor`; points in the sensor frame, 80 m at most.
+std::vector<Eigen::Vector3d> SparseScan(const Street& s, const Eigen::Isometry3d& world_from_sensor, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0, 0.01);
+  std::uniform_real_distribution<double> u(0, 0.2);
+  std::vector<Eigen::Vector3d> points;
+  const double phase = u(rng);
+  for (int beam = 0; beam < 64; ++beam) {
+    const double el = (2.0 - 0.4 * beam) * M_PI / 180;
+    for (int k = 0; k < 1800; ++k) {
+      const double az = (phase + 0.2 * k) * M_PI / 180;
+      const Eigen::Vector3d d_s(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+      const Eigen::Vector3d d = world_from_sensor.linear() * d_s;
+      const double t = Hit(s, world_from_sensor.translation(), d);
+      if (t > 80) continue;
+      points.push_back((t + g(rng)) * d_s);
+    }
+  }
+  return points;
+}
+
+struct StreetPair {
+  std::vector<Eigen::Vector3d> scan_a, scan_b;
+  Eigen::Isometry3d b_from_a;
+};
+
+// Two scans 1.5 m apart along the street (and a little turned).
+StreetPair MakeStreetPair(unsigned seed) {
+  const Street street = MakeStreet(seed);
+  Eigen::Isometry3d a = Eigen::Isometry3d::Identity(), b = Eigen::Isometry3d::Identity();
+  a.translation() = Eigen::Vector3d(0, 0.3 * (seed % 3) - 0.3, 0);
+  b.linear() = Eigen::AngleAxisd(0.02 * (seed % 2 ? 1 : -1), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  b.translation() = a.translation() + Eigen::Vector3d(1.5, 0.05, 0);
+  return {SparseScan(street, a, seed), SparseScan(street, b, seed + 100), b.inverse() * a};
+}
+
+// The grazing margin: the ground between two of scan b's rings, which its
+// beams passed just above, is no longer free space that contradicts scan a's
+// ground there, so the true motion scores higher both ways; motions 1 m
+// sideways (into a facade) or turned by 10 degrees still fail.
+TEST(ScanOccupancyGrid, GrazingMarginKeepsRingGapsOfASparseScanUnknown) {
+  for (unsigned seed = 1; seed <= 6; ++seed) {
+    const StreetPair pair = MakeStreetPair(seed);
+    ScanGridOptions paper;
+    paper.grazing_margin = false;
+    const ScanOccupancyGrid a(pair.scan_a, ScanGridOptions()), b(pair.scan_b, ScanGridOptions());
+    const ScanOccupancyGrid a_paper(pair.scan_a, paper), b_paper(pair.scan_b, paper);
+    // Scan a's road cells (within 0.3 m of the road) that scan b calls free.
+    size_t road = 0, free_paper = 0, free_now = 0;
+    for (const Eigen::Vector3d& c : a.occupied_centers()) {
+      if (c.z() > -1.73 + 0.3 + 0.02 * std::abs(c.x()) + 0.1) continue;
+      ++road;
+      free_paper += b_paper.StateAt(pair.b_from_a * c) == CellState::kFree ? 1 : 0;
+      free_now += b.StateAt(pair.b_from_a * c) == CellState::kFree ? 1 : 0;
+    }
+    ASSERT_GT(road, 5000u) << seed;
+    EXPECT_GT(static_cast<double>(free_paper) / road, 0.08) << seed;
+    EXPECT_LT(static_cast<double>(free_now) / road, 0.5 * free_paper / road) << seed;
+    const double ab = ComputeConsistencyRatio(a, b, pair.b_from_a).ratio;
+    const double ba = ComputeConsistencyRatio(b, a, pair.b_from_a.inverse()).ratio;
+    const double ab_paper = ComputeConsistencyRatio(a_paper, b_paper, pair.b_from_a).ratio;
+    const double ba_paper = ComputeConsistencyRatio(b_paper, a_paper, pair.b_from_a.inverse()).ratio;
+    EXPECT_GT(std::min(ab, ba), 0.895) << seed << ": " << ab << " / " << ba;
+    EXPECT_LT(std::min(ab_paper, ba_paper), 0.895) << seed << ": " << ab_paper << " / " << ba_paper;
+    EXPECT_GT(ab, ab_paper + 0.02) << seed;
+    EXPECT_GT(ba, ba_paper + 0.02) << seed;
+    Eigen::Isometry3d sideways = Eigen::Isometry3d::Identity(), turned = Eigen::Isometry3d::Identity();
+    sideways.translation() = Eigen::Vector3d(0, 1, 0);
+    turned.linear() = Eigen::AngleAxisd(10 * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    for (const Eigen::Isometry3d& error : {sideways, sideways.inverse(), turned}) {
+      const Eigen::Isometry3d wrong = error * pair.b_from_a;
+      const double wrong_ab = ComputeConsistencyRatio(a, b, wrong).ratio;
+      const double wrong_ba = ComputeConsistencyRatio(b, a, wrong.inverse()).ratio;
+      EXPECT_LT(std::max(wrong_ab, wrong_ba), 0.6) << seed << ": " << wrong_ab << " / " << wrong_ba;
+    }
+  }
+}
+
+// The margin per bin: one cell side where the beams meet the surface
+// steeply (a facade ahead), resolution / tan(g) on the road at grazing
+// angles, growing with the range.
+TEST(ScanOccupancyGrid, GrazingMarginFollowsTheIncidenceMeasuredFromTheScan) {
+  const StreetPair pair = MakeStreetPair(1);
+  const ScanOccupancyGrid grid(pair.scan_a, ScanGridOptions());
+  // Road 5 m and 10 m ahead: elevations atan(1.73 / r) below the horizon.
+  const double near_margin = grid.FreeMarginAt(Eigen::Vector3d(5, 0.05, -1.73));
+  const double far_margin = grid.FreeMarginAt(Eigen::Vector3d(10, 0.05, -1.73));
+  EXPECT_GT(near_margin, 0.2);
+  EXPECT_GT(far_margin, 0.45);
+  EXPECT_GT(far_margin, 1.5 * near_margin);
+  // A facade straight to the side, at about sensor height: steep incidence.
+  EXPECT_NEAR(grid.FreeMarginAt(Eigen::Vector3d(0.05, 4.5, 0.05)), 0.1, 0.02);
+  ScanGridOptions paper;
+  paper.grazing_margin = false;
+  EXPECT_EQ(ScanOccupancyGrid(pair.scan_a, paper).FreeMarginAt(Eigen::Vector3d(10, 0.05, -1.73)), 0.1);
 }
 
 }  // namespace
