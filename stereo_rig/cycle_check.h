@@ -8,6 +8,39 @@
 // success rate r_s = passed / involved checks; an edge with r_s below
 // min_success_rate is invalid. Modes: kTransform (rotation and translation,
 // the paper's check and "TC"), kRotation (rotation only, "RC" as OpenMVG).
+//
+// Translation tolerance. A triplet's composition accumulates the errors of
+// its three motions, and stereo motions err in proportion to their length
+// (KITTI: 1 to 4% too long), so the translation bound of a triplet is
+//   max(max_translation_m, relative_translation_tolerance * (|t_ij| + |t_jk| + |t_ki|)):
+// 0.1 m for short triplets, 5% of the path around the triangle for long ones.
+//
+// Which edges are valid. With robust = false, the paper's vote: an edge is
+// valid if r_s over all its triplets reaches min_success_rate. That vote
+// inverts when wrong motions are the majority: the triplets of a correct
+// motion then mostly hold two wrong (possibly mutually consistent) motions
+// and it fails, while consistent wrong motions pass. With robust = true (the
+// default) the choice is made over a consistent subset that grows from the
+// strongest edges and is then pruned and completed:
+//   1. order the edges by weight (MotionEdge::weight, e.g. inlier count;
+//      larger first), then by r_s over all edges, then by the mean
+//      normalised cycle error of their triplets (smaller first);
+//   2. grow: take the edges in that order, keeping one when its triplets
+//      whose two other edges are already kept pass at a rate >=
+//      min_success_rate (or there is no such triplet);
+//   3. prune: while a kept edge has r_s < min_success_rate over the kept
+//      edges, remove the worst one (lowest r_s; ties: smaller weight, larger
+//      mean error, later in the order) and update the triplets it was in;
+//   4. re-admit, best first, rejected edges with r_s >= min_success_rate
+//      against the kept ones (at least one such triplet) that leave every
+//      kept edge passing;
+//   5. an edge with no triplet whose two other edges are kept is judged by
+//      the paper's vote over all its triplets (in no triplet at all: valid).
+// The result's r_s is over the kept edges (a kept edge: its triplets among
+// the kept; a rejected one: its triplets with two kept edges), for the
+// edges of step 5 over all their triplets. When the wrong
+// motions form one consistent alternative world with more edges than the
+// true one, only the weights can tell them apart: give the inlier counts.
 #pragma once
 
 #include <optional>
@@ -24,6 +57,12 @@ struct CycleCheckOptions {
   double max_rotation_deg = 2.0;     // degrees
   double max_translation_m = 0.1;    // metres (kTransform only)
   double min_success_rate = 0.6;     // r_s threshold, in [0, 1]
+  // Translation bound relative to the triplet's summed translation lengths
+  // (kTransform only; 0: the fixed max_translation_m alone, the paper's).
+  double relative_translation_tolerance = 0.05;
+  // The grown and pruned choice (true) or the paper's vote over all
+  // triplets (false); see above.
+  bool robust = true;
   bool Check(std::string* error) const;
 };
 
@@ -32,13 +71,16 @@ struct MotionEdge {
   int station_i = -1;
   int station_j = -1;
   Rigid3d j_from_i;
+  // Strength of the motion for the robust choice, e.g. its inlier count;
+  // larger is stronger. 0 (the default) for all edges: r_s alone decides.
+  double weight = 0;
 };
 
 struct EdgeCycleResult {
-  int num_checks = 0;        // triplets the edge is part of
+  int num_checks = 0;        // triplets the edge is part of (robust: among the kept edges)
   int num_passed = 0;
   double success_rate = 1;   // num_passed / num_checks; 1 when num_checks == 0
-  bool valid = true;         // success_rate >= min_success_rate (no triplet: valid)
+  bool valid = true;         // success_rate >= min_success_rate (no triplet: valid); robust: kept
 };
 
 // Results per edge, in the order of `edges`. Throws std::invalid_argument

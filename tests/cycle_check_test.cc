@@ -1,5 +1,7 @@
 #include "stereo_rig/cycle_check.h"
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -51,11 +53,14 @@ TEST(CycleCheck, ConsistentMotionsPassEveryTriplet) {
   }
 }
 
+// The paper's vote (robust = false), as Table I reports it.
 TEST(CycleCheck, AWrongMotionFailsAllItsTripletsAndOnlyIt) {
   std::vector<MotionEdge> edges = CompleteGraph(5, 2);
   const size_t bad = EdgeOf(edges, 1, 3);
   TurnByTenDegrees(&edges[bad]);
-  const auto results = CheckTripletCycles(edges, CycleCheckOptions());
+  CycleCheckOptions paper;
+  paper.robust = false;
+  const auto results = CheckTripletCycles(edges, paper);
   EXPECT_EQ(results[bad].success_rate, 0.0);
   EXPECT_FALSE(results[bad].valid);
   for (size_t e = 0; e < edges.size(); ++e) {
@@ -65,6 +70,17 @@ TEST(CycleCheck, AWrongMotionFailsAllItsTripletsAndOnlyIt) {
     // An edge touching the bad one is in one failing triplet of three.
     EXPECT_DOUBLE_EQ(results[e].success_rate, shares_a_station ? 2.0 / 3.0 : 1.0) << e;
     EXPECT_TRUE(results[e].valid) << e;
+  }
+  // The robust choice drops the wrong motion and the others then pass all
+  // their triplets among the kept edges.
+  const auto robust = CheckTripletCycles(edges, CycleCheckOptions());
+  EXPECT_FALSE(robust[bad].valid);
+  EXPECT_EQ(robust[bad].num_checks, 3);
+  EXPECT_EQ(robust[bad].num_passed, 0);
+  for (size_t e = 0; e < edges.size(); ++e) {
+    if (e == bad) continue;
+    EXPECT_TRUE(robust[e].valid) << e;
+    EXPECT_EQ(robust[e].success_rate, 1.0) << e;
   }
 }
 
@@ -104,6 +120,8 @@ TEST(CycleCheck, RotationOnlyModeMissesATranslationError) {
 }
 
 TEST(CycleCheck, ThresholdsAreTwoDegreesAndTenCentimetres) {
+  CycleCheckOptions fixed;
+  fixed.relative_translation_tolerance = 0;  // the paper's fixed 0.1 m
   for (const auto& [angle_deg, shift_m, pass] :
        {std::tuple(1.9, 0.0, true), std::tuple(2.1, 0.0, false), std::tuple(0.0, 0.095, true),
         std::tuple(0.0, 0.105, false)}) {
@@ -112,8 +130,13 @@ TEST(CycleCheck, ThresholdsAreTwoDegreesAndTenCentimetres) {
                                     angle_deg * M_PI / 180, Eigen::Vector3d::UnitX())),
                                 Eigen::Vector3d(0, 0, shift_m)) *
                         edges[0].j_from_i;
-    const auto results = CheckTripletCycles(edges, CycleCheckOptions());
-    EXPECT_EQ(results[0].valid, pass) << angle_deg << " deg, " << shift_m << " m";
+    fixed.robust = false;
+    EXPECT_EQ(CheckTripletCycles(edges, fixed)[0].valid, pass) << angle_deg << " deg, " << shift_m << " m";
+    // Robust: one triplet cannot tell which motion is wrong; one of the three goes.
+    fixed.robust = true;
+    int rejected = 0;
+    for (const EdgeCycleResult& r : CheckTripletCycles(edges, fixed)) rejected += r.valid ? 0 : 1;
+    EXPECT_EQ(rejected, pass ? 0 : 1) << angle_deg << " deg, " << shift_m << " m";
   }
 }
 
@@ -131,6 +154,176 @@ TEST(CycleCheck, EdgesInNoTripletStayValidAndBadInputIsRefused) {
   std::string error;
   EXPECT_FALSE(bad.Check(&error));
   EXPECT_NE(error.find("min_success_rate"), std::string::npos);
+  bad = CycleCheckOptions();
+  bad.relative_translation_tolerance = -0.1;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_NE(error.find("relative_translation_tolerance"), std::string::npos);
+}
+
+// Poses of stations on a circle of circumference `n` metres (1 m apart),
+// x along the path, z up: station_from_world at arc position s (metres).
+Rigid3d StationOnLoop(double s, int n) {
+  const double radius = n / (2 * M_PI), angle = s / radius;
+  const Eigen::Matrix3d world_from_station =
+      Eigen::AngleAxisd(angle + M_PI / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Vector3d position(radius * std::cos(angle), radius * std::sin(angle), 1.5);
+  const Rigid3d world_from(Eigen::Quaterniond(world_from_station), position);
+  return world_from.Inverse();
+}
+
+Rigid3d Noisy(const Rigid3d& motion, std::mt19937* rng, double rotation_deg, double translation_m) {
+  std::normal_distribution<double> g(0, 1);
+  const Eigen::Vector3d axis = Eigen::Vector3d(g(*rng), g(*rng), g(*rng)).normalized();
+  const Eigen::Quaterniond turn(Eigen::AngleAxisd(rotation_deg * M_PI / 180 * g(*rng), axis));
+  return Rigid3d(turn, translation_m * Eigen::Vector3d(g(*rng), g(*rng), g(*rng))) * motion;
+}
+
+// KITTI's stereo motions are a few per cent too long: composed over a triplet
+// of 1.5 m frames (pairs up to 12 m apart) they miss 0.1 m, but stay within 5% of
+// the triplet's length; a wrong shift of 3 m on a loop of 1 m spacing still
+// fails.
+TEST(CycleCheck, TranslationBoundGrowsWithTheTripletsLength) {
+  for (uint32_t seed = 1; seed <= 5; ++seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> scale(1.01, 1.04);
+    const int n = 60;
+    std::vector<MotionEdge> edges;
+    for (int i = 0; i < 12; ++i) {
+      for (int j = i + 1; j < 12 && j <= i + 8; ++j) {
+        Rigid3d motion = StationOnLoop(1.5 * j, n) * StationOnLoop(1.5 * i, n).Inverse();
+        motion.translation *= scale(rng);
+        edges.push_back({i, j, Noisy(motion, &rng, 0.02, 0.005)});
+      }
+    }
+    CycleCheckOptions fixed;  // the paper's check: 0.1 m, vote
+    fixed.relative_translation_tolerance = 0;
+    fixed.robust = false;
+    int rejected_fixed = 0, rejected_relative = 0;
+    const auto with_fixed = CheckTripletCycles(edges, fixed);
+    const auto with_relative = CheckTripletCycles(edges, CycleCheckOptions());
+    for (size_t e = 0; e < edges.size(); ++e) {
+      rejected_fixed += with_fixed[e].valid ? 0 : 1;
+      rejected_relative += with_relative[e].valid ? 0 : 1;
+    }
+    EXPECT_GT(rejected_fixed, 5) << seed;  // of 60
+    EXPECT_EQ(rejected_relative, 0) << seed;
+    // Station 4 shifted by 3 m along the path in its motions to 2 and 6.
+    for (size_t e = 0; e < edges.size(); ++e) {
+      if (!(edges[e].station_i == 2 && edges[e].station_j == 4)) continue;
+      std::vector<MotionEdge> shifted = edges;
+      shifted[e].j_from_i = StationOnLoop(1.5 * 4 + 3, n) * StationOnLoop(1.5 * 2, n).Inverse();
+      const auto results = CheckTripletCycles(shifted, CycleCheckOptions());
+      EXPECT_FALSE(results[e].valid) << seed;
+      EXPECT_EQ(results[e].num_passed, 0) << seed;
+    }
+  }
+}
+
+// Repeated patterns with a period of 3 m along a loop of stations 1 m apart:
+// station i is also seen as if it stood 3 m_i further on (m_i in {-1, 0, 1}),
+// and every pair farther apart than neighbours got its motion from that
+// alternative world. The wrong motions (m_i != m_j) are more than half of
+// all edges and consistent with each other, so a correct neighbour motion
+// between stations with m_i != m_{i+1} fails nearly all its triplets and
+// the paper's vote rejects it, keeping most wrong motions. Neighbours share
+// the most inliers: grown from the strongest edges, the robust choice keeps
+// the true world (correct neighbours kept, wrong motions rejected).
+TEST(CycleCheck, RobustChoiceKeepsTheTruthWhenConsistentWrongMotionsAreTheMajority) {
+  for (uint32_t seed = 1; seed <= 5; ++seed) {
+    std::mt19937 rng(seed);
+    std::uniform_int_distribution<int> period(-1, 1);
+    std::uniform_real_distribution<double> jitter(0, 100);
+    const int n = 36 + 4 * static_cast<int>(seed), max_distance = 6;
+    std::vector<int> m(n);
+    for (int& v : m) v = period(rng);
+    std::vector<MotionEdge> edges;
+    std::vector<bool> wrong;
+    std::vector<int> distance;
+    for (int i = 0; i < n; ++i) {
+      for (int d = 1; d <= max_distance; ++d) {
+        const int j = (i + d) % n;
+        const bool alternative = d > 1;
+        const Rigid3d motion =
+            alternative ? StationOnLoop(j + 3.0 * m[j], n) * StationOnLoop(i + 3.0 * m[i], n).Inverse()
+                        : StationOnLoop(j, n) * StationOnLoop(i, n).Inverse();
+        MotionEdge edge{i, j, Noisy(motion, &rng, 0.05, 0.01)};
+        edge.weight = 1000.0 / d + jitter(rng);  // inliers fall with the distance
+        edges.push_back(edge);
+        wrong.push_back(alternative && m[i] != m[j]);
+        distance.push_back(d);
+      }
+    }
+    const int num_wrong = static_cast<int>(std::count(wrong.begin(), wrong.end(), true));
+    ASSERT_GT(2 * num_wrong, static_cast<int>(edges.size())) << seed;
+    auto count = [&](const std::vector<EdgeCycleResult>& results, int* neighbours_rejected,
+                     int* wrong_rejected, int* correct_rejected) {
+      *neighbours_rejected = *wrong_rejected = *correct_rejected = 0;
+      for (size_t e = 0; e < edges.size(); ++e) {
+        if (wrong[e]) {
+          *wrong_rejected += results[e].valid ? 0 : 1;
+        } else {
+          *correct_rejected += results[e].valid ? 0 : 1;
+          if (distance[e] == 1) *neighbours_rejected += results[e].valid ? 0 : 1;
+        }
+      }
+    };
+    int neighbours_rejected, wrong_rejected, correct_rejected;
+    CycleCheckOptions paper;
+    paper.robust = false;
+    count(CheckTripletCycles(edges, paper), &neighbours_rejected, &wrong_rejected,
+          &correct_rejected);
+    // The paper's vote: the neighbours across a change of m_i fall.
+    EXPECT_GT(neighbours_rejected, n / 3) << seed;
+    count(CheckTripletCycles(edges, CycleCheckOptions()), &neighbours_rejected, &wrong_rejected,
+          &correct_rejected);
+    EXPECT_LE(neighbours_rejected, n / 20) << seed;
+    EXPECT_GE(wrong_rejected, 0.95 * num_wrong) << seed << ": " << wrong_rejected << " of " << num_wrong;
+    // Correct motions farther apart than neighbours whose triangles with the
+    // kept motions all hold a wrong one cannot be verified and are rejected
+    // too (here up to half of them: a loss of redundancy, not of stations).
+    EXPECT_LE(correct_rejected, 0.5 * (edges.size() - num_wrong)) << seed;
+  }
+}
+
+// Without weights: 60% of a complete graph's motions replaced by random wrong
+// ones. A correct motion's triplet passes only when both other motions are
+// correct (16%), so the paper's vote rejects nearly every correct motion;
+// growing from the most consistent edges recovers at least 90% of them.
+TEST(CycleCheck, RobustChoiceSurvivesAMajorityOfRandomWrongMotions) {
+  for (uint32_t seed = 1; seed <= 5; ++seed) {
+    const int n = 24;
+    std::vector<MotionEdge> edges = CompleteGraph(n, 100 + seed);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::vector<bool> wrong(edges.size(), false);
+    for (size_t e = 0; e < edges.size(); ++e) {
+      if (u(rng) >= 0.6) continue;
+      wrong[e] = true;
+      const Eigen::Vector3d axis = Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5).normalized();
+      edges[e].j_from_i =
+          Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd((5 + 30 * u(rng)) * M_PI / 180, axis)),
+                  Eigen::Vector3d(2 * u(rng) - 1, 2 * u(rng) - 1, 2 * u(rng) - 1)) *
+          edges[e].j_from_i;
+    }
+    const int num_wrong = static_cast<int>(std::count(wrong.begin(), wrong.end(), true));
+    const int num_correct = static_cast<int>(edges.size()) - num_wrong;
+    CycleCheckOptions paper;
+    paper.robust = false;
+    int correct_kept_paper = 0, correct_kept = 0, wrong_rejected = 0;
+    const auto old_results = CheckTripletCycles(edges, paper);
+    const auto results = CheckTripletCycles(edges, CycleCheckOptions());
+    for (size_t e = 0; e < edges.size(); ++e) {
+      if (wrong[e]) {
+        wrong_rejected += results[e].valid ? 0 : 1;
+      } else {
+        correct_kept_paper += old_results[e].valid ? 1 : 0;
+        correct_kept += results[e].valid ? 1 : 0;
+      }
+    }
+    EXPECT_LT(correct_kept_paper, 0.2 * num_correct) << seed;
+    EXPECT_GE(correct_kept, 0.9 * num_correct) << seed << ": " << correct_kept << " of " << num_correct;
+    EXPECT_GE(wrong_rejected, 0.95 * num_wrong) << seed << ": " << wrong_rejected << " of " << num_wrong;
+  }
 }
 
 }  // namespace
