@@ -154,7 +154,7 @@ class RangeImageBinning {
 // in for casting every ray); unknown otherwise (behind surfaces, beyond
 // max_range, directions with no return).
 //
-// The margin (grazing_margin, the default). A beam that meets its surface
+// The margin (grazing_margin; off by default, see the option). A beam that meets its surface
 // at a grazing angle g runs within one cell side of that surface for the
 // last resolution / tan(g) metres before its return: the cells there may
 // hold the surface (the ground between two rings of a multi-beam scanner,
@@ -180,7 +180,10 @@ struct ScanGridOptions {
   double angular_resolution_deg = 0.5;  // range-image bin, degrees
   // Free space ends resolution / tan(grazing angle) short of each return
   // (above); false: one resolution short, the paper's rule.
-  bool grazing_margin = true;
+  // Off by default for now: on the generated worlds it lifts r_c of a motion
+  // 1 m towards the facade from below 0.56 to 0.57-0.61
+  // (GridCheck.TrueMotionsPassAndDisplacedOnesFail); see docs/BENCHMARKS.md.
+  bool grazing_margin = false;
   // max_range as used: the value given, or the derived one for 0.
   double EffectiveMaxRange() const;
   // Also requires the effective max_range / resolution below

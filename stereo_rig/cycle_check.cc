@@ -257,22 +257,12 @@ std::vector<EdgeCycleResult> CheckTripletCycles(const std::vector<MotionEdge>& e
       r.valid = r.success_rate >= options.min_success_rate;
     }
   } else {
+    // r_s stays the paper's (over all triplets, comparable with Table I);
+    // the verdict is the robust choice's.
     const std::vector<bool> kept = RobustChoice(edges, unique, triplets, options.min_success_rate);
-    // r_s over the kept edges: every triplet whose two other edges are kept.
-    for (const Triplet& t : triplets) {
-      for (size_t e : t.edges) {
-        bool others = true;
-        for (size_t f : t.edges) others = others && (f == e || kept[f]);
-        if (!others) continue;
-        ++results[e].num_checks;
-        results[e].num_passed += t.passed ? 1 : 0;
-      }
-    }
-    std::vector<EdgeCycleResult> all(edges.size());
-    Vote(triplets, std::vector<bool>(edges.size(), true), &all);
+    Vote(triplets, std::vector<bool>(edges.size(), true), &results);
     for (size_t e : unique) {
       EdgeCycleResult& r = results[e];
-      if (r.num_checks == 0) r = all[e];  // judged by the vote over all its triplets
       r.success_rate = Rate(r.num_passed, r.num_checks);
       r.valid = kept[e];
     }

@@ -13,14 +13,15 @@
 // its three motions, and stereo motions err in proportion to their length
 // (KITTI: 1 to 4% too long), so the translation bound of a triplet is
 //   max(max_translation_m, relative_translation_tolerance * (|t_ij| + |t_jk| + |t_ki|)):
-// 0.1 m for short triplets, 5% of the path around the triangle for long ones.
+// 0.1 m for short triplets, 5% of the path around the triangle for long ones
+// with relative_translation_tolerance = 0.05 (the default 0 keeps 0.1 m).
 //
 // Which edges are valid. With robust = false, the paper's vote: an edge is
 // valid if r_s over all its triplets reaches min_success_rate. That vote
 // inverts when wrong motions are the majority: the triplets of a correct
 // motion then mostly hold two wrong (possibly mutually consistent) motions
-// and it fails, while consistent wrong motions pass. With robust = true (the
-// default) the choice is made over a consistent subset that grows from the
+// and it fails, while consistent wrong motions pass. With robust = true (not
+// the default yet, see docs/BENCHMARKS.md) the choice is made over a consistent subset that grows from the
 // strongest edges and is then pruned and completed:
 //   1. order the edges by weight (MotionEdge::weight, e.g. inlier count;
 //      larger first), then by r_s over all edges, then by the mean
@@ -36,9 +37,8 @@
 //      kept edge passing;
 //   5. an edge with no triplet whose two other edges are kept is judged by
 //      the paper's vote over all its triplets (in no triplet at all: valid).
-// The result's r_s is over the kept edges (a kept edge: its triplets among
-// the kept; a rejected one: its triplets with two kept edges), for the
-// edges of step 5 over all their triplets. When the wrong
+// The result's counts and r_s are the paper's (over all triplets, as with
+// robust = false); only `valid` is the robust choice. When the wrong
 // motions form one consistent alternative world with more edges than the
 // true one, only the weights can tell them apart: give the inlier counts.
 #pragma once
@@ -59,10 +59,12 @@ struct CycleCheckOptions {
   double min_success_rate = 0.6;     // r_s threshold, in [0, 1]
   // Translation bound relative to the triplet's summed translation lengths
   // (kTransform only; 0: the fixed max_translation_m alone, the paper's).
-  double relative_translation_tolerance = 0.05;
+  // 0 by default for now (the paper's check): 0.05 with robust lowered the
+  // generated loop's GC+SR(0.6) precision (docs/BENCHMARKS.md).
+  double relative_translation_tolerance = 0;
   // The grown and pruned choice (true) or the paper's vote over all
   // triplets (false); see above.
-  bool robust = true;
+  bool robust = false;
   bool Check(std::string* error) const;
 };
 
@@ -77,7 +79,7 @@ struct MotionEdge {
 };
 
 struct EdgeCycleResult {
-  int num_checks = 0;        // triplets the edge is part of (robust: among the kept edges)
+  int num_checks = 0;        // triplets the edge is part of
   int num_passed = 0;
   double success_rate = 1;   // num_passed / num_checks; 1 when num_checks == 0
   bool valid = true;         // success_rate >= min_success_rate (no triplet: valid); robust: kept

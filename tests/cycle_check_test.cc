@@ -28,6 +28,14 @@ std::vector<MotionEdge> CompleteGraph(int n, uint32_t seed) {
   return edges;
 }
 
+// The robust choice with the length-relative translation bound.
+CycleCheckOptions Robust() {
+  CycleCheckOptions options;
+  options.robust = true;
+  options.relative_translation_tolerance = 0.05;
+  return options;
+}
+
 size_t EdgeOf(const std::vector<MotionEdge>& edges, int i, int j) {
   for (size_t e = 0; e < edges.size(); ++e) {
     if (edges[e].station_i == i && edges[e].station_j == j) return e;
@@ -71,16 +79,16 @@ TEST(CycleCheck, AWrongMotionFailsAllItsTripletsAndOnlyIt) {
     EXPECT_DOUBLE_EQ(results[e].success_rate, shares_a_station ? 2.0 / 3.0 : 1.0) << e;
     EXPECT_TRUE(results[e].valid) << e;
   }
-  // The robust choice drops the wrong motion and the others then pass all
-  // their triplets among the kept edges.
-  const auto robust = CheckTripletCycles(edges, CycleCheckOptions());
-  EXPECT_FALSE(robust[bad].valid);
-  EXPECT_EQ(robust[bad].num_checks, 3);
-  EXPECT_EQ(robust[bad].num_passed, 0);
+  // The robust choice rejects the wrong motion only; it reports the same
+  // (paper's) success rates.
+  CycleCheckOptions vote = Robust();  // the same tolerances, the paper's vote
+  vote.robust = false;
+  const auto voted = CheckTripletCycles(edges, vote);
+  const auto robust = CheckTripletCycles(edges, Robust());
   for (size_t e = 0; e < edges.size(); ++e) {
-    if (e == bad) continue;
-    EXPECT_TRUE(robust[e].valid) << e;
-    EXPECT_EQ(robust[e].success_rate, 1.0) << e;
+    EXPECT_EQ(robust[e].valid, e != bad) << e;
+    EXPECT_EQ(robust[e].success_rate, voted[e].success_rate) << e;
+    EXPECT_EQ(robust[e].num_checks, voted[e].num_checks) << e;
   }
 }
 
@@ -200,7 +208,7 @@ TEST(CycleCheck, TranslationBoundGrowsWithTheTripletsLength) {
     fixed.robust = false;
     int rejected_fixed = 0, rejected_relative = 0;
     const auto with_fixed = CheckTripletCycles(edges, fixed);
-    const auto with_relative = CheckTripletCycles(edges, CycleCheckOptions());
+    const auto with_relative = CheckTripletCycles(edges, Robust());
     for (size_t e = 0; e < edges.size(); ++e) {
       rejected_fixed += with_fixed[e].valid ? 0 : 1;
       rejected_relative += with_relative[e].valid ? 0 : 1;
@@ -212,7 +220,7 @@ TEST(CycleCheck, TranslationBoundGrowsWithTheTripletsLength) {
       if (!(edges[e].station_i == 2 && edges[e].station_j == 4)) continue;
       std::vector<MotionEdge> shifted = edges;
       shifted[e].j_from_i = StationOnLoop(1.5 * 4 + 3, n) * StationOnLoop(1.5 * 2, n).Inverse();
-      const auto results = CheckTripletCycles(shifted, CycleCheckOptions());
+      const auto results = CheckTripletCycles(shifted, Robust());
       EXPECT_FALSE(results[e].valid) << seed;
       EXPECT_EQ(results[e].num_passed, 0) << seed;
     }
@@ -274,7 +282,7 @@ TEST(CycleCheck, RobustChoiceKeepsTheTruthWhenConsistentWrongMotionsAreTheMajori
           &correct_rejected);
     // The paper's vote: the neighbours across a change of m_i fall.
     EXPECT_GT(neighbours_rejected, n / 3) << seed;
-    count(CheckTripletCycles(edges, CycleCheckOptions()), &neighbours_rejected, &wrong_rejected,
+    count(CheckTripletCycles(edges, Robust()), &neighbours_rejected, &wrong_rejected,
           &correct_rejected);
     EXPECT_LE(neighbours_rejected, n / 20) << seed;
     EXPECT_GE(wrong_rejected, 0.95 * num_wrong) << seed << ": " << wrong_rejected << " of " << num_wrong;
@@ -311,7 +319,7 @@ TEST(CycleCheck, RobustChoiceSurvivesAMajorityOfRandomWrongMotions) {
     paper.robust = false;
     int correct_kept_paper = 0, correct_kept = 0, wrong_rejected = 0;
     const auto old_results = CheckTripletCycles(edges, paper);
-    const auto results = CheckTripletCycles(edges, CycleCheckOptions());
+    const auto results = CheckTripletCycles(edges, Robust());
     for (size_t e = 0; e < edges.size(); ++e) {
       if (wrong[e]) {
         wrong_rejected += results[e].valid ? 0 : 1;

@@ -716,9 +716,10 @@ StreetPair MakeStreetPair(unsigned seed) {
 TEST(ScanOccupancyGrid, GrazingMarginKeepsRingGapsOfASparseScanUnknown) {
   for (unsigned seed = 1; seed <= 6; ++seed) {
     const StreetPair pair = MakeStreetPair(seed);
-    ScanGridOptions paper;
+    ScanGridOptions paper, margin;
     paper.grazing_margin = false;
-    const ScanOccupancyGrid a(pair.scan_a, ScanGridOptions()), b(pair.scan_b, ScanGridOptions());
+    margin.grazing_margin = true;
+    const ScanOccupancyGrid a(pair.scan_a, margin), b(pair.scan_b, margin);
     const ScanOccupancyGrid a_paper(pair.scan_a, paper), b_paper(pair.scan_b, paper);
     // Scan a's road cells (within 0.3 m of the road) that scan b calls free.
     size_t road = 0, free_paper = 0, free_now = 0;
@@ -756,7 +757,9 @@ TEST(ScanOccupancyGrid, GrazingMarginKeepsRingGapsOfASparseScanUnknown) {
 // angles, growing with the range.
 TEST(ScanOccupancyGrid, GrazingMarginFollowsTheIncidenceMeasuredFromTheScan) {
   const StreetPair pair = MakeStreetPair(1);
-  const ScanOccupancyGrid grid(pair.scan_a, ScanGridOptions());
+  ScanGridOptions margin;
+  margin.grazing_margin = true;
+  const ScanOccupancyGrid grid(pair.scan_a, margin);
   // Road 5 m and 10 m ahead: elevations atan(1.73 / r) below the horizon.
   const double near_margin = grid.FreeMarginAt(Eigen::Vector3d(5, 0.05, -1.73));
   const double far_margin = grid.FreeMarginAt(Eigen::Vector3d(10, 0.05, -1.73));
