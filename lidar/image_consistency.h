@@ -92,7 +92,7 @@ struct ImageConsistencyOptions {
   double max_dead_cell_fraction = 1.0;
   int min_cells = 6;
   int min_conflicts = 10;
-  double min_distinct_rate = 0.005;
+  double min_distinct_rate = 0.003;
   double min_distinct_to_repeated = 0.5;
   int min_covisible = 40;
   // The only_repeated rule needs a view dominated by a repeated pattern:

@@ -67,6 +67,37 @@ Rigid3d Perturbed(const Rigid3d& motion, double pitch_deg, const Eigen::Vector3d
 // by 10 degrees fails, on several worlds and trajectories. (A turn about the
 // vertical keeps the ground plane in place and is much harder to see: see
 // docs/VALIDATION.md.)
+// A finished model against its own scans: at the true poses the stations'
+// scans agree; a station placed 1.5 m into the facade (as a folded model
+// would) contradicts its neighbours, and they are named.
+TEST(ModelScanContradictions, AStationPlacedWrongContradictsItsNeighbours) {
+  for (uint32_t seed : {2u, 5u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const ScannedWorld w = ScanWorld(synth::Trajectory::kLoop, seed, 4);
+    StationGrids grids;
+    for (const PointCloud& scan : w.scans) {
+      grids.grids.push_back(std::make_unique<ScanOccupancyGrid>(scan.points, ScanGridOptions()));
+    }
+    std::vector<Rigid3d> rig_from_world;
+    for (int k = 0; k < 4; ++k) rig_from_world.push_back(w.world.stations[static_cast<size_t>(k)].rig_from_world);
+    const std::vector<int> model = {0, 1, 2, 3};
+    size_t checked = 0;
+    EXPECT_TRUE(FindModelScanContradictions(model, rig_from_world, grids, w.world.lidar_from_rig,
+                                            11.5, 0.6, 2, &checked)
+                    .empty());
+    EXPECT_EQ(checked, 6u);
+    // Station 2 moved 1.5 m forward, into the facade it faces.
+    rig_from_world[2].translation -= Eigen::Vector3d(0, 0, 1.5);
+    const std::vector<PairValidation> contradictions = FindModelScanContradictions(
+        model, rig_from_world, grids, w.world.lidar_from_rig, 11.5, 0.6, 2, &checked);
+    ASSERT_EQ(contradictions.size(), 3u);
+    for (const PairValidation& v : contradictions) {
+      EXPECT_TRUE(v.station_i == 2 || v.station_j == 2);
+      EXPECT_FALSE(v.grid_valid);
+    }
+  }
+}
+
 TEST(GridCheck, TrueMotionsPassAndDisplacedOnesFail) {
   for (const auto& [trajectory, seed] :
        std::vector<std::pair<synth::Trajectory, uint32_t>>{{synth::Trajectory::kLoop, 1},

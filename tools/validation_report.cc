@@ -69,6 +69,7 @@ std::vector<ValidationMethod> CompareValidationMethods(
     CycleCheckOptions::Mode mode;
     double min_success_rate;
     bool image = false;
+    bool robust = false;  // the robust choice, motions weighted by the image check
   };
   const CycleCheckOptions::Mode kRotation = CycleCheckOptions::Mode::kRotation;
   const CycleCheckOptions::Mode kTransform = CycleCheckOptions::Mode::kTransform;
@@ -83,6 +84,7 @@ std::vector<ValidationMethod> CompareValidationMethods(
     all_specs.push_back({"IC", false, false, kTransform, 0, true});
     all_specs.push_back({"GC+IC", true, false, kTransform, 0, true});
     all_specs.push_back({"GC+IC+SR(0.6)", true, true, kTransform, 0.6, true});
+    all_specs.push_back({"GC+IC+robust(0.6)", true, true, kTransform, 0.6, true, true});
   }
   std::vector<ValidationMethod> methods;
   for (const Spec& spec : all_specs) {
@@ -99,8 +101,18 @@ std::vector<ValidationMethod> CompareValidationMethods(
       CycleCheckOptions options = cycle;
       options.mode = spec.mode;
       options.min_success_rate = spec.min_success_rate;
+      std::vector<MotionEdge> weighted = motions;
+      if (spec.robust) {
+        // Weight: the distinctive keypoints the image check confirmed, the
+        // evidence that tells a true motion from a consistent wrong one.
+        options.robust = true;
+        options.relative_translation_tolerance = 0.05;
+        for (size_t m = 0; m < motions.size(); ++m) {
+          weighted[m].weight = static_cast<double>(grid_check[m].image.num_distinct_confirmed);
+        }
+      }
       const std::vector<std::optional<EdgeCycleResult>> results =
-          CheckTripletCyclesAmong(motions, kept, options);
+          CheckTripletCyclesAmong(weighted, kept, options);
       for (size_t m = 0; m < motions.size(); ++m) {
         if (results[m] && !results[m]->valid) method.rejected[m] = true;
       }
