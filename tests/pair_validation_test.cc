@@ -83,14 +83,15 @@ TEST(ModelScanContradictions, AStationPlacedWrongContradictsItsNeighbours) {
     const std::vector<int> model = {0, 1, 2, 3};
     size_t checked = 0;
     EXPECT_TRUE(FindModelScanContradictions(model, rig_from_world, grids, w.world.lidar_from_rig,
-                                            11.5, 0.6, 2, &checked)
+                                            11.5, 0.45, 2, &checked)
                     .empty());
     EXPECT_EQ(checked, 6u);
     // Station 2 moved 1.5 m forward, into the facade it faces.
     rig_from_world[2].translation -= Eigen::Vector3d(0, 0, 1.5);
     const std::vector<PairValidation> contradictions = FindModelScanContradictions(
-        model, rig_from_world, grids, w.world.lidar_from_rig, 11.5, 0.6, 2, &checked);
-    ASSERT_EQ(contradictions.size(), 3u);
+        model, rig_from_world, grids, w.world.lidar_from_rig, 11.5, 0.45, 2, &checked);
+    // At the mapper's 0.45: at least two of its three neighbours.
+    ASSERT_GE(contradictions.size(), 2u);
     for (const PairValidation& v : contradictions) {
       EXPECT_TRUE(v.station_i == 2 || v.station_j == 2);
       EXPECT_FALSE(v.grid_valid);

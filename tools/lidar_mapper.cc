@@ -682,7 +682,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
       if (validation.grid_check && rig.lidar_from_rig) {
         for (const PairValidation& v : FindModelScanContradictions(
                  kept[c].stations, kept[c].rig_from_world, grids, lidar_from_rig_of[c],
-                 validation.grid.EffectiveMaxRange(), validation.min_consistency_ratio,
+                 validation.grid.EffectiveMaxRange(), options.model_contradiction_ratio,
                  options.num_threads, &num_scan_pairs_checked)) {
           contradictions.push_back(PairValidationToJson(v, stations));
         }
@@ -691,7 +691,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
               << " of " << num_scan_pairs_checked << " station pairs it puts within "
               << validation.grid.EffectiveMaxRange()
               << " m of each other have scans that disagree (r_c at most "
-              << validation.min_consistency_ratio << " one way, e.g. "
+              << options.model_contradiction_ratio << " one way, e.g. "
               << contradictions.front()["station_i"].get<std::string>() << "-"
               << contradictions.front()["station_j"].get<std::string>()
               << "); some of its stations may be placed wrong\n";

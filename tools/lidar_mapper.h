@@ -54,6 +54,11 @@ struct LidarMapperOptions {
   ScanPlanesOptions planes;
   ModelFormat format = ModelFormat::kBinary;
   double cloud_voxel_size = 0.05;  // metres, merged LiDAR cloud; 0 = every point
+  // A finished model contradicts its own LiDAR where two of its stations
+  // within the grid's range have scans with r_c at most this one way (a
+  // warning and report.json's lidar_contradictions). Below the 0.6 of the
+  // validation: KITTI's correct motions score 0.55 to 0.65 one way.
+  double model_contradiction_ratio = 0.45;
   int min_component_stations = 2;  // smaller parts are not written
   int num_threads = 0;             // 0 = all cores
   LidarMapperOptions() {
