@@ -138,32 +138,6 @@ double ImageFeatures::NearestDescriptorAngle(const Eigen::Vector2d& center, doub
   return best;
 }
 
-namespace {
-
-inline int Dot128(const uint8_t* a, const uint8_t* b) {
-  int dot = 0;
-  for (int e = 0; e < 128; ++e) dot += static_cast<int>(a[e]) * static_cast<int>(b[e]);
-  return dot;
-}
-
-}  // namespace
-
-double ImageFeatures::NearestDescriptorAngleOutside(const Eigen::Vector2d& center, double radius,
-                                                    const uint8_t* descriptor,
-                                                    float inverse_norm) const {
-  if (inverse_norm == 0) return 10;
-  const double radius_sq = radius * radius;
-  double best_cos = -2;
-  for (size_t k = 0; k < keypoints.size(); ++k) {
-    if (inverse_norms[k] == 0) continue;
-    if ((keypoints[k].cast<double>() - center).squaredNorm() <= radius_sq) continue;
-    const double c = Dot128(descriptor, &descriptors[k * 128]) * static_cast<double>(inverse_norm) *
-                     inverse_norms[k];
-    best_cos = std::max(best_cos, c);
-  }
-  return best_cos > -2 ? std::acos(std::clamp(best_cos, -1.0, 1.0)) : 10;
-}
-
 void ImageFeatures::FindRepeated(double min_distance_px, double max_angle) {
   // All pairs' cosines as a product of unit descriptors, by blocks of rows.
   const double min_cos = std::cos(max_angle);

@@ -149,10 +149,6 @@ struct ImageFeatures {
   // a large value (10) when none is within.
   double NearestDescriptorAngle(const Eigen::Vector2d& center, double radius,
                                 const uint8_t* descriptor, float inverse_norm) const;
-  // Smallest descriptor angle over the keypoints farther than `radius` from
-  // `center` (all of the image but a disc); 10 when there are none.
-  double NearestDescriptorAngleOutside(const Eigen::Vector2d& center, double radius,
-                                       const uint8_t* descriptor, float inverse_norm) const;
   // Fills `repeated`.
   void FindRepeated(double min_distance_px, double max_angle);
 };
