@@ -217,7 +217,8 @@ StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
 std::vector<PairValidation> FindModelScanContradictions(
     const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
     const StationGrids& grids, const Rigid3d& lidar_from_rig, double max_distance_m,
-    double min_consistency_ratio, int num_threads, size_t* num_checked) {
+    double min_consistency_ratio, int num_threads, size_t* num_checked,
+    double max_rotation_deg) {
   std::vector<std::pair<int, int>> pairs;
   for (size_t a = 0; a < model_stations.size(); ++a) {
     for (size_t b = a + 1; b < model_stations.size(); ++b) {
@@ -230,6 +231,11 @@ std::vector<PairValidation> FindModelScanContradictions(
       const Eigen::Vector3d ci = rig_from_world[static_cast<size_t>(i)].Inverse().translation;
       const Eigen::Vector3d cj = rig_from_world[static_cast<size_t>(j)].Inverse().translation;
       if (max_distance_m > 0 && (ci - cj).norm() > max_distance_m) continue;
+      const Rigid3d j_from_i =
+          rig_from_world[static_cast<size_t>(j)] * rig_from_world[static_cast<size_t>(i)].Inverse();
+      if (RotationDistanceDeg(j_from_i.rotation, Eigen::Quaterniond::Identity()) > max_rotation_deg) {
+        continue;
+      }
       pairs.emplace_back(i, j);
     }
   }

@@ -130,11 +130,15 @@ StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
 // (rig_from_world by station index). The pairs returned fail: one scan's
 // surfaces lie in the other's seen-through space (r_c at most
 // min_consistency_ratio one way) although the model puts them together.
-// `num_checked` (not null) receives the number of pairs checked.
+// Only pairs whose rigs turn by at most max_rotation_deg from each other
+// are checked (farther apart, occlusions and grazing views make correct
+// poses disagree too). `num_checked` (not null) receives the number of
+// pairs checked.
 std::vector<PairValidation> FindModelScanContradictions(
     const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
     const StationGrids& grids, const Rigid3d& lidar_from_rig, double max_distance_m,
-    double min_consistency_ratio, int num_threads, size_t* num_checked = nullptr);
+    double min_consistency_ratio, int num_threads, size_t* num_checked = nullptr,
+    double max_rotation_deg = 180);
 
 struct RejectionSummary {
   size_t station_pairs_rejected = 0;

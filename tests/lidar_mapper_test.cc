@@ -34,6 +34,7 @@ void PrintAccuracy(const ModelEvaluation& e) {
 
 using test::TempDir;
 using ::testing::HasSubstr;
+using ::testing::Not;
 namespace fs = std::filesystem;
 
 struct GeneratedInput {
@@ -353,6 +354,16 @@ TEST(Automatic, ColmapMatchingThenThePipelineOnAGeneratedDataset) {
   ASSERT_TRUE(e.similarity.has_value()) << e.alignment_failure;
   EXPECT_LT(e.similarity->ate_rmse_m, 0.02);
   EXPECT_LT(e.similarity->scale_error, 0.01);
+  // The image check ran on COLMAP's keypoints and descriptors, and the
+  // correct model contradicts neither its scans nor its images.
+  EXPECT_THAT(r.out, HasSubstr("by the image check"));
+  const auto report =
+      nlohmann::json::parse(test::ReadFileToString(dataset + "/sparse/report.json"));
+  const auto& model = report["models"][0];
+  EXPECT_GT(model["image_contradictions"]["num_station_pairs_checked"].get<int>(), 0);
+  EXPECT_EQ(model["image_contradictions"]["num_contradicting"].get<int>(), 0);
+  EXPECT_EQ(model["lidar_contradictions"]["num_contradicting"].get<int>(), 0);
+  EXPECT_THAT(r.err, Not(HasSubstr("contradicts")));
   // Again: the database is reused and the model is not overwritten.
   const test::CommandResult again = test::RunCommand(command);
   EXPECT_EQ(again.exit_code, 1);

@@ -418,6 +418,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     std::vector<Rigid3d> lidar_from_rig_of;
     std::vector<std::string> left_out;  // stations in no model, of the last pass
     StationGrids grids;                 // of the first pass, reused in the second
+    StationImageEvidence image_evidence;  // of the last pass's extrinsic
     ScanPlanesCache scan_planes(stations, options.planes);
     Rigid3d validation_extrinsic = rig.lidar_from_rig.value_or(Rigid3d());
     const int num_passes = options.revalidate && validation.grid_check &&
@@ -454,15 +455,15 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
         StationPairsValidation first = ValidateStationPairsWithScans(
             stations, edges, validation_extrinsic, validation, &err, &db, &stereo);
         grids = std::move(first.grids);
+        image_evidence = std::move(first.images);
         validations = std::move(first.validations);
       } else {
-        StationImageEvidence images;
         if (validation.image_check) {
-          images = BuildStationImageEvidence(db, stations, stereo, validation_extrinsic,
+          image_evidence = BuildStationImageEvidence(db, stations, stereo, validation_extrinsic,
                                              validation.image, validation.num_threads, &err);
         }
         validations = ValidateStationPairs(edges, grids, validation_extrinsic, validation, &err,
-                                           validation.image_check ? &images : nullptr);
+                                           validation.image_check ? &image_evidence : nullptr);
       }
       size_t grid_rejected = 0, image_rejected = 0, cycle_rejected = 0;
       Json rejected = Json::array();
@@ -683,18 +684,66 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
         for (const PairValidation& v : FindModelScanContradictions(
                  kept[c].stations, kept[c].rig_from_world, grids, lidar_from_rig_of[c],
                  validation.grid.EffectiveMaxRange(), options.model_contradiction_ratio,
-                 options.num_threads, &num_scan_pairs_checked)) {
+                 options.num_threads, &num_scan_pairs_checked,
+                 options.model_check_max_rotation_deg)) {
           contradictions.push_back(PairValidationToJson(v, stations));
         }
         if (!contradictions.empty()) {
           err << "warning: model " << c << " contradicts its own LiDAR: " << contradictions.size()
               << " of " << num_scan_pairs_checked << " station pairs it puts within "
               << validation.grid.EffectiveMaxRange()
-              << " m of each other have scans that disagree (r_c at most "
-              << options.model_contradiction_ratio << " one way, e.g. "
+              << " m of each other, views within " << options.model_check_max_rotation_deg
+              << " deg, have scans that disagree (r_c at most "
+              << std::to_string(options.model_contradiction_ratio).substr(0, 4) << " one way, e.g. "
               << contradictions.front()["station_i"].get<std::string>() << "-"
               << contradictions.front()["station_j"].get<std::string>()
               << "); some of its stations may be placed wrong\n";
+        }
+      }
+      // And against its images: the image check at the model's relative
+      // poses, for the station pairs it puts within the grids' range (where
+      // the scans cannot tell a shift along a flat wall, the images can).
+      size_t num_image_pairs_checked = 0, num_image_contradicting = 0;
+      std::string image_example;
+      if (validation.image_check && !image_evidence.stations.empty()) {
+        const std::vector<int>& in_model = kept[c].stations;
+        const double max_distance = validation.grid.EffectiveMaxRange();
+        for (size_t a = 0; a < in_model.size(); ++a) {
+          for (size_t b = a + 1; b < in_model.size(); ++b) {
+            const Rigid3d& pose_i = kept[c].rig_from_world[static_cast<size_t>(in_model[a])];
+            const Rigid3d& pose_j = kept[c].rig_from_world[static_cast<size_t>(in_model[b])];
+            if ((pose_i.Inverse().translation - pose_j.Inverse().translation).norm() > max_distance) {
+              continue;
+            }
+            // Views within 30 degrees of each other only: farther apart,
+            // descriptors rarely agree even at true poses.
+            const Rigid3d j_from_i = pose_j * pose_i.Inverse();
+            if (RotationDistanceDeg(j_from_i.rotation, Eigen::Quaterniond::Identity()) >
+                options.model_check_max_rotation_deg) {
+              continue;
+            }
+            const ImageConsistency check =
+                CheckImageConsistency(image_evidence, in_model[a], in_model[b], j_from_i,
+                                      validation.image);
+            if (!check.checked) continue;
+            ++num_image_pairs_checked;
+            // "unconfirmed" alone is no contradiction: little overlap or a
+            // wide baseline confirms little at true poses too.
+            if (check.valid || check.reason == "unconfirmed") continue;
+            ++num_image_contradicting;
+            if (image_example.empty()) {
+              image_example = stations.stations[static_cast<size_t>(in_model[a])].name + "-" +
+                              stations.stations[static_cast<size_t>(in_model[b])].name + " (" +
+                              check.reason + ")";
+            }
+          }
+        }
+        if (num_image_contradicting > 0) {
+          err << "warning: model " << c << " contradicts its own images: " << num_image_contradicting
+              << " of " << num_image_pairs_checked
+              << " station pairs it puts near each other fail the image check at the model's "
+                 "poses (e.g. "
+              << image_example << "); some of its stations may be placed wrong\n";
         }
       }
       models.push_back({{"path", final_path},
@@ -702,6 +751,9 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
                          {{"num_station_pairs_checked", num_scan_pairs_checked},
                           {"num_contradicting", contradictions.size()},
                           {"pairs", contradictions}}},
+                        {"image_contradictions",
+                         {{"num_station_pairs_checked", num_image_pairs_checked},
+                          {"num_contradicting", num_image_contradicting}}},
                         {"num_stations", kept[c].stations.size()},
                         {"num_images", model.images.size()},
                         {"num_points3D", model.points3D.size()},

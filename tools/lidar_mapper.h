@@ -59,6 +59,9 @@ struct LidarMapperOptions {
   // warning and report.json's lidar_contradictions). Below the 0.6 of the
   // validation: KITTI's correct motions score 0.55 to 0.65 one way.
   double model_contradiction_ratio = 0.45;
+  // Both model checks (scans and images) take the station pairs whose views
+  // turn by at most this from each other.
+  double model_check_max_rotation_deg = 30;
   int min_component_stations = 2;  // smaller parts are not written
   int num_threads = 0;             // 0 = all cores
   LidarMapperOptions() {
