@@ -138,19 +138,33 @@ double ImageFeatures::NearestDescriptorAngle(const Eigen::Vector2d& center, doub
   return best;
 }
 
+namespace {
+
+// The unit descriptors of `features` as the columns of a 128 x n matrix: of
+// the keypoints `indices`, all of them when null. Cosines between two sets
+// are then one matrix product.
+Eigen::MatrixXf UnitDescriptors(const ImageFeatures& features, const std::vector<size_t>* indices) {
+  const size_t n = indices ? indices->size() : features.keypoints.size();
+  Eigen::MatrixXf unit(128, static_cast<Eigen::Index>(n));
+  for (size_t c = 0; c < n; ++c) {
+    const size_t k = indices ? (*indices)[c] : c;
+    for (int e = 0; e < 128; ++e) {
+      unit(e, static_cast<Eigen::Index>(c)) =
+          features.descriptors[k * 128 + static_cast<size_t>(e)] * features.inverse_norms[k];
+    }
+  }
+  return unit;
+}
+
+}  // namespace
+
 void ImageFeatures::FindRepeated(double min_distance_px, double max_angle) {
   // All pairs' cosines as a product of unit descriptors, by blocks of rows.
   const double min_cos = std::cos(max_angle);
   const double min_distance_sq = min_distance_px * min_distance_px;
   const Eigen::Index n = static_cast<Eigen::Index>(keypoints.size());
   repeated.assign(keypoints.size(), 0);
-  Eigen::MatrixXf unit(128, n);
-  for (Eigen::Index k = 0; k < n; ++k) {
-    for (int e = 0; e < 128; ++e) {
-      unit(e, k) = descriptors[static_cast<size_t>(k) * 128 + static_cast<size_t>(e)] *
-                   inverse_norms[static_cast<size_t>(k)];
-    }
-  }
+  const Eigen::MatrixXf unit = UnitDescriptors(*this, nullptr);
   constexpr Eigen::Index kBlock = 512;
   for (Eigen::Index start = 0; start < n; start += kBlock) {
     const Eigen::Index rows = std::min(kBlock, n - start);
@@ -211,9 +225,6 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
   StationImageEvidence evidence;
   evidence.rig = rig;
   evidence.stations.resize(stations.stations.size());
-  std::vector<std::string> problems(stations.stations.size());
-  const Rigid3d rig_from_lidar = lidar_from_rig.Inverse();
-  const std::array<Rigid3d, 2> cam_from_rig = {Rigid3d(), rig.right_from_left};
   const std::array<const Camera*, 2> cameras = {&rig.left, &rig.right};
   // SQLite connections are not shared across threads: features read first.
   for (size_t s = 0; s < stations.stations.size(); ++s) {
@@ -224,6 +235,29 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
       if (id) evidence.stations[s][c].features = ReadFeatures(database, *id, *cameras[c]);
     }
   }
+  ParallelFor(stations.stations.size(), num_threads, [&](size_t s) {
+    for (auto& view : evidence.stations[s]) {
+      if (!view.features.keypoints.empty()) {
+        view.features.FindRepeated(options.repeat_min_distance_px, options.max_repeat_angle);
+      }
+    }
+  });
+  BuildDepthImages(stations, lidar_from_rig, options, num_threads, log, &evidence);
+  return evidence;
+}
+
+void BuildDepthImages(const StationSet& stations, const Rigid3d& lidar_from_rig,
+                      const ImageConsistencyOptions& options, int num_threads, std::ostream* log,
+                      StationImageEvidence* evidence) {
+  if (evidence->stations.size() != stations.stations.size()) {
+    throw std::invalid_argument("image check: evidence of " +
+                                std::to_string(evidence->stations.size()) + " stations for " +
+                                std::to_string(stations.stations.size()));
+  }
+  std::vector<std::string> problems(stations.stations.size());
+  const Rigid3d rig_from_lidar = lidar_from_rig.Inverse();
+  const std::array<Rigid3d, 2> cam_from_rig = {Rigid3d(), evidence->rig.right_from_left};
+  const std::array<const Camera*, 2> cameras = {&evidence->rig.left, &evidence->rig.right};
   std::atomic<size_t> done{0};
   std::mutex log_mutex;
   ParallelFor(stations.stations.size(), num_threads, [&](size_t s) {
@@ -232,7 +266,8 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
     try {
       const PointCloud cloud = ReadScan(station.lidar_path);
       for (int c : {kLeftCamera, kRightCamera}) {
-        StationImageEvidence::View& view = evidence.stations[s][c];
+        StationImageEvidence::View& view = evidence->stations[s][c];
+        view.usable = false;
         if (view.features.keypoints.empty()) continue;
         const Rigid3d cam_from_lidar = cam_from_rig[c] * rig_from_lidar;
         std::vector<Eigen::Vector3d> points;
@@ -241,12 +276,11 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
           if (p.allFinite()) points.push_back(cam_from_lidar * p);
         }
         view.depth = DepthImage(*cameras[c], points, options.depth_cell_px);
-        view.features.FindRepeated(options.repeat_min_distance_px, options.max_repeat_angle);
         view.usable = true;
       }
     } catch (const std::exception& e) {
       problems[s] = e.what();
-      for (auto& view : evidence.stations[s]) view.usable = false;
+      for (auto& view : evidence->stations[s]) view.usable = false;
     }
     const size_t n = ++done;
     if (log && (n % 50 == 0 || n == stations.stations.size())) {
@@ -255,13 +289,13 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
            << " stations\n";
     }
   });
+  evidence->warnings.clear();
   for (const std::string& problem : problems) {
     if (!problem.empty()) {
-      evidence.warnings.push_back("unusable scan, its station takes no part in the image check: " +
-                                  problem);
+      evidence->warnings.push_back("unusable scan, its station takes no part in the image check: " +
+                                   problem);
     }
   }
-  return evidence;
 }
 
 namespace {
@@ -347,24 +381,14 @@ void CountOneWay(const StationImageEvidence::View& source, const StationImageEvi
   const ImageFeatures& other = target.features;
   if (num_searches == 0 || other.keypoints.empty()) return;
   const Eigen::Index num_targets = static_cast<Eigen::Index>(other.keypoints.size());
-  Eigen::MatrixXf queries(128, static_cast<Eigen::Index>(num_searches));
   std::vector<const Unconfirmed*> sample(num_searches);
+  std::vector<size_t> sample_keypoints(num_searches);
   for (size_t s = 0; s < num_searches; ++s) {
     sample[s] = &unconfirmed[s * unconfirmed.size() / num_searches];
-    const size_t k = sample[s]->keypoint;
-    for (int e = 0; e < 128; ++e) {
-      queries(e, static_cast<Eigen::Index>(s)) =
-          features.descriptors[k * 128 + static_cast<size_t>(e)] * features.inverse_norms[k];
-    }
+    sample_keypoints[s] = sample[s]->keypoint;
   }
-  Eigen::MatrixXf targets(128, num_targets);
-  for (Eigen::Index t = 0; t < num_targets; ++t) {
-    for (int e = 0; e < 128; ++e) {
-      targets(e, t) = other.descriptors[static_cast<size_t>(t) * 128 + static_cast<size_t>(e)] *
-                      other.inverse_norms[static_cast<size_t>(t)];
-    }
-  }
-  const Eigen::MatrixXf cosines = queries.transpose() * targets;
+  const Eigen::MatrixXf cosines =
+      UnitDescriptors(features, &sample_keypoints).transpose() * UnitDescriptors(other, nullptr);
   const float min_cos = static_cast<float>(std::cos(options.max_descriptor_angle));
   for (size_t s = 0; s < num_searches; ++s) {
     ++counts->distinct_searched;

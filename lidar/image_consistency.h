@@ -167,14 +167,22 @@ struct StationImageEvidence {
   size_t NumUsableStations() const;
 };
 
-// Reads the keypoints and descriptors of the stations' images and their
-// scans, in parallel. A station without a scan, an unreadable scan or an
-// image without descriptors takes no part (a warning for the scans).
+// Reads the keypoints and descriptors of the stations' images (and finds
+// their look-alikes), then builds the depth images of their scans
+// (BuildDepthImages), in parallel. A station without a scan, an unreadable
+// scan or an image without descriptors takes no part (a warning for the
+// scans).
 StationImageEvidence BuildStationImageEvidence(const Database& database,
                                                const StationSet& stations, const StereoRig& rig,
                                                const Rigid3d& lidar_from_rig,
                                                const ImageConsistencyOptions& options,
                                                int num_threads, std::ostream* log);
+
+// The depth images of `evidence` (built from `stations`) again for another
+// lidar_from_rig: the features do not depend on it. Replaces the warnings.
+void BuildDepthImages(const StationSet& stations, const Rigid3d& lidar_from_rig,
+                      const ImageConsistencyOptions& options, int num_threads, std::ostream* log,
+                      StationImageEvidence* evidence);
 
 struct ImageConsistency {
   bool checked = false;  // enough distinctive co-visible keypoints to judge

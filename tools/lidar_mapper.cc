@@ -458,9 +458,10 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
         image_evidence = std::move(first.images);
         validations = std::move(first.validations);
       } else {
+        // The features of the first pass stay; only the depth images move.
         if (validation.image_check) {
-          image_evidence = BuildStationImageEvidence(db, stations, stereo, validation_extrinsic,
-                                             validation.image, validation.num_threads, &err);
+          BuildDepthImages(stations, validation_extrinsic, validation.image,
+                           validation.num_threads, &err, &image_evidence);
         }
         validations = ValidateStationPairs(edges, grids, validation_extrinsic, validation, &err,
                                            validation.image_check ? &image_evidence : nullptr);
