@@ -43,6 +43,22 @@ Camera Resized(const Camera& camera, int width, int height) {
   return out;
 }
 
+// Every file below `a` has a byte-identical twin below `b`; the number of
+// files compared.
+size_t ExpectSameFiles(const std::string& a, const std::string& b) {
+  size_t num_files = 0;
+  for (const auto& entry : fs::recursive_directory_iterator(a)) {
+    if (!entry.is_regular_file()) continue;
+    const fs::path relative = fs::relative(entry.path(), a);
+    const fs::path twin = fs::path(b) / relative;
+    EXPECT_TRUE(fs::exists(twin)) << relative;
+    if (!fs::exists(twin)) continue;
+    EXPECT_EQ(test::ReadFileToString(entry.path()), test::ReadFileToString(twin)) << relative;
+    ++num_files;
+  }
+  return num_files;
+}
+
 TEST(Synth, SameOptionsGiveByteIdenticalFiles) {
   TempDir dir;
   SynthOptions options = SmallOptions(5, Trajectory::kLoop, 3);
@@ -50,15 +66,7 @@ TEST(Synth, SameOptionsGiveByteIdenticalFiles) {
   WriteSynthDataset(options, dir.File("a"), nullptr);
   options.num_threads = 2;
   WriteSynthDataset(options, dir.File("b"), nullptr);
-  size_t num_files = 0;
-  for (const auto& entry : fs::recursive_directory_iterator(dir.File("a"))) {
-    if (!entry.is_regular_file()) continue;
-    const fs::path relative = fs::relative(entry.path(), dir.File("a"));
-    const fs::path twin = fs::path(dir.File("b")) / relative;
-    ASSERT_TRUE(fs::exists(twin)) << relative;
-    EXPECT_EQ(test::ReadFileToString(entry.path()), test::ReadFileToString(twin)) << relative;
-    ++num_files;
-  }
+  const size_t num_files = ExpectSameFiles(dir.File("a"), dir.File("b"));
   // 5 x (2 images + 1 scan) + rig.json + ground truth (3 model files,
   // rig.json, overlap.csv, synth.json).
   EXPECT_EQ(num_files, 5u * 3 + 1 + 6);
@@ -488,15 +496,7 @@ TEST(Synth, FacadeDatasetIsDeterministicAndLeavesTheOtherTrajectoriesAlone) {
   WriteSynthDataset(options, dir.File("a"), nullptr);
   options.num_threads = 2;
   WriteSynthDataset(options, dir.File("b"), nullptr);
-  size_t num_files = 0;
-  for (const auto& entry : fs::recursive_directory_iterator(dir.File("a"))) {
-    if (!entry.is_regular_file()) continue;
-    const fs::path relative = fs::relative(entry.path(), dir.File("a"));
-    EXPECT_EQ(test::ReadFileToString(entry.path()),
-              test::ReadFileToString(fs::path(dir.File("b")) / relative))
-        << relative;
-    ++num_files;
-  }
+  const size_t num_files = ExpectSameFiles(dir.File("a"), dir.File("b"));
   EXPECT_EQ(num_files, 4u * 3 + 1 + 6);
   EXPECT_THAT(test::ReadFileToString(dir.File("a/ground_truth/synth.json")),
               ::testing::HasSubstr("\"panel_spacing_m\": 1.5"));
