@@ -1,6 +1,7 @@
 #include "colmap_ext/rigid3.h"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -68,7 +69,12 @@ Rigid3d Rigid3d::FromParams(const double* p) {
   if (norm < 1e-12) {
     throw std::invalid_argument("rigid transform has a zero quaternion");
   }
-  q.coeffs() /= norm;
+  // A quaternion that is unit to rounding is kept bit for bit, so that a
+  // model written and read back is the same model; renormalising it would
+  // move its last bits on every round trip.
+  if (std::abs(norm - 1.0) > 8.0 * std::numeric_limits<double>::epsilon()) {
+    q.coeffs() /= norm;
+  }
   return Rigid3d(q, Eigen::Vector3d(p[4], p[5], p[6]));
 }
 

@@ -42,7 +42,8 @@ struct Rigid3d {
 
   // [qw, qx, qy, qz, tx, ty, tz], the order of COLMAP's files.
   Vector7d ToParams() const;
-  // Inverse of ToParams. The quaternion is normalised; throws
+  // Inverse of ToParams. The quaternion is normalised unless it is unit to
+  // rounding (then kept bit for bit, so write-then-read is lossless); throws
   // std::invalid_argument for non-finite values or a zero quaternion.
   static Rigid3d FromParams(const Vector7d& params);
   static Rigid3d FromParams(const double* params);

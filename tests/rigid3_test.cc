@@ -105,6 +105,25 @@ TEST(Rigid3, ParamsAreWFirstAndRoundTrip) {
   EXPECT_DOUBLE_EQ(Rigid3d::FromParams(scaled).rotation.w(), 1.0);
 }
 
+// A model written and read back must give the same bits: a quaternion that is
+// unit to rounding is kept as it is, since renormalising it can move its last
+// bit on every round trip (COLMAP's own models failed such a comparison).
+TEST(Rigid3, ParamsOfAUnitQuaternionRoundTripBitForBit) {
+  std::mt19937 rng(7);
+  int changed_by_renormalising = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Vector7d params = RandomRigid(rng).ToParams();
+    EXPECT_EQ(Rigid3d::FromParams(params).ToParams(), params) << "sample " << i;
+    Eigen::Quaterniond q(params[0], params[1], params[2], params[3]);
+    q.coeffs() /= q.norm();
+    if (q.coeffs() != Eigen::Quaterniond(params[0], params[1], params[2], params[3]).coeffs()) {
+      ++changed_by_renormalising;
+    }
+  }
+  // The case the rule exists for does occur among these samples.
+  EXPECT_GT(changed_by_renormalising, 0);
+}
+
 TEST(Rigid3, FromParamsRejectsBadValues) {
   const double zero_q[7] = {0, 0, 0, 0, 1, 2, 3};
   EXPECT_THROW(Rigid3d::FromParams(zero_q), std::invalid_argument);
