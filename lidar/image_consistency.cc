@@ -4,9 +4,11 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <map>
 #include <mutex>
 #include <ostream>
 #include <stdexcept>
+#include <unordered_map>
 
 #include "colmap_ext/parallel.h"
 #include "lidar/scan_io.h"
@@ -37,6 +39,9 @@ bool ImageConsistencyOptions::Check(std::string* error) const {
                 "negative, min_covisible at least 1");
   }
   if (!(max_conflict_ratio >= 0)) return fail("max_conflict_ratio must not be negative");
+  if (!(min_conflict_rate >= 0 && min_conflict_rate <= 1)) {
+    return fail("min_conflict_rate must be in [0, 1]");
+  }
   if (cells_x < 1 || cells_y < 1 || min_cells < 1 || !(min_expected_per_cell > 0)) {
     return fail("cells_x, cells_y and min_cells must be at least 1, min_expected_per_cell positive");
   }
@@ -47,7 +52,13 @@ bool ImageConsistencyOptions::Check(std::string* error) const {
   if (!(min_distinct_rate >= 0 && min_distinct_rate <= 1)) {
     return fail("min_distinct_rate must be in [0, 1]");
   }
-  if (!(min_distinct_to_repeated >= 0)) return fail("min_distinct_to_repeated must not be negative");
+  if (!(min_distinct_to_repeated >= 0) || !(min_distinct_to_repeated_any_share >= 0)) {
+    return fail("min_distinct_to_repeated and min_distinct_to_repeated_any_share must not be "
+                "negative");
+  }
+  if (repeat_compare_stations < 0) {
+    return fail("repeat_compare_stations must not be negative");
+  }
   if (min_repeated_covisible < 0 || !(min_repeated_share >= 0 && min_repeated_share <= 1)) {
     return fail("min_repeated_covisible must not be negative, min_repeated_share in [0, 1]");
   }
@@ -183,6 +194,39 @@ void ImageFeatures::FindRepeated(double min_distance_px, double max_angle) {
   }
 }
 
+std::vector<uint8_t> ImageFeatures::LookAlikesIn(const ImageFeatures& other,
+                                                 double min_distance_px, double max_angle) const {
+  const float min_cos = static_cast<float>(std::cos(max_angle));
+  const float min_distance_sq = static_cast<float>(min_distance_px * min_distance_px);
+  const Eigen::Index n = static_cast<Eigen::Index>(keypoints.size());
+  const Eigen::Index m = static_cast<Eigen::Index>(other.keypoints.size());
+  std::vector<uint8_t> found(keypoints.size(), 0);
+  if (n == 0 || m == 0) return found;
+  const Eigen::MatrixXf unit = UnitDescriptors(*this, nullptr);
+  const Eigen::MatrixXf other_unit = UnitDescriptors(other, nullptr);
+  constexpr Eigen::Index kBlock = 512;
+  for (Eigen::Index start = 0; start < n; start += kBlock) {
+    const Eigen::Index rows = std::min(kBlock, n - start);
+    const Eigen::MatrixXf cosines = unit.middleCols(start, rows).transpose() * other_unit;
+    for (Eigen::Index r = 0; r < rows; ++r) {
+      const size_t a = static_cast<size_t>(start + r);
+      Eigen::Index first = -1;
+      for (Eigen::Index b = 0; b < m; ++b) {
+        if (cosines(r, b) <= min_cos) continue;
+        if (first < 0) {
+          first = b;
+          found[a] = 1;
+        } else if ((other.keypoints[static_cast<size_t>(b)] -
+                    other.keypoints[static_cast<size_t>(first)]).squaredNorm() > min_distance_sq) {
+          found[a] = 2;
+          break;
+        }
+      }
+    }
+  }
+  return found;
+}
+
 size_t StationImageEvidence::NumUsableStations() const {
   size_t n = 0;
   for (const auto& views : stations) n += (views[0].usable || views[1].usable) ? 1 : 0;
@@ -215,6 +259,84 @@ ImageFeatures ReadFeatures(const Database& database, uint32_t image_id, const Ca
 
 }  // namespace
 
+void MarkRepeatedAcrossStations(const std::vector<std::vector<size_t>>& partners,
+                                const ImageConsistencyOptions& options, int num_threads,
+                                StationImageEvidence* evidence) {
+  if (options.repeat_compare_stations <= 0) return;
+  const size_t n = evidence->stations.size();
+  if (partners.size() != n) {
+    throw std::invalid_argument("image check: " + std::to_string(partners.size()) +
+                                " lists of match partners for " + std::to_string(n) +
+                                " stations");
+  }
+  for (const auto& list : partners) {
+    for (size_t other : list) {
+      if (other >= n) throw std::invalid_argument("image check: a match partner out of range");
+    }
+  }
+  std::vector<std::array<std::vector<uint8_t>, 2>> marks(n);
+  ParallelFor(n, num_threads, [&](size_t s) {
+    for (int c : {kLeftCamera, kRightCamera}) {
+      const ImageFeatures& features = evidence->stations[s][c].features;
+      if (features.keypoints.empty()) continue;
+      marks[s][c].assign(features.keypoints.size(), 0);
+      size_t compared = 0;
+      for (size_t other_station : partners[s]) {
+        if (compared == static_cast<size_t>(options.repeat_compare_stations)) break;
+        const ImageFeatures& other = evidence->stations[other_station][c].features;
+        if (other.keypoints.empty()) continue;
+        ++compared;
+        const std::vector<uint8_t> found =
+            features.LookAlikesIn(other, options.repeat_min_distance_px, options.max_repeat_angle);
+        for (size_t a = 0; a < found.size(); ++a) marks[s][c][a] |= found[a] == 2 ? 1 : 0;
+      }
+    }
+  });
+  for (size_t s = 0; s < n; ++s) {
+    for (int c : {kLeftCamera, kRightCamera}) {
+      ImageFeatures& features = evidence->stations[s][c].features;
+      if (features.repeated.size() != marks[s][c].size()) continue;
+      for (size_t a = 0; a < marks[s][c].size(); ++a) features.repeated[a] |= marks[s][c][a];
+    }
+  }
+}
+
+std::vector<std::vector<size_t>> MatchPartners(const Database& database,
+                                               const StationSet& stations) {
+  const size_t n = stations.stations.size();
+  std::unordered_map<uint32_t, size_t> station_of_image;
+  for (size_t s = 0; s < n; ++s) {
+    for (int c : {kLeftCamera, kRightCamera}) {
+      const auto id = stations.stations[s].image_id(static_cast<StationCamera>(c));
+      if (id) station_of_image[*id] = s;
+    }
+  }
+  std::vector<std::map<size_t, size_t>> inliers(n);
+  for (const TwoViewGeometryRow& row : database.ReadAllTwoViewGeometries()) {
+    const auto a = station_of_image.find(row.image_id1);
+    const auto b = station_of_image.find(row.image_id2);
+    if (a == station_of_image.end() || b == station_of_image.end() || a->second == b->second) {
+      continue;
+    }
+    const size_t count = row.geometry.inlier_matches.size();
+    inliers[a->second][b->second] += count;
+    inliers[b->second][a->second] += count;
+  }
+  std::vector<std::vector<size_t>> partners(n);
+  for (size_t s = 0; s < n; ++s) {
+    std::vector<std::pair<size_t, size_t>> ranked;  // (count, station)
+    for (const auto& [other, count] : inliers[s]) {
+      if (count > 0) ranked.emplace_back(count, other);
+    }
+    std::sort(ranked.begin(), ranked.end(), [](const auto& x, const auto& y) {
+      return x.first != y.first ? x.first > y.first : x.second < y.second;
+    });
+    for (const auto& entry : ranked) partners[s].push_back(entry.second);
+  }
+  return partners;
+}
+
+
 StationImageEvidence BuildStationImageEvidence(const Database& database,
                                                const StationSet& stations, const StereoRig& rig,
                                                const Rigid3d& lidar_from_rig,
@@ -242,6 +364,9 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
       }
     }
   });
+  if (options.repeat_compare_stations > 0) {
+    MarkRepeatedAcrossStations(MatchPartners(database, stations), options, num_threads, &evidence);
+  }
   BuildDepthImages(stations, lidar_from_rig, options, num_threads, log, &evidence);
   return evidence;
 }
@@ -471,6 +596,7 @@ ImageConsistency CheckImageConsistency(const StationImageEvidence& evidence, int
       static_cast<double>(result.num_distinct_covisible - result.num_distinct_confirmed);
   const double conflicts = result.conflict_rate * unconfirmed;
   if (result.num_distinct_conflicting >= static_cast<size_t>(options.min_conflicts) &&
+      result.conflict_rate >= options.min_conflict_rate &&
       conflicts > options.max_conflict_ratio * static_cast<double>(result.num_distinct_confirmed)) {
     result.reason = "conflicts";
   } else if (result.distinct_rate < options.min_distinct_rate) {
@@ -479,12 +605,15 @@ ImageConsistency CheckImageConsistency(const StationImageEvidence& evidence, int
              result.dead_cell_fraction > options.max_dead_cell_fraction) {
     result.reason = "concentrated";
   } else if (result.num_repeated_covisible >=
-                 static_cast<size_t>(options.min_repeated_covisible) &&
-             static_cast<double>(result.num_repeated_covisible) >=
-                 options.min_repeated_share * static_cast<double>(result.num_repeated_covisible +
-                                                                  result.num_distinct_covisible) &&
-             result.distinct_rate < options.min_distinct_to_repeated * result.repeated_rate) {
-    result.reason = "only_repeated";
+             static_cast<size_t>(options.min_repeated_covisible)) {
+    const bool dominated =
+        static_cast<double>(result.num_repeated_covisible) >=
+        options.min_repeated_share *
+            static_cast<double>(result.num_repeated_covisible + result.num_distinct_covisible);
+    const double min_ratio = dominated ? std::max(options.min_distinct_to_repeated,
+                                                  options.min_distinct_to_repeated_any_share)
+                                       : options.min_distinct_to_repeated_any_share;
+    if (result.distinct_rate < min_ratio * result.repeated_rate) result.reason = "only_repeated";
   }
   result.valid = result.reason.empty();
   return result;

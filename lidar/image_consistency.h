@@ -62,6 +62,15 @@ struct ImageConsistencyOptions {
   // repeated pattern: it says nothing about where the view is.
   double repeat_min_distance_px = 12;
   double max_repeat_angle = 0.3;
+  // A pattern repeated in the world need not repeat inside one image (a
+  // panel cut by the image border, seen obliquely, or the only one in
+  // view). Each image is therefore also compared with the same camera's
+  // image of the repeat_compare_stations stations it shares the most
+  // verified matches with (COLMAP's two_view_geometries; 0: off): a keypoint
+  // belongs to a repeated pattern when one of those images holds two
+  // look-alikes of it more than repeat_min_distance_px apart (one world
+  // point is seen once per image).
+  int repeat_compare_stations = 6;
   // Distinctive keypoints (no look-alike in their own image) that are not
   // confirmed are looked for all over the target image, at most this many
   // per direction and camera: found elsewhere, they contradict the motion.
@@ -71,20 +80,29 @@ struct ImageConsistencyOptions {
   // fails when
   // - the unconfirmed ones found elsewhere in the target image, scaled to
   //   all unconfirmed ones, outnumber max_conflict_ratio times the
-  //   confirmed ones (and are at least min_conflicts): the view is there, but
-  //   not where the motion puts it;
-  // - or their confirmation rate is below min_distinct_rate, or below
-  //   min_distinct_to_repeated times the rate of the repeated keypoints
-  //   (where at least min_covisible of those are co-visible): only the
-  //   repeated pattern agrees.
+  //   confirmed ones (and are at least min_conflicts, and at least
+  //   min_conflict_rate of those searched): the view is there, but not
+  //   where the motion puts it;
+  // - or their confirmation rate is below min_distinct_rate ("unconfirmed");
+  // - or the confirmations gather in a few places ("concentrated"): of the
+  //   cells (cells_x x cells_y of each source image) where the pair's rate
+  //   leads to expect at least min_expected_per_cell confirmations, more
+  //   than max_dead_cell_fraction are dead, with fewer than dead_cell_rate
+  //   times the expected (judged with min_cells such cells; off at 1);
+  // - or the rate is below min_distinct_to_repeated times the rate of the
+  //   repeated keypoints in a view the repeated pattern dominates (below),
+  //   or below min_distinct_to_repeated_any_share times it in any view with
+  //   min_repeated_covisible of them ("only_repeated"): only the repeated
+  //   pattern agrees.
   // With fewer than min_covisible distinctive co-visible keypoints the motion
   // is not judged (passes).
-  //   or the confirmations gather in a few places (the repeated pattern):
-  //   of the cells (cells_x x cells_y of each source image) where the pair's
-  //   rate leads to expect at least min_expected_per_cell confirmations,
-  //   more than max_dead_cell_fraction are dead, with fewer than
-  //   dead_cell_rate times the expected (judged with min_cells such cells);
   double max_conflict_ratio = 0.5;
+  // ... and when at least min_conflict_rate of the keypoints searched are
+  // found elsewhere: a distinctive keypoint has a chance look-alike
+  // somewhere in a textured image a few times in a hundred under the true
+  // motion too, which, scaled to many unconfirmed keypoints, would
+  // outnumber a wide-baseline motion's confirmations.
+  double min_conflict_rate = 0.1;
   int cells_x = 6;
   int cells_y = 4;
   double min_expected_per_cell = 4;
@@ -93,17 +111,25 @@ struct ImageConsistencyOptions {
   int min_cells = 6;
   int min_conflicts = 10;
   double min_distinct_rate = 0.003;
-  double min_distinct_to_repeated = 0.5;
+  double min_distinct_to_repeated = 0.35;
+  // In any view with at least min_repeated_covisible repeated co-visible
+  // keypoints, whatever their share, a distinctive rate below this times the
+  // repeated one fails the motion too (only_repeated): the repeated pattern
+  // agrees and almost nothing else does. (KITTI 02's correct motions: 0.26
+  // and more; wrong turns of the facade scenes' footprint, where the
+  // pattern is a fifth of the view: 0.01-0.1.)
+  double min_distinct_to_repeated_any_share = 0.15;
   int min_covisible = 40;
   // The only_repeated rule needs a view dominated by a repeated pattern:
   // at least min_repeated_covisible repeated co-visible keypoints, and at
   // least min_repeated_share of all co-visible ones. (Elsewhere, as on
   // KITTI, the repeated keypoints are the strong man-made corners and
   // confirm more often than the distinctive ones, vegetation among them,
-  // under the true motion: 16-20% of KITTI 02's co-visible keypoints are
-  // repeated, 26% and more on the facade scenes.)
+  // under the true motion: 16-21% of KITTI 02's co-visible keypoints are
+  // repeated, and there the distinctive ones confirm at 0.26-0.4 times the
+  // rate of the repeated ones; on the facade scenes mostly 30% and more.)
   int min_repeated_covisible = 200;
-  double min_repeated_share = 0.2;
+  double min_repeated_share = 0.25;
   bool Check(std::string* error) const;
 };
 
@@ -151,6 +177,11 @@ struct ImageFeatures {
                                 const uint8_t* descriptor, float inverse_norm) const;
   // Fills `repeated`.
   void FindRepeated(double min_distance_px, double max_angle);
+  // Per keypoint, what `other` (an image of another station) holds of its
+  // look-alikes (descriptor angle below max_angle): 0 none, 1 one place,
+  // 2 two places more than min_distance_px apart.
+  std::vector<uint8_t> LookAlikesIn(const ImageFeatures& other, double min_distance_px,
+                                    double max_angle) const;
 };
 
 // What the check needs of every station: per camera (left, right) the
@@ -167,8 +198,24 @@ struct StationImageEvidence {
   size_t NumUsableStations() const;
 };
 
+// Per station, the other stations with verified matches to it in
+// `database` (two_view_geometries' inliers over the stations' images), the
+// most first; stations without any have none.
+std::vector<std::vector<size_t>> MatchPartners(const Database& database,
+                                               const StationSet& stations);
+
+// Marks repeated (ORs into ImageFeatures::repeated, which must be filled)
+// the keypoints of which one of the same camera's images of the first
+// options.repeat_compare_stations stations in partners[s] holds two
+// look-alikes more than repeat_min_distance_px apart; see
+// ImageConsistencyOptions::repeat_compare_stations.
+void MarkRepeatedAcrossStations(const std::vector<std::vector<size_t>>& partners,
+                                const ImageConsistencyOptions& options, int num_threads,
+                                StationImageEvidence* evidence);
+
 // Reads the keypoints and descriptors of the stations' images (and finds
-// their look-alikes), then builds the depth images of their scans
+// their look-alikes, in their own image and in those of their
+// MatchPartners), then builds the depth images of their scans
 // (BuildDepthImages), in parallel. A station without a scan, an unreadable
 // scan or an image without descriptors takes no part (a warning for the
 // scans).

@@ -154,7 +154,7 @@ class RangeImageBinning {
 // in for casting every ray); unknown otherwise (behind surfaces, beyond
 // max_range, directions with no return).
 //
-// The margin (grazing_margin; off by default, see the option). A beam that meets its surface
+// The margin (grazing_margin; on by default, see the option). A beam that meets its surface
 // at a grazing angle g runs within one cell side of that surface for the
 // last resolution / tan(g) metres before its return: the cells there may
 // hold the surface (the ground between two rings of a multi-beam scanner,
@@ -179,11 +179,14 @@ struct ScanGridOptions {
   double max_range = 0;
   double angular_resolution_deg = 0.5;  // range-image bin, degrees
   // Free space ends resolution / tan(grazing angle) short of each return
-  // (above); false: one resolution short, the paper's rule.
-  // Off by default for now: on the generated worlds it lifts r_c of a motion
-  // 1 m towards the facade from below 0.56 to 0.57-0.61
-  // (GridCheck.TrueMotionsPassAndDisplacedOnesFail); see docs/BENCHMARKS.md.
-  bool grazing_margin = false;
+  // (above); false: one resolution short, the paper's rule. On by default:
+  // with the paper's rule the rough ground of real single-sweep scans
+  // (KITTI 02) fails 12 of 16 correct motions between scanned stations; with
+  // the margin none. The price: on the generated worlds r_c of a motion 1 m
+  // towards the facade rises from below 0.56 to 0.57-0.61, so the grid
+  // check alone no longer fails every such motion; the image check does
+  // (docs/VALIDATION.md, docs/BENCHMARKS.md).
+  bool grazing_margin = true;
   // max_range as used: the value given, or the derived one for 0.
   double EffectiveMaxRange() const;
   // Also requires the effective max_range / resolution below

@@ -14,7 +14,7 @@
 // (KITTI: 1 to 4% too long), so the translation bound of a triplet is
 //   max(max_translation_m, relative_translation_tolerance * (|t_ij| + |t_jk| + |t_ki|)):
 // 0.1 m for short triplets, 5% of the path around the triangle for long ones
-// with relative_translation_tolerance = 0.05 (the default 0 keeps 0.1 m).
+// with relative_translation_tolerance = 0.05 (the default; 0 keeps 0.1 m).
 //
 // Which edges are valid. With robust = false, the paper's vote: an edge is
 // valid if r_s over all its triplets reaches min_success_rate. That vote
@@ -59,9 +59,10 @@ struct CycleCheckOptions {
   double min_success_rate = 0.6;     // r_s threshold, in [0, 1]
   // Translation bound relative to the triplet's summed translation lengths
   // (kTransform only; 0: the fixed max_translation_m alone, the paper's).
-  // 0 by default for now (the paper's check): 0.05 with robust lowered the
-  // generated loop's GC+SR(0.6) precision (docs/BENCHMARKS.md).
-  double relative_translation_tolerance = 0;
+  // 0.05 by default: with the fixed 0.1 m the cycle check fails 22 of KITTI
+  // 02's 36 correct motions (stereo motions of 10-40 m err by 1-4%), with
+  // 5% none; the generated loop's triplets (a few metres) keep the 0.1 m.
+  double relative_translation_tolerance = 0.05;
   // The grown and pruned choice (true) or the paper's vote over all
   // triplets (false); see above.
   bool robust = false;

@@ -43,7 +43,7 @@ colmap_lidar_add_test(lidar_test
 
 colmap_lidar_add_test(kitti_converter_test
   SOURCES kitti_converter_test.cc
-  LIBS kitti_converter lidar)
+  LIBS kitti_converter lidar lidar_validation)
 
 colmap_lidar_add_test(synth_test
   SOURCES synth_test.cc

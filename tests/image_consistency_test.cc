@@ -42,23 +42,33 @@ struct Facade {
   Rigid3d lidar_from_rig;
   double spacing = 1.0;
   int num_stations = 4;
+  // Per station (where given): its x along the wall and how far it stands
+  // back from the others (metres), instead of k * spacing and 0.
+  std::vector<std::pair<double, double>> placements;
 
   Rigid3d RigFromWorld(int k) const {
+    if (static_cast<size_t>(k) < placements.size()) {
+      const auto [x, back] = placements[static_cast<size_t>(k)];
+      return Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-x, 0, back));
+    }
     return Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-k * spacing, 0, 0));
   }
   Rigid3d Motion(int i, int j) const { return RigFromWorld(j) * RigFromWorld(i).Inverse(); }
 };
 
-Facade BuildFacade(uint32_t seed) {
+// period_m: the panels' spacing; 0: random in [1.3, 1.7]. panel_features:
+// the features of one panel.
+Facade BuildFacade(uint32_t seed, double period_m = 0, int panel_features = 90) {
   Facade f;
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> unit(0, 1);
   f.period = 1.3 + 0.4 * unit(rng);
+  if (period_m > 0) f.period = period_m;
   f.panel_width = 0.65 * f.period;
   // Panels: one template of features in [0, panel_width] x [-1.6, 0.8],
   // repeated along the wall.
   std::vector<WallFeature> panel;
-  for (int k = 0; k < 90; ++k) {
+  for (int k = 0; k < panel_features; ++k) {
     panel.push_back({Eigen::Vector3d(f.panel_width * unit(rng), -1.6 + 2.4 * unit(rng), 4.0),
                      RandomDescriptor(rng)});
   }
@@ -125,8 +135,8 @@ ImageFeatures ViewFeatures(const Facade& f, int k, int c, std::mt19937& rng) {
 std::vector<Eigen::Vector3d> Scan(const Facade& f, int k) {
   const Rigid3d lidar_from_world = f.lidar_from_rig * f.RigFromWorld(k);
   std::vector<Eigen::Vector3d> points;
-  const double x0 = k * f.spacing;
-  for (double x = x0 - 8; x < x0 + 8; x += 0.03) {
+  const double x0 = -(f.RigFromWorld(k).translation.x());
+  for (double x = x0 - 10; x < x0 + 10; x += 0.03) {
     for (double y = -4; y < 1.5; y += 0.03) points.push_back(lidar_from_world * Eigen::Vector3d(x, y, 4.0));
     for (double z = -6; z < 4; z += 0.03) points.push_back(lidar_from_world * Eigen::Vector3d(x, 1.5, z));
   }
@@ -226,6 +236,99 @@ TEST(ImageConsistency, ValidationRejectsTheShiftByTheImageCheckAndSaysSo) {
   const std::vector<PairValidation> grid_only =
       ValidateStationPairs(motions, grids, f.lidar_from_rig, options, nullptr, nullptr);
   EXPECT_TRUE(grid_only[1].valid);
+}
+
+// A motion 1 m towards the wall (4 m away): the grid check with its grazing
+// margin scores such motions close to its threshold on the generated worlds
+// (GridCheck.TrueMotionsPassAndDisplacedOnesFail); the image check sees the
+// view's scale change by a third and fails it.
+TEST(ImageConsistency, AMotionTowardsTheWallFailsTheImageCheck) {
+  const ImageConsistencyOptions options;
+  for (uint32_t seed : {31u, 32u, 33u}) {
+    const Facade f = BuildFacade(seed);
+    const StationImageEvidence evidence = Evidence(f, seed, options);
+    for (auto [i, j] : {std::pair{0, 1}, std::pair{1, 2}, std::pair{0, 2}}) {
+      Rigid3d towards = f.Motion(i, j);
+      towards.translation.z() -= 1.0;  // station j taken 1 m nearer the wall
+      const ImageConsistency r = CheckImageConsistency(evidence, i, j, towards, options);
+      ASSERT_TRUE(r.checked) << "seed " << seed << " " << i << "-" << j;
+      EXPECT_FALSE(r.valid) << "seed " << seed << " " << i << "-" << j << ": distinctive "
+                            << r.distinct_rate << " repeated " << r.repeated_rate;
+      const ImageConsistency truth = CheckImageConsistency(evidence, i, j, f.Motion(i, j), options);
+      EXPECT_TRUE(truth.valid) << "seed " << seed << " " << i << "-" << j << ": " << truth.reason;
+    }
+  }
+}
+
+TEST(ImageFeatures, LookAlikesInAnotherImageAreCountedByPlace) {
+  std::mt19937 rng(3);
+  const std::array<uint8_t, 128> a = RandomDescriptor(rng), b = RandomDescriptor(rng),
+                                 c = RandomDescriptor(rng);
+  auto image = [](const std::vector<std::pair<Eigen::Vector2f, std::array<uint8_t, 128>>>& kps) {
+    ImageFeatures features;
+    for (const auto& [xy, d] : kps) {
+      features.keypoints.push_back(xy);
+      double sq = 0;
+      for (uint8_t v : d) {
+        features.descriptors.push_back(v);
+        sq += v * v;
+      }
+      features.inverse_norms.push_back(static_cast<float>(1 / std::sqrt(sq)));
+    }
+    return features;
+  };
+  const ImageFeatures source = image({{{10, 10}, a}, {{50, 50}, b}, {{90, 90}, c}});
+  // a twice far apart, b twice within 5 px (one place), c not at all.
+  const ImageFeatures other =
+      image({{{100, 10}, a}, {{300, 200}, a}, {{40, 40}, b}, {{43, 44}, b}});
+  const std::vector<uint8_t> found = source.LookAlikesIn(other, 12, 0.3);
+  EXPECT_EQ(found, (std::vector<uint8_t>{2, 1, 0}));
+  EXPECT_EQ(source.LookAlikesIn(ImageFeatures(), 12, 0.3), (std::vector<uint8_t>{0, 0, 0}));
+}
+
+// Panels 6 m apart, wider than a view 4 m from the wall and filling most of
+// it: no image of the two
+// near stations shows a panel twice, so their own images call the panels'
+// keypoints distinctive. A motion shifted by the period then confirms them
+// all, and the unique texture around them is seen by neither image at the
+// true place (the stations are a period apart): nothing conflicts. Stations 2
+// and 3 stand 7-8 m farther back and see two panels: through their images
+// the panels' keypoints are found to repeat, and the shift fails.
+TEST(ImageConsistency, APatternRepeatedOnlyAcrossStationsIsFoundThroughTheirImages) {
+  for (uint32_t seed : {21u, 22u, 23u}) {
+    Facade f = BuildFacade(seed, 6.0, 600);
+    f.num_stations = 4;
+    f.placements = {{0.0, 0.0}, {6.0, 0.0}, {3.0, 8.0}, {1.0, 7.0}};
+    ImageConsistencyOptions options;
+    StationImageEvidence evidence = Evidence(f, seed, options);
+    const Rigid3d shifted = ShiftedAlongWall(f.Motion(0, 1), f.period);
+    const ImageConsistency before = CheckImageConsistency(evidence, 0, 1, shifted, options);
+    ASSERT_TRUE(before.checked) << "seed " << seed;
+    EXPECT_TRUE(before.valid) << "seed " << seed << ": " << before.reason
+                              << " (own images alone should miss the repetition)";
+    // Partners: each near station's best partners are the far ones.
+    const std::vector<std::vector<size_t>> partners = {{2, 3, 1}, {2, 3, 0}, {0, 1, 3}, {0, 1, 2}};
+    MarkRepeatedAcrossStations(partners, options, 2, &evidence);
+    const ImageConsistency after = CheckImageConsistency(evidence, 0, 1, shifted, options);
+    ASSERT_TRUE(after.checked) << "seed " << seed;
+    EXPECT_FALSE(after.valid) << "seed " << seed << ": distinctive " << after.distinct_rate
+                              << " repeated " << after.repeated_rate;
+    EXPECT_EQ(after.reason, "only_repeated") << "seed " << seed;
+    EXPECT_EQ(before.num_repeated_covisible, 0u) << "seed " << seed;
+    EXPECT_GT(after.num_repeated_covisible, 400u) << "seed " << seed;
+    // The true motions between the far station and a near one still pass.
+    for (int near : {0, 1}) {
+      for (int far : {2, 3}) {
+        const ImageConsistency r =
+            CheckImageConsistency(evidence, near, far, f.Motion(near, far), options);
+        EXPECT_TRUE(r.valid) << "seed " << seed << " " << near << "-" << far << ": " << r.reason;
+      }
+    }
+    // Bad partner lists are refused.
+    EXPECT_THROW(MarkRepeatedAcrossStations({{1}}, options, 1, &evidence), std::invalid_argument);
+    EXPECT_THROW(MarkRepeatedAcrossStations({{5}, {0}, {0}, {0}}, options, 1, &evidence),
+                 std::invalid_argument);
+  }
 }
 
 TEST(ImageConsistency, BadOptionsAreNamed) {

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "lidar/occupancy_grid.h"
+#include "lidar/pair_validation.h"
 #include "lidar/point_cloud.h"
 #include "tests/test_support.h"
 
@@ -479,6 +481,55 @@ TEST_F(KittiSample, BadInputsNameTheFile) {
   options.kitti_path = dir.File("kitti");
   ExpectError([&] { ConvertKittiSequence(options); },
               {dir.File("kitti/calib.txt"), "P2", "found 11"});
+}
+
+// Issue 11, case 1: on KITTI's single-sweep scans the paper's grid check
+// (free space one cell short of each return) fails correct motions, because
+// the rough road between two rings lies in cells the other scan's beams
+// passed just above; the default grid (free space ending resolution /
+// tan(grazing angle) short of a return) keeps them. The true motions (KITTI's
+// GPS/INS) of scanned stations up to three frames (about 4.5 m) apart.
+TEST_F(KittiSample, DefaultGridCheckKeepsTheTrueMotionsThePapersRuleFails) {
+  const RigConfig rig = ReadRigConfig(Dataset() + "/rig.json");
+  ASSERT_TRUE(rig.lidar_from_rig.has_value());
+  const SparseModel truth = ReadSparseModelText(Dataset() + "/ground_truth");
+  ScanGridOptions defaults, paper;
+  paper.grazing_margin = false;
+  ASSERT_TRUE(defaults.grazing_margin);
+  std::vector<std::unique_ptr<ScanOccupancyGrid>> grids, paper_grids;
+  for (int k = 0; k < 10; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "/lidar/%06d.bin", k);
+    const PointCloud scan = ReadKittiScan(Dataset() + name);
+    grids.push_back(std::make_unique<ScanOccupancyGrid>(scan.points, defaults));
+    paper_grids.push_back(std::make_unique<ScanOccupancyGrid>(scan.points, paper));
+  }
+  auto left = [&](int k) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "left/%06d.png", k);
+    return FindImage(truth, name).cam_from_world;
+  };
+  int kept = 0, kept_by_paper = 0, pairs = 0;
+  for (int i = 0; i < 10; ++i) {
+    for (int j = i + 1; j < 10 && j <= i + 3; ++j) {
+      const Rigid3d motion = left(j) * left(i).Inverse();
+      PairValidation now, before;
+      CheckGridConsistency(*grids[i], *grids[j], motion, *rig.lidar_from_rig, 0.6, &now);
+      CheckGridConsistency(*paper_grids[i], *paper_grids[j], motion, *rig.lidar_from_rig, 0.6,
+                           &before);
+      if (j <= i + 2) {
+        EXPECT_TRUE(now.grid_valid) << i << "-" << j << ": r_c " << now.rc_ij.ratio << " / "
+                                    << now.rc_ji.ratio;
+      }
+      ++pairs;
+      kept += now.grid_valid ? 1 : 0;
+      kept_by_paper += before.grid_valid ? 1 : 0;
+    }
+  }
+  // Measured: 23 of 24 (1-4 scores 0.52 one way), the paper's rule 8 of 24
+  // (neighbours 0.59-0.64 one way, pairs two or three apart 0.45-0.58).
+  EXPECT_GE(kept, pairs - 1);
+  EXPECT_LE(kept_by_paper, pairs / 2) << "the paper's rule fails most of KITTI's true motions";
 }
 
 }  // namespace

@@ -83,14 +83,15 @@ TEST(ModelScanContradictions, AStationPlacedWrongContradictsItsNeighbours) {
     const std::vector<int> model = {0, 1, 2, 3};
     size_t checked = 0;
     EXPECT_TRUE(FindModelScanContradictions(model, rig_from_world, grids, w.world.lidar_from_rig,
-                                            11.5, 0.45, 2, &checked)
+                                            11.5, 0.55, 2, &checked)
                     .empty());
     EXPECT_EQ(checked, 6u);
     // Station 2 moved 1.5 m forward, into the facade it faces.
     rig_from_world[2].translation -= Eigen::Vector3d(0, 0, 1.5);
     const std::vector<PairValidation> contradictions = FindModelScanContradictions(
-        model, rig_from_world, grids, w.world.lidar_from_rig, 11.5, 0.45, 2, &checked);
-    // At the mapper's 0.45: at least two of its three neighbours.
+        model, rig_from_world, grids, w.world.lidar_from_rig, 11.5, 0.55, 2, &checked);
+    // At the mapper's 0.55 (the grid's grazing margin on): at least two of its
+    // three neighbours.
     ASSERT_GE(contradictions.size(), 2u);
     for (const PairValidation& v : contradictions) {
       EXPECT_TRUE(v.station_i == 2 || v.station_j == 2);
@@ -108,9 +109,14 @@ TEST(GridCheck, TrueMotionsPassAndDisplacedOnesFail) {
     SCOPED_TRACE("trajectory " + synth::TrajectoryName(trajectory) + " seed " +
                  std::to_string(seed));
     const ScannedWorld w = ScanWorld(trajectory, seed, 3);
-    const ScanGridOptions options;
-    std::vector<ScanOccupancyGrid> grids;
-    for (const PointCloud& scan : w.scans) grids.emplace_back(scan.points, options);
+    const ScanGridOptions options;  // the grazing margin on
+    ScanGridOptions paper;
+    paper.grazing_margin = false;
+    std::vector<ScanOccupancyGrid> grids, paper_grids;
+    for (const PointCloud& scan : w.scans) {
+      grids.emplace_back(scan.points, options);
+      paper_grids.emplace_back(scan.points, paper);
+    }
     for (const auto& [i, j] : std::vector<std::pair<int, int>>{{0, 1}, {1, 2}, {0, 2}}) {
       PairValidation truth;
       CheckGridConsistency(grids[i], grids[j], w.Motion(i, j), w.world.lidar_from_rig, 0.6,
@@ -119,15 +125,25 @@ TEST(GridCheck, TrueMotionsPassAndDisplacedOnesFail) {
       EXPECT_GT(truth.rc_ij.ratio, 0.75) << i << "-" << j;
       EXPECT_GT(truth.rc_ji.ratio, 0.75) << i << "-" << j;
       EXPECT_TRUE(truth.grid_valid);
-      // Towards the facade (the rig's z looks at it) by 1 m.
+      // Towards the facade (the rig's z looks at it) by 1 m. The paper's
+      // one-cell margin fails it below 0.56: within the default 11.5 m range
+      // the loop's facade leaves less free space in view than the 30 m it
+      // once had (0.54 on seed 1). The grazing margin, which the rough ground
+      // of real scans needs, lifts it to 0.57-0.62, close to the threshold:
+      // such motions are the image check's to fail
+      // (ImageConsistency.AMotionTowardsTheWallFailsTheImageCheck).
+      const Rigid3d towards = Perturbed(w.Motion(i, j), 0, Eigen::Vector3d(0, 0, 1.0));
       PairValidation shifted;
-      CheckGridConsistency(grids[i], grids[j],
-                           Perturbed(w.Motion(i, j), 0, Eigen::Vector3d(0, 0, 1.0)),
-                           w.world.lidar_from_rig, 0.6, &shifted);
-      // Below 0.56: within the default 11.5 m range the loop's facade leaves
-      // less free space in view than the 30 m it once had (0.54 on seed 1).
+      CheckGridConsistency(paper_grids[i], paper_grids[j], towards, w.world.lidar_from_rig, 0.6,
+                           &shifted);
       EXPECT_LT(std::min(shifted.rc_ij.ratio, shifted.rc_ji.ratio), 0.56) << i << "-" << j;
       EXPECT_FALSE(shifted.grid_valid);
+      PairValidation shifted_margin;
+      CheckGridConsistency(grids[i], grids[j], towards, w.world.lidar_from_rig, 0.6,
+                           &shifted_margin);
+      EXPECT_LT(std::min(shifted_margin.rc_ij.ratio, shifted_margin.rc_ji.ratio),
+                std::min(truth.rc_ij.ratio, truth.rc_ji.ratio) - 0.1)
+          << i << "-" << j;
       PairValidation turned;
       CheckGridConsistency(grids[i], grids[j], Perturbed(w.Motion(i, j), 10, Eigen::Vector3d::Zero()),
                            w.world.lidar_from_rig, 0.6, &turned);

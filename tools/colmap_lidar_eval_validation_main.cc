@@ -33,10 +33,31 @@ int main(int argc, char** argv) {
   app.add_option("--max_range", options.validation.grid.max_range, "GC: scan range, m; 0 = resolution / tan(angular_resolution_deg), "
                  "where one range-image bin spans one cell (11.5 m at 0.1 m cells)")
       ->capture_default_str();
+  app.add_option("--grazing_margin", options.validation.grid.grazing_margin,
+                 "GC: free space ends resolution / tan(grazing angle) short of each return "
+                 "(1) or one cell short (0, the paper's rule)")->capture_default_str();
   app.add_option("--max_rotation_deg", options.validation.cycle.max_rotation_deg,
                  "cycle checks: a triplet passes below this rotation")->capture_default_str();
   app.add_option("--max_translation_m", options.validation.cycle.max_translation_m,
                  "and this translation")->capture_default_str();
+  app.add_option("--relative_translation_tolerance",
+                 options.validation.cycle.relative_translation_tolerance,
+                 "or this fraction of the triplet's summed translations, where larger; 0 = the "
+                 "fixed threshold alone (the paper's)")->capture_default_str();
+  auto& image = options.validation.image;
+  app.add_option("--image_repeat_compare_stations", image.repeat_compare_stations,
+                 "IC: stations (most verified matches first) whose images mark a keypoint "
+                 "repeated when they hold two look-alikes of it; 0 = own image only")
+      ->capture_default_str();
+  app.add_option("--image_max_repeat_angle", image.max_repeat_angle,
+                 "IC: look-alikes below this descriptor angle (radians) mark a keypoint "
+                 "repeated")->capture_default_str();
+  app.add_option("--image_min_distinct_to_repeated", image.min_distinct_to_repeated,
+                 "IC: the distinctive keypoints' confirmation rate below this times the "
+                 "repeated ones' fails a motion (only_repeated)")->capture_default_str();
+  app.add_option("--image_min_repeated_share", image.min_repeated_share,
+                 "IC: only_repeated judged where repeated keypoints are at least this share "
+                 "of the co-visible ones")->capture_default_str();
   app.add_option("--num_threads", options.validation.num_threads, "threads, 0 = all cores")
       ->capture_default_str();
   if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {

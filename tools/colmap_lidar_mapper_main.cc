@@ -62,6 +62,13 @@ int main(int argc, char** argv) {
                  "triplet rotation threshold, degrees")->capture_default_str();
   app.add_option("--Validation.max_translation_m", mapper.validation.cycle.max_translation_m,
                  "triplet translation threshold, m")->capture_default_str();
+  app.add_option("--Validation.relative_translation_tolerance",
+                 mapper.validation.cycle.relative_translation_tolerance,
+                 "or this fraction of the triplet's summed translations, where larger; 0 = the "
+                 "fixed threshold alone (the paper's)")->capture_default_str();
+  app.add_option("--Validation.grazing_margin", mapper.validation.grid.grazing_margin,
+                 "grid check: free space ends resolution / tan(grazing angle) short of each "
+                 "return (1) or one cell short (0, the paper's rule)")->capture_default_str();
   app.add_option("--Validation.min_success_rate", mapper.validation.cycle.min_success_rate,
                  "r_s threshold")->capture_default_str();
   app.add_option("--PoseGraph.huber_scale", mapper.pose_graph.huber_scale,
@@ -246,6 +253,13 @@ int main(int argc, char** argv) {
                      "a triplet passes below this rotation")->capture_default_str();
   filter->add_option("--max_translation_m", validation.cycle.max_translation_m,
                      "and this translation")->capture_default_str();
+  filter->add_option("--relative_translation_tolerance",
+                     validation.cycle.relative_translation_tolerance,
+                     "or this fraction of the triplet's summed translations, where larger; 0 = "
+                     "the fixed threshold alone (the paper's)")->capture_default_str();
+  filter->add_option("--grazing_margin", validation.grid.grazing_margin,
+                     "free space ends resolution / tan(grazing angle) short of each return (1) "
+                     "or one cell short (0, the paper's rule)")->capture_default_str();
   filter->add_option("--min_success_rate", validation.cycle.min_success_rate,
                      "r_s threshold, passed / involved triplets")->capture_default_str();
   filter->add_option("--num_threads", validation.num_threads, "threads, 0 = all cores")

@@ -57,8 +57,11 @@ struct LidarMapperOptions {
   // A finished model contradicts its own LiDAR where two of its stations
   // within the grid's range have scans with r_c at most this one way (a
   // warning and report.json's lidar_contradictions). Below the 0.6 of the
-  // validation: KITTI's correct motions score 0.55 to 0.65 one way.
-  double model_contradiction_ratio = 0.45;
+  // validation: with the grid's grazing margin KITTI's correct motions up to
+  // three frames apart score 0.67 and more, the generated loop's 0.82 and
+  // more, and a station placed 1.5 m into the facade it faces 0.5-0.55
+  // (ModelScanContradictions.AStationPlacedWrongContradictsItsNeighbours).
+  double model_contradiction_ratio = 0.55;
   // Both model checks (scans and images) take the station pairs whose views
   // turn by at most this from each other.
   double model_check_max_rotation_deg = 30;

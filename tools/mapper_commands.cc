@@ -218,7 +218,8 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
     if (options.grid_check) {
       out << "grid check (r_c > " << options.min_consistency_ratio << " both ways, "
           << options.grid.resolution << " m cells to " << options.grid.EffectiveMaxRange()
-          << " m, " << grids.NumUsable() << " of "
+          << " m, " << (options.grid.grazing_margin ? "grazing margin" : "one-cell margin")
+          << ", " << grids.NumUsable() << " of "
           << stations.stations.size() << " scans usable): " << grid_checked << " checked, "
           << grid_rejected << " rejected, " << validations.size() - grid_checked
           << " not checked (a scan missing or unusable)\n";

@@ -106,7 +106,6 @@ std::vector<ValidationMethod> CompareValidationMethods(
         // Weight: the distinctive keypoints the image check confirmed, the
         // evidence that tells a true motion from a consistent wrong one.
         options.robust = true;
-        options.relative_translation_tolerance = 0.05;
         for (size_t m = 0; m < motions.size(); ++m) {
           weighted[m].weight = static_cast<double>(grid_check[m].image.num_distinct_confirmed);
         }
@@ -257,7 +256,11 @@ int RunValidationReport(const ValidationReportOptions& options, std::ostream& ou
         << " m from the truth); " << grids.NumUsable() << " of " << names.size()
         << " scans usable; r_c threshold " << grid_only.min_consistency_ratio << ", "
         << grid_only.grid.resolution << " m cells to " << grid_only.grid.EffectiveMaxRange()
-        << " m\n\n"
+        << " m, " << (grid_only.grid.grazing_margin ? "grazing margin" : "one-cell margin")
+        << "; cycles within " << options.validation.cycle.max_rotation_deg << " deg and "
+        << options.validation.cycle.max_translation_m << " m or "
+        << 100 * options.validation.cycle.relative_translation_tolerance
+        << "% of the triplet's path\n\n"
         << ValidationTable(methods);
     if (!options.output_path.empty()) {
       nlohmann::ordered_json rows = nlohmann::ordered_json::array();
