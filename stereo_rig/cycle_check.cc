@@ -52,6 +52,94 @@ double Rate(int passed, int checks) {
   return checks == 0 ? 1.0 : static_cast<double>(passed) / checks;
 }
 
+// CycleCheckOptions::prune over the unique edges; kept[e] on return.
+std::vector<bool> PrunedVote(const std::vector<MotionEdge>& edges,
+                             const std::vector<size_t>& unique,
+                             const std::vector<Triplet>& triplets, double min_success_rate) {
+  const size_t num_edges = edges.size();
+  std::vector<bool> alive(num_edges, false);
+  for (size_t e : unique) alive[e] = true;
+  std::vector<EdgeCycleResult> counts(num_edges), initial(num_edges);
+  Vote(triplets, alive, &initial);
+  std::vector<size_t> removed;
+  for (;;) {
+    Vote(triplets, alive, &counts);
+    size_t worst = num_edges;
+    double worst_rate = 2;
+    int worst_failed = -1;
+    for (size_t e : unique) {
+      if (!alive[e] || counts[e].num_checks == 0) continue;
+      const double rate = Rate(counts[e].num_passed, counts[e].num_checks);
+      if (rate >= min_success_rate) continue;
+      const int failed = counts[e].num_checks - counts[e].num_passed;
+      if (rate < worst_rate || (rate == worst_rate && failed > worst_failed)) {
+        worst = e;
+        worst_rate = rate;
+        worst_failed = failed;
+      }
+    }
+    if (worst == num_edges) break;
+    alive[worst] = false;
+    removed.push_back(worst);
+  }
+  // Back, the last removed first, when the triplets with the motions left
+  // pass; each return is kept only if every motion left still passes.
+  for (auto it = removed.rbegin(); it != removed.rend(); ++it) {
+    const size_t e = *it;
+    int checks = 0, passed = 0;
+    for (const Triplet& t : triplets) {
+      if (t.edges[0] != e && t.edges[1] != e && t.edges[2] != e) continue;
+      bool others_alive = true;
+      for (size_t other : t.edges) others_alive = others_alive && (other == e || alive[other]);
+      if (!others_alive) continue;
+      ++checks;
+      passed += t.passed ? 1 : 0;
+    }
+    if (checks == 0 || Rate(passed, checks) < min_success_rate) continue;
+    alive[e] = true;
+    Vote(triplets, alive, &counts);
+    bool all_pass = true;
+    for (size_t other : unique) {
+      if (alive[other] && Rate(counts[other].num_passed, counts[other].num_checks) < min_success_rate) {
+        all_pass = false;
+        break;
+      }
+    }
+    if (!all_pass) alive[e] = false;
+  }
+  // A motion whose triplets all went with the removed ones is unverified:
+  // kept only where it joins stations the others do not connect (then it
+  // can have no triplet with them), the best paper's r_s first.
+  Vote(triplets, alive, &counts);
+  std::vector<size_t> unverified;
+  for (size_t e : unique) {
+    if (alive[e] && counts[e].num_checks == 0 && initial[e].num_checks > 0) {
+      alive[e] = false;
+      unverified.push_back(e);
+    }
+  }
+  std::map<int, int> parent;
+  std::function<int(int)> root = [&](int station) {
+    auto it = parent.find(station);
+    if (it == parent.end() || it->second == station) return station;
+    return it->second = root(it->second);
+  };
+  for (size_t e : unique) {
+    if (alive[e]) parent[root(edges[e].station_i)] = root(edges[e].station_j);
+  }
+  std::stable_sort(unverified.begin(), unverified.end(), [&](size_t a, size_t b) {
+    return Rate(initial[a].num_passed, initial[a].num_checks) >
+           Rate(initial[b].num_passed, initial[b].num_checks);
+  });
+  for (size_t e : unverified) {
+    const int a = root(edges[e].station_i), b = root(edges[e].station_j);
+    if (a == b) continue;
+    alive[e] = true;
+    parent[a] = b;
+  }
+  return alive;
+}
+
 // Steps 1-4 of the header over the unique edges; kept[e] on return.
 std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
                                const std::vector<size_t>& unique, const std::vector<Triplet>& triplets,
@@ -250,11 +338,13 @@ std::vector<EdgeCycleResult> CheckTripletCycles(const std::vector<MotionEdge>& e
   std::sort(unique.begin(), unique.end());
   std::vector<EdgeCycleResult> results(edges.size());
   if (!options.robust) {
+    std::vector<bool> kept;
+    if (options.prune) kept = PrunedVote(edges, unique, triplets, options.min_success_rate);
     Vote(triplets, std::vector<bool>(edges.size(), true), &results);
     for (size_t e : unique) {
       EdgeCycleResult& r = results[e];
       r.success_rate = Rate(r.num_passed, r.num_checks);
-      r.valid = r.success_rate >= options.min_success_rate;
+      r.valid = options.prune ? static_cast<bool>(kept[e]) : r.success_rate >= options.min_success_rate;
     }
   } else {
     // r_s stays the paper's (over all triplets, comparable with Table I);

@@ -16,8 +16,10 @@
 // 0.1 m for short triplets, 5% of the path around the triangle for long ones
 // with relative_translation_tolerance = 0.05 (the default; 0 keeps 0.1 m).
 //
-// Which edges are valid. With robust = false, the paper's vote: an edge is
-// valid if r_s over all its triplets reaches min_success_rate. That vote
+// Which edges are valid. With robust = false and prune = false, the paper's
+// vote: an edge is valid if r_s over all its triplets reaches
+// min_success_rate (prune = true, the default, recounts after removing the
+// worst; see the option). That vote
 // inverts when wrong motions are the majority: the triplets of a correct
 // motion then mostly hold two wrong (possibly mutually consistent) motions
 // and it fails, while consistent wrong motions pass. With robust = true (not
@@ -63,9 +65,20 @@ struct CycleCheckOptions {
   // 02's 36 correct motions (stereo motions of 10-40 m err by 1-4%), with
   // 5% none; the generated loop's triplets (a few metres) keep the 0.1 m.
   double relative_translation_tolerance = 0.05;
-  // The grown and pruned choice (true) or the paper's vote over all
-  // triplets (false); see above.
+  // The grown and pruned choice (true) or a vote (false); see above.
   bool robust = false;
+  // The vote (robust = false): the paper's over all triplets (false), or
+  // pruned (true, the default): the motion with the lowest r_s below
+  // min_success_rate (ties: the most failed triplets) is removed with its
+  // triplets and the others recounted, until every motion left passes; a
+  // removed motion comes back when its triplets with the motions left pass
+  // at min_success_rate (at least one such triplet); a motion left with no
+  // triplet although it had some is kept only where it joins stations the
+  // kept motions do not connect otherwise. A correct motion whose
+  // one or two triplets hold a wrong motion fails the paper's vote (r_s 0);
+  // once the wrong motion, which fails most of its triplets, is removed it
+  // passes. The reported r_s stays the paper's either way.
+  bool prune = true;
   bool Check(std::string* error) const;
 };
 

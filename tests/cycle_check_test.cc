@@ -61,13 +61,14 @@ TEST(CycleCheck, ConsistentMotionsPassEveryTriplet) {
   }
 }
 
-// The paper's vote (robust = false), as Table I reports it.
+// The paper's vote (robust = false, prune = false), as Table I reports it.
 TEST(CycleCheck, AWrongMotionFailsAllItsTripletsAndOnlyIt) {
   std::vector<MotionEdge> edges = CompleteGraph(5, 2);
   const size_t bad = EdgeOf(edges, 1, 3);
   TurnByTenDegrees(&edges[bad]);
   CycleCheckOptions paper;
   paper.robust = false;
+  paper.prune = false;
   const auto results = CheckTripletCycles(edges, paper);
   EXPECT_EQ(results[bad].success_rate, 0.0);
   EXPECT_FALSE(results[bad].valid);
@@ -83,6 +84,7 @@ TEST(CycleCheck, AWrongMotionFailsAllItsTripletsAndOnlyIt) {
   // (paper's) success rates.
   CycleCheckOptions vote = Robust();  // the same tolerances, the paper's vote
   vote.robust = false;
+  vote.prune = false;
   const auto voted = CheckTripletCycles(edges, vote);
   const auto robust = CheckTripletCycles(edges, Robust());
   for (size_t e = 0; e < edges.size(); ++e) {
@@ -139,6 +141,7 @@ TEST(CycleCheck, ThresholdsAreTwoDegreesAndTenCentimetres) {
                                 Eigen::Vector3d(0, 0, shift_m)) *
                         edges[0].j_from_i;
     fixed.robust = false;
+    fixed.prune = false;
     EXPECT_EQ(CheckTripletCycles(edges, fixed)[0].valid, pass) << angle_deg << " deg, " << shift_m << " m";
     // Robust: one triplet cannot tell which motion is wrong; one of the three goes.
     fixed.robust = true;
@@ -206,6 +209,7 @@ TEST(CycleCheck, TranslationBoundGrowsWithTheTripletsLength) {
     CycleCheckOptions fixed;  // the paper's check: 0.1 m, vote
     fixed.relative_translation_tolerance = 0;
     fixed.robust = false;
+    fixed.prune = false;
     int rejected_fixed = 0, rejected_relative = 0;
     const auto with_fixed = CheckTripletCycles(edges, fixed);
     const auto with_relative = CheckTripletCycles(edges, Robust());
@@ -278,6 +282,7 @@ TEST(CycleCheck, RobustChoiceKeepsTheTruthWhenConsistentWrongMotionsAreTheMajori
     int neighbours_rejected, wrong_rejected, correct_rejected;
     CycleCheckOptions paper;
     paper.robust = false;
+    paper.prune = false;
     count(CheckTripletCycles(edges, paper), &neighbours_rejected, &wrong_rejected,
           &correct_rejected);
     // The paper's vote: the neighbours across a change of m_i fall.
@@ -297,7 +302,7 @@ TEST(CycleCheck, RobustChoiceKeepsTheTruthWhenConsistentWrongMotionsAreTheMajori
 // ones. A correct motion's triplet passes only when both other motions are
 // correct (16%), so the paper's vote rejects nearly every correct motion;
 // growing from the most consistent edges recovers at least 90% of them.
-TEST(CycleCheck, RobustChoiceSurvivesAMajorityOfRandomWrongMotions) {
+TEST(CycleCheck, RobustChoiceAndPrunedVoteSurviveAMajorityOfRandomWrongMotions) {
   for (uint32_t seed = 1; seed <= 5; ++seed) {
     const int n = 24;
     std::vector<MotionEdge> edges = CompleteGraph(n, 100 + seed);
@@ -317,6 +322,7 @@ TEST(CycleCheck, RobustChoiceSurvivesAMajorityOfRandomWrongMotions) {
     const int num_correct = static_cast<int>(edges.size()) - num_wrong;
     CycleCheckOptions paper;
     paper.robust = false;
+    paper.prune = false;
     int correct_kept_paper = 0, correct_kept = 0, wrong_rejected = 0;
     const auto old_results = CheckTripletCycles(edges, paper);
     const auto results = CheckTripletCycles(edges, Robust());
@@ -331,6 +337,21 @@ TEST(CycleCheck, RobustChoiceSurvivesAMajorityOfRandomWrongMotions) {
     EXPECT_LT(correct_kept_paper, 0.2 * num_correct) << seed;
     EXPECT_GE(correct_kept, 0.9 * num_correct) << seed << ": " << correct_kept << " of " << num_correct;
     EXPECT_GE(wrong_rejected, 0.95 * num_wrong) << seed << ": " << wrong_rejected << " of " << num_wrong;
+    // The pruned vote (the default): the worst motion out, recount. Random
+    // wrong motions fail nearly all their triplets and go first; the correct
+    // ones then pass among themselves.
+    const auto pruned = CheckTripletCycles(edges, CycleCheckOptions());
+    int correct_kept_pruned = 0, wrong_rejected_pruned = 0;
+    for (size_t e = 0; e < edges.size(); ++e) {
+      if (wrong[e]) {
+        wrong_rejected_pruned += pruned[e].valid ? 0 : 1;
+      } else {
+        correct_kept_pruned += pruned[e].valid ? 1 : 0;
+      }
+      EXPECT_EQ(pruned[e].success_rate, old_results[e].success_rate) << "r_s stays the paper's";
+    }
+    EXPECT_GE(correct_kept_pruned, 0.9 * num_correct) << seed << ": " << correct_kept_pruned;
+    EXPECT_GE(wrong_rejected_pruned, 0.95 * num_wrong) << seed << ": " << wrong_rejected_pruned;
   }
 }
 

@@ -66,6 +66,9 @@ int main(int argc, char** argv) {
                  mapper.validation.cycle.relative_translation_tolerance,
                  "or this fraction of the triplet's summed translations, where larger; 0 = the "
                  "fixed threshold alone (the paper's)")->capture_default_str();
+  app.add_option("--Validation.prune", mapper.validation.cycle.prune,
+                 "cycle check: the pruned vote (1; the worst motion out, the rest recounted) or "
+                 "the paper's vote over all triplets (0)")->capture_default_str();
   app.add_option("--Validation.grazing_margin", mapper.validation.grid.grazing_margin,
                  "grid check: free space ends resolution / tan(grazing angle) short of each "
                  "return (1) or one cell short (0, the paper's rule)")->capture_default_str();
@@ -257,6 +260,9 @@ int main(int argc, char** argv) {
                      validation.cycle.relative_translation_tolerance,
                      "or this fraction of the triplet's summed translations, where larger; 0 = "
                      "the fixed threshold alone (the paper's)")->capture_default_str();
+  filter->add_option("--prune", validation.cycle.prune,
+                     "cycle check: the pruned vote (1; the worst motion out, the rest "
+                     "recounted) or the paper's vote over all triplets (0)")->capture_default_str();
   filter->add_option("--grazing_margin", validation.grid.grazing_margin,
                      "free space ends resolution / tan(grazing angle) short of each return (1) "
                      "or one cell short (0, the paper's rule)")->capture_default_str();

@@ -101,6 +101,9 @@ std::vector<ValidationMethod> CompareValidationMethods(
       CycleCheckOptions options = cycle;
       options.mode = spec.mode;
       options.min_success_rate = spec.min_success_rate;
+      // The paper's rows keep the paper's vote; the image-check rows are the
+      // validation as configured (its pruned vote by default).
+      if (!spec.image) options.prune = false;
       std::vector<MotionEdge> weighted = motions;
       if (spec.robust) {
         // Weight: the distinctive keypoints the image check confirmed, the
