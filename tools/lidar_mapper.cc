@@ -739,7 +739,10 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
             }
           }
         }
-        if (num_image_contradicting > 0) {
+        if (num_image_contradicting > 0 &&
+            static_cast<double>(num_image_contradicting) >
+                options.model_image_contradiction_share *
+                    static_cast<double>(num_image_pairs_checked)) {
           err << "warning: model " << c << " contradicts its own images: " << num_image_contradicting
               << " of " << num_image_pairs_checked
               << " station pairs it puts near each other fail the image check at the model's "

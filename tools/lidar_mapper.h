@@ -65,6 +65,11 @@ struct LidarMapperOptions {
   // Both model checks (scans and images) take the station pairs whose views
   // turn by at most this from each other.
   double model_check_max_rotation_deg = 30;
+  // The image check warns when more than this share of the pairs checked
+  // contradict the model: it rejects a few correct motions too (1 or 2 of
+  // 60 pairs of the correct facade models at 5 m; the folded facade model
+  // 268 of 312). report.json counts them either way.
+  double model_image_contradiction_share = 0.1;
   int min_component_stations = 2;  // smaller parts are not written
   int num_threads = 0;             // 0 = all cores
   LidarMapperOptions() {
