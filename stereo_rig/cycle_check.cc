@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 #include <map>
 #include <set>
 #include <stdexcept>
@@ -52,92 +51,138 @@ double Rate(int passed, int checks) {
   return checks == 0 ? 1.0 : static_cast<double>(passed) / checks;
 }
 
+// For every edge, its triplets whose two other edges are kept (the edge
+// itself kept or not), counted as edges are kept or dropped.
+class KeptTriplets {
+ public:
+  KeptTriplets(size_t num_edges, const std::vector<Triplet>& triplets)
+      : triplets_(triplets), triplets_of_(num_edges), kept_(num_edges, false),
+        checks_(num_edges, 0), passed_(num_edges, 0) {
+    for (size_t t = 0; t < triplets.size(); ++t) {
+      for (size_t e : triplets[t].edges) triplets_of_[e].push_back(t);
+    }
+  }
+  // Keeping or dropping edge e changes the counts of the other two edges of
+  // each of its triplets whose third edge is kept.
+  void Set(size_t e, bool keep) {
+    kept_[e] = keep;
+    const int sign = keep ? 1 : -1;
+    for (size_t t : triplets_of_[e]) {
+      const Triplet& triplet = triplets_[t];
+      for (size_t f : triplet.edges) {
+        if (f == e) continue;
+        size_t third = e;
+        for (size_t g : triplet.edges) {
+          if (g != e && g != f) third = g;
+        }
+        if (!kept_[third]) continue;
+        checks_[f] += sign;
+        passed_[f] += triplet.passed ? sign : 0;
+      }
+    }
+  }
+  bool kept(size_t e) const { return kept_[e]; }
+  int checks(size_t e) const { return checks_[e]; }
+  int failed(size_t e) const { return checks_[e] - passed_[e]; }
+  double rate(size_t e) const { return Rate(passed_[e], checks_[e]); }
+  bool Consistent(size_t e, double min_success_rate) const {
+    return checks_[e] == 0 || rate(e) >= min_success_rate;
+  }
+  // Whether every kept edge sharing a triplet with e passes.
+  bool NeighboursConsistent(size_t e, double min_success_rate) const {
+    for (size_t t : triplets_of_[e]) {
+      for (size_t f : triplets_[t].edges) {
+        if (f != e && kept_[f] && !Consistent(f, min_success_rate)) return false;
+      }
+    }
+    return true;
+  }
+  bool InNoTriplet(size_t e) const { return triplets_of_[e].empty(); }
+
+ private:
+  const std::vector<Triplet>& triplets_;
+  std::vector<std::vector<size_t>> triplets_of_;
+  std::vector<bool> kept_;
+  std::vector<int> checks_, passed_;
+};
+
+// Stations joined by the kept edges (union-find over station indices).
+class StationGroups {
+ public:
+  int Root(int station) {
+    auto it = parent_.find(station);
+    if (it == parent_.end() || it->second == station) return station;
+    return it->second = Root(it->second);
+  }
+  // Joins the groups of a and b; false when they were one already.
+  bool Join(int a, int b) {
+    a = Root(a);
+    b = Root(b);
+    if (a == b) return false;
+    parent_[a] = b;
+    return true;
+  }
+
+ private:
+  std::map<int, int> parent_;
+};
+
 // CycleCheckOptions::prune over the unique edges; kept[e] on return.
 std::vector<bool> PrunedVote(const std::vector<MotionEdge>& edges,
                              const std::vector<size_t>& unique,
                              const std::vector<Triplet>& triplets, double min_success_rate) {
-  const size_t num_edges = edges.size();
-  std::vector<bool> alive(num_edges, false);
-  for (size_t e : unique) alive[e] = true;
-  std::vector<EdgeCycleResult> counts(num_edges), initial(num_edges);
-  Vote(triplets, alive, &initial);
+  KeptTriplets counts(edges.size(), triplets);
+  for (size_t e : unique) counts.Set(e, true);
+  std::vector<int> initial_checks(edges.size(), 0);
+  std::vector<double> initial_rate(edges.size(), 1);
+  for (size_t e : unique) {
+    initial_checks[e] = counts.checks(e);
+    initial_rate[e] = counts.rate(e);
+  }
+  // Remove the worst (lowest r_s, then the most failed triplets) while one
+  // fails.
   std::vector<size_t> removed;
   for (;;) {
-    Vote(triplets, alive, &counts);
-    size_t worst = num_edges;
-    double worst_rate = 2;
-    int worst_failed = -1;
+    size_t worst = edges.size();
     for (size_t e : unique) {
-      if (!alive[e] || counts[e].num_checks == 0) continue;
-      const double rate = Rate(counts[e].num_passed, counts[e].num_checks);
-      if (rate >= min_success_rate) continue;
-      const int failed = counts[e].num_checks - counts[e].num_passed;
-      if (rate < worst_rate || (rate == worst_rate && failed > worst_failed)) {
+      if (!counts.kept(e) || counts.checks(e) == 0 || counts.rate(e) >= min_success_rate) continue;
+      if (worst == edges.size() || counts.rate(e) < counts.rate(worst) ||
+          (counts.rate(e) == counts.rate(worst) && counts.failed(e) > counts.failed(worst))) {
         worst = e;
-        worst_rate = rate;
-        worst_failed = failed;
       }
     }
-    if (worst == num_edges) break;
-    alive[worst] = false;
+    if (worst == edges.size()) break;
+    counts.Set(worst, false);
     removed.push_back(worst);
   }
-  // Back, the last removed first, when the triplets with the motions left
+  // Back, the last removed first, when its triplets with the motions left
   // pass; each return is kept only if every motion left still passes.
   for (auto it = removed.rbegin(); it != removed.rend(); ++it) {
     const size_t e = *it;
-    int checks = 0, passed = 0;
-    for (const Triplet& t : triplets) {
-      if (t.edges[0] != e && t.edges[1] != e && t.edges[2] != e) continue;
-      bool others_alive = true;
-      for (size_t other : t.edges) others_alive = others_alive && (other == e || alive[other]);
-      if (!others_alive) continue;
-      ++checks;
-      passed += t.passed ? 1 : 0;
-    }
-    if (checks == 0 || Rate(passed, checks) < min_success_rate) continue;
-    alive[e] = true;
-    Vote(triplets, alive, &counts);
-    bool all_pass = true;
-    for (size_t other : unique) {
-      if (alive[other] && Rate(counts[other].num_passed, counts[other].num_checks) < min_success_rate) {
-        all_pass = false;
-        break;
-      }
-    }
-    if (!all_pass) alive[e] = false;
+    if (counts.checks(e) == 0 || counts.rate(e) < min_success_rate) continue;
+    counts.Set(e, true);
+    if (!counts.NeighboursConsistent(e, min_success_rate)) counts.Set(e, false);
   }
   // A motion whose triplets all went with the removed ones is unverified:
   // kept only where it joins stations the others do not connect (then it
   // can have no triplet with them), the best paper's r_s first.
-  Vote(triplets, alive, &counts);
   std::vector<size_t> unverified;
   for (size_t e : unique) {
-    if (alive[e] && counts[e].num_checks == 0 && initial[e].num_checks > 0) {
-      alive[e] = false;
-      unverified.push_back(e);
-    }
+    if (counts.kept(e) && counts.checks(e) == 0 && initial_checks[e] > 0) unverified.push_back(e);
   }
-  std::map<int, int> parent;
-  std::function<int(int)> root = [&](int station) {
-    auto it = parent.find(station);
-    if (it == parent.end() || it->second == station) return station;
-    return it->second = root(it->second);
-  };
+  for (size_t e : unverified) counts.Set(e, false);
+  StationGroups groups;
   for (size_t e : unique) {
-    if (alive[e]) parent[root(edges[e].station_i)] = root(edges[e].station_j);
+    if (counts.kept(e)) groups.Join(edges[e].station_i, edges[e].station_j);
   }
-  std::stable_sort(unverified.begin(), unverified.end(), [&](size_t a, size_t b) {
-    return Rate(initial[a].num_passed, initial[a].num_checks) >
-           Rate(initial[b].num_passed, initial[b].num_checks);
-  });
+  std::stable_sort(unverified.begin(), unverified.end(),
+                   [&](size_t a, size_t b) { return initial_rate[a] > initial_rate[b]; });
   for (size_t e : unverified) {
-    const int a = root(edges[e].station_i), b = root(edges[e].station_j);
-    if (a == b) continue;
-    alive[e] = true;
-    parent[a] = b;
+    if (groups.Join(edges[e].station_i, edges[e].station_j)) counts.Set(e, true);
   }
-  return alive;
+  std::vector<bool> kept(edges.size(), false);
+  for (size_t e : unique) kept[e] = counts.kept(e);
+  return kept;
 }
 
 // Steps 1-4 of the header over the unique edges; kept[e] on return.
@@ -145,10 +190,6 @@ std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
                                const std::vector<size_t>& unique, const std::vector<Triplet>& triplets,
                                double min_success_rate) {
   const size_t n = edges.size();
-  std::vector<std::vector<size_t>> triplets_of(n);
-  for (size_t t = 0; t < triplets.size(); ++t) {
-    for (size_t e : triplets[t].edges) triplets_of[e].push_back(t);
-  }
   // 1. The order: weight, r_s over all edges, mean normalised error.
   std::vector<int> checks(n, 0), passed(n, 0);
   std::vector<double> mean_error(n, 0);
@@ -169,60 +210,30 @@ std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
   });
   std::vector<size_t> rank(n, 0);
   for (size_t r = 0; r < order.size(); ++r) rank[order[r]] = r;
-  // Counts against the kept edges: for edge e, the triplets whose two other
-  // edges are kept (e itself kept or not).
-  std::vector<bool> kept(n, false);
-  std::vector<int> kept_checks(n, 0), kept_passed(n, 0);
-  // Keeping or dropping edge e changes the counts of the other two edges of
-  // each of its triplets whose third edge is kept.
-  auto set_kept = [&](size_t e, bool keep) {
-    kept[e] = keep;
-    const int sign = keep ? 1 : -1;
-    for (size_t t : triplets_of[e]) {
-      const Triplet& triplet = triplets[t];
-      for (size_t f : triplet.edges) {
-        if (f == e) continue;
-        size_t third = e;
-        for (size_t g : triplet.edges) {
-          if (g != e && g != f) third = g;
-        }
-        if (!kept[third]) continue;
-        kept_checks[f] += sign;
-        kept_passed[f] += triplet.passed ? sign : 0;
-      }
-    }
-  };
-  auto consistent = [&](size_t e) {
-    return kept_checks[e] == 0 || Rate(kept_passed[e], kept_checks[e]) >= min_success_rate;
-  };
+  // Counts against the kept edges.
+  KeptTriplets counts(n, triplets);
   // 2. Grow, in passes over the edges not yet decided: an edge with
   // triplets against the kept edges is kept or rejected by them; one without
   // is kept if it joins stations the kept edges do not connect yet, else it
   // waits for a later pass (and is rejected if it never gets any).
-  std::map<int, int> parent;
-  std::function<int(int)> root = [&](int s) {
-    auto it = parent.find(s);
-    if (it == parent.end() || it->second == s) return s;
-    return it->second = root(it->second);
-  };
+  StationGroups groups;
   std::vector<bool> decided(n, false);
   for (bool changed = true; changed;) {
     changed = false;
     for (size_t e : order) {
       if (decided[e]) continue;
-      const int a = root(edges[e].station_i), b = root(edges[e].station_j);
-      if (kept_checks[e] > 0) {
+      if (counts.checks(e) > 0) {
         decided[e] = true;
         changed = true;
-        if (!consistent(e)) continue;
-      } else if (a != b) {
+        if (!counts.Consistent(e, min_success_rate)) continue;
+      } else if (groups.Root(edges[e].station_i) != groups.Root(edges[e].station_j)) {
         decided[e] = true;
         changed = true;
       } else {
         continue;
       }
-      set_kept(e, true);
-      parent[a] = b;
+      counts.Set(e, true);
+      groups.Join(edges[e].station_i, edges[e].station_j);
     }
   }
   // 3. Prune the worst kept edge while one fails.
@@ -230,8 +241,8 @@ std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
     size_t worst = n;
     double worst_rate = 2;
     for (size_t e : order) {
-      if (!kept[e] || kept_checks[e] == 0) continue;
-      const double rate = Rate(kept_passed[e], kept_checks[e]);
+      if (!counts.kept(e) || counts.checks(e) == 0) continue;
+      const double rate = counts.rate(e);
       if (rate >= min_success_rate) continue;
       const bool worse =
           worst == n || rate < worst_rate ||
@@ -246,7 +257,7 @@ std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
       }
     }
     if (worst == n) break;
-    set_kept(worst, false);
+    counts.Set(worst, false);
   }
   // 4. Re-admit, best first, edges that agree with the kept ones (and do not
   // make a kept edge fail).
@@ -255,8 +266,8 @@ std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
     size_t best = n;
     double best_rate = -1;
     for (size_t e : order) {
-      if (kept[e] || tried[e] || kept_checks[e] == 0) continue;
-      const double rate = Rate(kept_passed[e], kept_checks[e]);
+      if (counts.kept(e) || tried[e] || counts.checks(e) == 0) continue;
+      const double rate = counts.rate(e);
       if (rate >= min_success_rate && rate > best_rate) {
         best = e;
         best_rate = rate;
@@ -264,19 +275,12 @@ std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
     }
     if (best == n) break;
     tried[best] = true;
-    set_kept(best, true);
-    bool breaks_one = false;
-    for (size_t t : triplets_of[best]) {
-      for (size_t f : triplets[t].edges) {
-        if (f != best && kept[f] && !consistent(f)) breaks_one = true;
-      }
-    }
-    if (breaks_one) set_kept(best, false);
+    counts.Set(best, true);
+    if (!counts.NeighboursConsistent(best, min_success_rate)) counts.Set(best, false);
   }
   // 5. Edges in no triplet at all are valid, as in the paper's vote.
-  for (size_t e : unique) {
-    if (triplets_of[e].empty()) kept[e] = true;
-  }
+  std::vector<bool> kept(n, false);
+  for (size_t e : unique) kept[e] = counts.kept(e) || counts.InNoTriplet(e);
   return kept;
 }
 
