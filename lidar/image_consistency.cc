@@ -8,7 +8,6 @@
 #include <mutex>
 #include <ostream>
 #include <stdexcept>
-#include <unordered_map>
 
 #include "colmap_ext/parallel.h"
 #include "lidar/scan_io.h"
@@ -167,63 +166,62 @@ Eigen::MatrixXf UnitDescriptors(const ImageFeatures& features, const std::vector
   return unit;
 }
 
+// Calls visit(a, cosines) for every column a of `unit` with the row of
+// cosines between it and every column of `other_unit`: one matrix product
+// per block of 512 columns, so that memory stays bounded.
+template <typename Visit>
+void ForEachCosineRow(const Eigen::MatrixXf& unit, const Eigen::MatrixXf& other_unit,
+                      Visit&& visit) {
+  constexpr Eigen::Index kBlock = 512;
+  const Eigen::Index n = unit.cols();
+  for (Eigen::Index start = 0; start < n; start += kBlock) {
+    const Eigen::Index rows = std::min(kBlock, n - start);
+    const Eigen::MatrixXf cosines = unit.middleCols(start, rows).transpose() * other_unit;
+    for (Eigen::Index r = 0; r < rows; ++r) visit(static_cast<size_t>(start + r), cosines.row(r));
+  }
+}
+
 }  // namespace
 
 void ImageFeatures::FindRepeated(double min_distance_px, double max_angle) {
-  // All pairs' cosines as a product of unit descriptors, by blocks of rows.
   const double min_cos = std::cos(max_angle);
   const double min_distance_sq = min_distance_px * min_distance_px;
-  const Eigen::Index n = static_cast<Eigen::Index>(keypoints.size());
   repeated.assign(keypoints.size(), 0);
   const Eigen::MatrixXf unit = UnitDescriptors(*this, nullptr);
-  constexpr Eigen::Index kBlock = 512;
-  for (Eigen::Index start = 0; start < n; start += kBlock) {
-    const Eigen::Index rows = std::min(kBlock, n - start);
-    const Eigen::MatrixXf cosines = unit.middleCols(start, rows).transpose() * unit;
-    for (Eigen::Index r = 0; r < rows; ++r) {
-      const size_t a = static_cast<size_t>(start + r);
-      for (Eigen::Index b = 0; b < n; ++b) {
-        if (cosines(r, b) <= min_cos || static_cast<size_t>(b) == a) continue;
-        if ((keypoints[a] - keypoints[static_cast<size_t>(b)]).squaredNorm() <= min_distance_sq) {
-          continue;
-        }
-        repeated[a] = 1;
-        break;
+  ForEachCosineRow(unit, unit, [&](size_t a, const auto& cosines) {
+    for (Eigen::Index b = 0; b < cosines.size(); ++b) {
+      if (cosines(b) <= min_cos || static_cast<size_t>(b) == a) continue;
+      if ((keypoints[a] - keypoints[static_cast<size_t>(b)]).squaredNorm() <= min_distance_sq) {
+        continue;
       }
+      repeated[a] = 1;
+      break;
     }
-  }
+  });
 }
 
 std::vector<uint8_t> ImageFeatures::LookAlikesIn(const ImageFeatures& other,
                                                  double min_distance_px, double max_angle) const {
   const float min_cos = static_cast<float>(std::cos(max_angle));
   const float min_distance_sq = static_cast<float>(min_distance_px * min_distance_px);
-  const Eigen::Index n = static_cast<Eigen::Index>(keypoints.size());
-  const Eigen::Index m = static_cast<Eigen::Index>(other.keypoints.size());
   std::vector<uint8_t> found(keypoints.size(), 0);
-  if (n == 0 || m == 0) return found;
-  const Eigen::MatrixXf unit = UnitDescriptors(*this, nullptr);
-  const Eigen::MatrixXf other_unit = UnitDescriptors(other, nullptr);
-  constexpr Eigen::Index kBlock = 512;
-  for (Eigen::Index start = 0; start < n; start += kBlock) {
-    const Eigen::Index rows = std::min(kBlock, n - start);
-    const Eigen::MatrixXf cosines = unit.middleCols(start, rows).transpose() * other_unit;
-    for (Eigen::Index r = 0; r < rows; ++r) {
-      const size_t a = static_cast<size_t>(start + r);
-      Eigen::Index first = -1;
-      for (Eigen::Index b = 0; b < m; ++b) {
-        if (cosines(r, b) <= min_cos) continue;
-        if (first < 0) {
-          first = b;
-          found[a] = 1;
-        } else if ((other.keypoints[static_cast<size_t>(b)] -
-                    other.keypoints[static_cast<size_t>(first)]).squaredNorm() > min_distance_sq) {
-          found[a] = 2;
-          break;
-        }
-      }
-    }
-  }
+  if (keypoints.empty() || other.keypoints.empty()) return found;
+  ForEachCosineRow(UnitDescriptors(*this, nullptr), UnitDescriptors(other, nullptr),
+                   [&](size_t a, const auto& cosines) {
+                     Eigen::Index first = -1;
+                     for (Eigen::Index b = 0; b < cosines.size(); ++b) {
+                       if (cosines(b) <= min_cos) continue;
+                       if (first < 0) {
+                         first = b;
+                         found[a] = 1;
+                       } else if ((other.keypoints[static_cast<size_t>(b)] -
+                                   other.keypoints[static_cast<size_t>(first)])
+                                      .squaredNorm() > min_distance_sq) {
+                         found[a] = 2;
+                         break;
+                       }
+                     }
+                   });
   return found;
 }
 
@@ -303,8 +301,12 @@ void MarkRepeatedAcrossStations(const std::vector<std::vector<size_t>>& partners
 
 std::vector<std::vector<size_t>> MatchPartners(const Database& database,
                                                const StationSet& stations) {
+  // Every geometry counts, also one marked DEGENERATE by filter_pairs: a
+  // rejected pair's matches are the look-alikes this is for. The images'
+  // stations from `stations` itself (callers may leave station_of_image
+  // empty, as Table I's reordered set does).
   const size_t n = stations.stations.size();
-  std::unordered_map<uint32_t, size_t> station_of_image;
+  std::map<uint32_t, size_t> station_of_image;
   for (size_t s = 0; s < n; ++s) {
     for (int c : {kLeftCamera, kRightCamera}) {
       const auto id = stations.stations[s].image_id(static_cast<StationCamera>(c));
