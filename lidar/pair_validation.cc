@@ -214,20 +214,26 @@ StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
   return result;
 }
 
-std::vector<PairValidation> FindModelScanContradictions(
-    const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
-    const StationGrids& grids, const Rigid3d& lidar_from_rig, double max_distance_m,
-    double min_consistency_ratio, int num_threads, size_t* num_checked,
-    double max_rotation_deg) {
+namespace {
+
+// The pairs (i, j) of a model's stations, in the order of model_stations,
+// whose sensors are at most max_distance_m apart (0: no bound) and whose
+// rigs turn by at most max_rotation_deg from each other, at the model's
+// poses, among the stations `take` accepts.
+template <typename Take>
+std::vector<std::pair<int, int>> ModelStationPairsInView(const std::vector<int>& model_stations,
+                                                         const std::vector<Rigid3d>& rig_from_world,
+                                                         double max_distance_m,
+                                                         double max_rotation_deg, Take&& take) {
   std::vector<std::pair<int, int>> pairs;
   for (size_t a = 0; a < model_stations.size(); ++a) {
     for (size_t b = a + 1; b < model_stations.size(); ++b) {
       const int i = model_stations[a], j = model_stations[b];
-      if (i < 0 || j < 0 || static_cast<size_t>(std::max(i, j)) >= grids.grids.size() ||
-          static_cast<size_t>(std::max(i, j)) >= rig_from_world.size()) {
-        throw std::invalid_argument("model station index outside the grids or poses");
+      if (i < 0 || j < 0 || static_cast<size_t>(std::max(i, j)) >= rig_from_world.size()) {
+        throw std::invalid_argument("model station index outside the poses");
       }
-      if (!grids.grids[static_cast<size_t>(i)] || !grids.grids[static_cast<size_t>(j)]) continue;
+      const bool take_i = take(i), take_j = take(j);  // both: each may refuse its index
+      if (!take_i || !take_j) continue;
       const Eigen::Vector3d ci = rig_from_world[static_cast<size_t>(i)].Inverse().translation;
       const Eigen::Vector3d cj = rig_from_world[static_cast<size_t>(j)].Inverse().translation;
       if (max_distance_m > 0 && (ci - cj).norm() > max_distance_m) continue;
@@ -239,15 +245,35 @@ std::vector<PairValidation> FindModelScanContradictions(
       pairs.emplace_back(i, j);
     }
   }
+  return pairs;
+}
+
+Rigid3d ModelMotion(const std::vector<Rigid3d>& rig_from_world, int i, int j) {
+  return rig_from_world[static_cast<size_t>(j)] * rig_from_world[static_cast<size_t>(i)].Inverse();
+}
+
+}  // namespace
+
+std::vector<PairValidation> FindModelScanContradictions(
+    const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
+    const StationGrids& grids, const Rigid3d& lidar_from_rig, double max_distance_m,
+    double min_consistency_ratio, int num_threads, size_t* num_checked,
+    double max_rotation_deg) {
+  const std::vector<std::pair<int, int>> pairs = ModelStationPairsInView(
+      model_stations, rig_from_world, max_distance_m, max_rotation_deg, [&](int s) {
+        if (static_cast<size_t>(s) >= grids.grids.size()) {
+          throw std::invalid_argument("model station index outside the grids or poses");
+        }
+        return grids.grids[static_cast<size_t>(s)] != nullptr;
+      });
   std::vector<PairValidation> checks(pairs.size());
   ParallelFor(pairs.size(), num_threads, [&](size_t p) {
     const auto [i, j] = pairs[p];
     checks[p].station_i = i;
     checks[p].station_j = j;
-    const Rigid3d left_j_from_left_i =
-        rig_from_world[static_cast<size_t>(j)] * rig_from_world[static_cast<size_t>(i)].Inverse();
     CheckGridConsistency(*grids.grids[static_cast<size_t>(i)], *grids.grids[static_cast<size_t>(j)],
-                         left_j_from_left_i, lidar_from_rig, min_consistency_ratio, &checks[p]);
+                         ModelMotion(rig_from_world, i, j), lidar_from_rig, min_consistency_ratio,
+                         &checks[p]);
     checks[p].valid = checks[p].grid_valid;
   });
   if (num_checked) *num_checked = checks.size();
@@ -255,6 +281,35 @@ std::vector<PairValidation> FindModelScanContradictions(
   for (const PairValidation& v : checks) {
     if (!v.grid_valid) contradictions.push_back(v);
   }
+  return contradictions;
+}
+
+std::vector<PairValidation> FindModelImageContradictions(
+    const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
+    const StationImageEvidence& evidence, const ImageConsistencyOptions& options,
+    double max_distance_m, double max_rotation_deg, int num_threads, size_t* num_checked) {
+  const std::vector<std::pair<int, int>> pairs = ModelStationPairsInView(
+      model_stations, rig_from_world, max_distance_m, max_rotation_deg,
+      [&](int s) { return static_cast<size_t>(s) < evidence.stations.size(); });
+  std::vector<PairValidation> checks(pairs.size());
+  ParallelFor(pairs.size(), num_threads, [&](size_t p) {
+    const auto [i, j] = pairs[p];
+    checks[p].station_i = i;
+    checks[p].station_j = j;
+    checks[p].image = CheckImageConsistency(evidence, i, j, ModelMotion(rig_from_world, i, j),
+                                            options);
+  });
+  size_t judged = 0;
+  std::vector<PairValidation> contradictions;
+  for (PairValidation& v : checks) {
+    if (!v.image.checked) continue;
+    ++judged;
+    if (v.image.valid || v.image.reason == "unconfirmed") continue;
+    v.image_valid = false;
+    v.valid = false;
+    contradictions.push_back(v);
+  }
+  if (num_checked) *num_checked = judged;
   return contradictions;
 }
 

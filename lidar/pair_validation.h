@@ -140,6 +140,21 @@ std::vector<PairValidation> FindModelScanContradictions(
     double min_consistency_ratio, int num_threads, size_t* num_checked = nullptr,
     double max_rotation_deg = 180);
 
+// A finished model against its own images: the image check
+// (CheckImageConsistency) at the model's poses, on the same station pairs
+// as FindModelScanContradictions (sensors at most max_distance_m apart, 0:
+// no bound; rigs turned by at most max_rotation_deg) whose stations take
+// part in `evidence`. The pairs returned fail it for "conflicts" or
+// "only_repeated" (their `image` set): "unconfirmed" alone is no
+// contradiction, little overlap or a wide baseline confirms little at true
+// poses too. In the model's pair order. `num_checked` (not null) receives
+// the number of pairs the check judged (ImageConsistency::checked).
+std::vector<PairValidation> FindModelImageContradictions(
+    const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
+    const StationImageEvidence& evidence, const ImageConsistencyOptions& options,
+    double max_distance_m, double max_rotation_deg, int num_threads,
+    size_t* num_checked = nullptr);
+
 struct RejectionSummary {
   size_t station_pairs_rejected = 0;
   size_t station_pairs_unvalidated = 0;   // marked because they had no motion (option)

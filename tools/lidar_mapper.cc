@@ -707,37 +707,16 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
       size_t num_image_pairs_checked = 0, num_image_contradicting = 0;
       std::string image_example;
       if (validation.image_check && !image_evidence.stations.empty()) {
-        const std::vector<int>& in_model = kept[c].stations;
-        const double max_distance = validation.grid.EffectiveMaxRange();
-        for (size_t a = 0; a < in_model.size(); ++a) {
-          for (size_t b = a + 1; b < in_model.size(); ++b) {
-            const Rigid3d& pose_i = kept[c].rig_from_world[static_cast<size_t>(in_model[a])];
-            const Rigid3d& pose_j = kept[c].rig_from_world[static_cast<size_t>(in_model[b])];
-            if ((pose_i.Inverse().translation - pose_j.Inverse().translation).norm() > max_distance) {
-              continue;
-            }
-            // Views within 30 degrees of each other only: farther apart,
-            // descriptors rarely agree even at true poses.
-            const Rigid3d j_from_i = pose_j * pose_i.Inverse();
-            if (RotationDistanceDeg(j_from_i.rotation, Eigen::Quaterniond::Identity()) >
-                options.model_check_max_rotation_deg) {
-              continue;
-            }
-            const ImageConsistency check =
-                CheckImageConsistency(image_evidence, in_model[a], in_model[b], j_from_i,
-                                      validation.image);
-            if (!check.checked) continue;
-            ++num_image_pairs_checked;
-            // "unconfirmed" alone is no contradiction: little overlap or a
-            // wide baseline confirms little at true poses too.
-            if (check.valid || check.reason == "unconfirmed") continue;
-            ++num_image_contradicting;
-            if (image_example.empty()) {
-              image_example = stations.stations[static_cast<size_t>(in_model[a])].name + "-" +
-                              stations.stations[static_cast<size_t>(in_model[b])].name + " (" +
-                              check.reason + ")";
-            }
-          }
+        const std::vector<PairValidation> image_contradictions = FindModelImageContradictions(
+            kept[c].stations, kept[c].rig_from_world, image_evidence, validation.image,
+            validation.grid.EffectiveMaxRange(), options.model_check_max_rotation_deg,
+            options.num_threads, &num_image_pairs_checked);
+        num_image_contradicting = image_contradictions.size();
+        if (!image_contradictions.empty()) {
+          const PairValidation& first = image_contradictions.front();
+          image_example = stations.stations[static_cast<size_t>(first.station_i)].name + "-" +
+                          stations.stations[static_cast<size_t>(first.station_j)].name + " (" +
+                          first.image.reason + ")";
         }
         if (num_image_contradicting > 0 &&
             static_cast<double>(num_image_contradicting) >
