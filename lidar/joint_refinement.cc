@@ -28,6 +28,9 @@ bool JointRefinementOptions::Check(std::string* error) const {
     return fail("joint refinement: max_association_distance must be positive");
   }
   if (max_num_rounds < 1) return fail("joint refinement: max_num_rounds must be at least 1");
+  if (!(min_right_turn_px >= 0)) {
+    return fail("joint refinement: min_right_turn_px must not be negative");
+  }
   if (!(min_relative_cost_change >= 0)) {
     return fail("joint refinement: min_relative_cost_change must not be negative");
   }
@@ -130,6 +133,10 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
   }
   JointBundleOptions bundle = options.bundle;
   bundle.num_threads = options.num_threads;
+  const Rigid3d right_from_left_given = problem->right_from_left;
+  // A turn found in the first round is judged after it; the rounds after it
+  // settle the poses with the rotation kept or put back.
+  if (options.max_num_rounds < 2) bundle.refine_right_from_left_rotation = false;
   const auto key_points = SampleScanKeyPoints(planes_by_station, options);
   JointRefinementResult result;
   double previous_cost = -1;
@@ -161,6 +168,21 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.num_lidar = problem->lidar.size();
     r.num_joint = problem->joint.size();
     r.final_cost = summary.final_cost;
+    r.right_rotation_refined = first.right_rotation_refined || summary.right_rotation_refined;
+    if (round == 0 && r.right_rotation_refined) {
+      // Kept only when the turn is one the images resolve.
+      r.right_turn_deg =
+          problem->right_from_left.rotation.angularDistance(right_from_left_given.rotation) * 180 /
+          M_PI;
+      double focal_px = 0;
+      for (const BundleCameraObservation& o : problem->camera) focal_px = std::max(focal_px, o.focal_px);
+      r.right_turn_px = r.right_turn_deg * M_PI / 180 * focal_px;
+      if (r.right_turn_px < options.min_right_turn_px) {
+        problem->right_from_left = right_from_left_given;
+        bundle.refine_right_from_left_rotation = false;
+        r.right_rotation_refined = false;
+      }
+    }
     result.rounds.push_back(r);
     if (log != nullptr) {
       const std::ios::fmtflags flags = log->flags();
@@ -173,8 +195,17 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
            << r.before.lidar.rms << " -> " << r.after.lidar.rms << " m, " << r.before.joint.rms
            << " -> " << r.after.joint.rms << " m" << std::setprecision(1) << " (associate "
            << r.associate_seconds << " s, solve " << r.solve_seconds << " s, "
-           << r.num_iterations << " iterations)\n"
-           << std::flush;
+           << r.num_iterations << " iterations)\n";
+      if (round == 0 && r.right_turn_deg > 0) {
+        *log << std::setprecision(3) << "        the right camera turned by " << r.right_turn_deg
+             << " deg (" << r.right_turn_px << " px at the image) against the LiDAR: ";
+        if (r.right_rotation_refined) {
+          *log << "refined\n";
+        } else {
+          *log << "below " << options.min_right_turn_px << " px, put back and held\n";
+        }
+      }
+      *log << std::flush;
       log->flags(flags);
       log->precision(precision);
     }

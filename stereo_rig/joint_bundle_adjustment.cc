@@ -82,6 +82,36 @@ struct RigReprojectionError {
   double scale;
 };
 
+// Reprojection into the right camera with its rotation a parameter: the
+// camera turns in place about its centre in the rig (the baseline held),
+// right = rotation * (rig - centre); pixels divided by sigma.
+struct RightCameraReprojectionError {
+  RightCameraReprojectionError(const Eigen::Vector3d& right_center_in_rig,
+                               const Eigen::Vector2d& xy, double focal, double sigma)
+      : right_center_in_rig(right_center_in_rig), xy(xy), scale(focal / sigma) {}
+
+  template <typename T>
+  bool operator()(const T* rig_q, const T* rig_t, const T* point, const T* right_q,
+                  T* residual) const {
+    const Vector3<T> in_rig = Apply(rig_q, rig_t, Vector3<T>(point[0], point[1], point[2]));
+    const Eigen::Map<const Eigen::Quaternion<T>> right_from_rig(right_q);
+    const Vector3<T> in_cam = right_from_rig * (in_rig - right_center_in_rig.cast<T>());
+    residual[0] = T(scale) * (in_cam[0] / in_cam[2] - T(xy.x()));
+    residual[1] = T(scale) * (in_cam[1] / in_cam[2] - T(xy.y()));
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector3d& right_center_in_rig,
+                                     const Eigen::Vector2d& xy, double focal, double sigma) {
+    return new ceres::AutoDiffCostFunction<RightCameraReprojectionError, 2, 4, 3, 3, 4>(
+        new RightCameraReprojectionError(right_center_in_rig, xy, focal, sigma));
+  }
+
+  Eigen::Vector3d right_center_in_rig;
+  Eigen::Vector2d xy;
+  double scale;
+};
+
 // A key point of scan a mapped into scan b: world_from_lidar_a, then
 // lidar_b_from_world; its signed distance to b's plane, divided by sigma.
 struct LidarPointToPlaneError {
@@ -242,18 +272,40 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   auto huber = [](double scale, double sigma) { return new ceres::HuberLoss(scale / sigma); };
   std::set<int> stations;
   std::set<size_t> points;
+  for (const BundleCameraObservation& o : problem->camera) points.insert(o.point);
   Rigid3d& lidar = problem->lidar_from_rig;
+  // The LiDAR takes part when it has a residual; only then is the right
+  // camera's rotation refined (without a metric depth its turn about the
+  // vertical is all but a change of scale).
+  const bool lidar_used =
+      (options.use_lidar && !problem->lidar.empty()) ||
+      (options.use_joint && std::any_of(problem->joint.begin(), problem->joint.end(),
+                                        [&points](const JointPlaneObservation& o) {
+                                          return points.count(o.point) > 0;
+                                        }));
+  const bool refine_right = options.refine_right_from_left_rotation && lidar_used &&
+                            std::any_of(problem->camera.begin(), problem->camera.end(),
+                                        [](const BundleCameraObservation& o) { return o.right; });
+  const Eigen::Vector3d right_center_in_rig = problem->right_from_left.Inverse().translation;
+  Eigen::Quaterniond right_rotation = problem->right_from_left.rotation;
   for (const BundleCameraObservation& o : problem->camera) {
     Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
-    ceres_problem.AddResidualBlock(
-        RigReprojectionError::Create(CamFromRig(*problem, o.right), o.xy, o.focal_px,
-                                     options.camera_sigma_px),
-        huber(options.camera_huber_px, options.camera_sigma_px), pose.rotation.coeffs().data(),
-        pose.translation.data(), problem->points_in_world[o.point].data());
+    if (o.right && refine_right) {
+      ceres_problem.AddResidualBlock(
+          RightCameraReprojectionError::Create(right_center_in_rig, o.xy, o.focal_px,
+                                               options.camera_sigma_px),
+          huber(options.camera_huber_px, options.camera_sigma_px), pose.rotation.coeffs().data(),
+          pose.translation.data(), problem->points_in_world[o.point].data(),
+          right_rotation.coeffs().data());
+    } else {
+      ceres_problem.AddResidualBlock(
+          RigReprojectionError::Create(CamFromRig(*problem, o.right), o.xy, o.focal_px,
+                                       options.camera_sigma_px),
+          huber(options.camera_huber_px, options.camera_sigma_px), pose.rotation.coeffs().data(),
+          pose.translation.data(), problem->points_in_world[o.point].data());
+    }
     stations.insert(o.station);
-    points.insert(o.point);
   }
-  bool lidar_used = false;
   if (options.use_lidar) {
     for (const LidarPlaneObservation& o : problem->lidar) {
       Rigid3d& a = problem->rig_from_world[static_cast<size_t>(o.station_a)];
@@ -265,7 +317,6 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
           lidar.rotation.coeffs().data(), lidar.translation.data());
       stations.insert(o.station_a);
       stations.insert(o.station_b);
-      lidar_used = true;
     }
   }
   if (options.use_joint) {
@@ -279,7 +330,6 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
           problem->points_in_world[o.point].data(), pose.rotation.coeffs().data(),
           pose.translation.data(), lidar.rotation.coeffs().data(), lidar.translation.data());
       stations.insert(o.station);
-      lidar_used = true;
     }
   }
   if (stations.count(problem->fixed_station) == 0) {
@@ -301,6 +351,9 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       ceres_problem.SetParameterBlockConstant(lidar.translation.data());
     }
   }
+  if (refine_right) {
+    ceres_problem.SetManifold(right_rotation.coeffs().data(), new ceres::EigenQuaternionManifold());
+  }
 
   ceres::Solver::Options solver_options;
   // Points are eliminated (Schur); the reduced system over the poses is
@@ -318,12 +371,17 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   ceres::Solve(solver_options, &ceres_problem, &summary);
   for (int s : stations) problem->rig_from_world[static_cast<size_t>(s)].rotation.normalize();
   lidar.rotation.normalize();
+  if (refine_right) {
+    right_rotation.normalize();
+    problem->right_from_left = Rigid3d(right_rotation, -(right_rotation * right_center_in_rig));
+  }
   JointBundleSummary result;
   result.initial_cost = summary.initial_cost;
   result.final_cost = summary.final_cost;
   result.num_iterations = static_cast<int>(summary.iterations.size());
   result.converged = summary.termination_type == ceres::CONVERGENCE;
   result.report = summary.BriefReport();
+  result.right_rotation_refined = refine_right;
   return result;
 }
 

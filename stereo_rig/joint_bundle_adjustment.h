@@ -16,7 +16,13 @@
 //
 // The gauge: one station is held fixed; the stereo baseline and the LiDAR
 // fix the scale. The right camera is right_from_left * rig (the rig frame is
-// the left camera's), right_from_left fixed.
+// the left camera's). Its position in the rig (the baseline) is held; its
+// rotation may be refined where the LiDAR is used: a turn of the right
+// camera about the vertical by a few hundredths of a degree is a constant
+// disparity offset, which biases every stereo depth at range (KITTI's
+// calibration has one of about 0.5 px, a 1% scale error) and which only a
+// metric depth, the LiDAR's, sees. Whether a turn is kept is decided by the
+// caller (lidar/joint_refinement.h: only a turn the images can resolve).
 #pragma once
 
 #include <cstdint>
@@ -86,6 +92,9 @@ struct JointBundleOptions {
   // with all its observations.
   int min_point_observations = 2;
   bool refine_lidar_from_rig = true;
+  // The right camera's rotation relative to the left one (the baseline
+  // stays as given), where LiDAR or joint residuals are used.
+  bool refine_right_from_left_rotation = true;
   bool use_lidar = true;  // LiDAR-LiDAR residuals
   bool use_joint = true;  // visual point to LiDAR plane residuals
   int max_num_iterations = 50;
@@ -118,6 +127,7 @@ struct JointBundleSummary {
   int num_iterations = 0;
   bool converged = false;
   std::string report;  // Ceres' one-line report
+  bool right_rotation_refined = false;
 };
 
 // Refines the problem in place. Throws std::invalid_argument for bad options

@@ -268,6 +268,48 @@ TEST(JointBundle, OutliersBeyondTheThresholdsAreRemovedAndTheResolveIsExact) {
   EXPECT_LT(after.lidar.rms, 1e-5);
 }
 
+// The right camera of the rig.json turned by a twentieth of a degree (a
+// 0.7 px disparity offset here; KITTI's calibration has about 0.3 px): with
+// the LiDAR's metric depth its rotation is refined back to the truth and the
+// stations with it; held as given, the error stays in the poses. Without
+// LiDAR residuals the rotation is left as given.
+TEST(JointBundle, ARightCameraTurnedInTheRigIsTurnedBackThroughTheLidar) {
+  for (uint32_t seed : {8u, 9u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    Scene refined = MakeScene(seed, false, 8, 0, 0);
+    const Eigen::Vector3d right_center = refined.truth.right_from_left.Inverse().translation;
+    const Eigen::Quaterniond turned =
+        Eigen::Quaterniond(Eigen::AngleAxisd(Rad(0.05), Eigen::Vector3d::UnitY())) *
+        Eigen::Quaterniond(Eigen::AngleAxisd(Rad(0.03), Eigen::Vector3d::UnitX())) *
+        refined.truth.right_from_left.rotation;
+    refined.start.right_from_left = Rigid3d(turned, -(turned * right_center));
+    Scene held = refined;
+    Scene no_lidar = refined;
+    JointBundleOptions options;
+    options.max_num_iterations = 100;
+    SolveJointBundle(&refined.start, options);
+    options.refine_right_from_left_rotation = false;
+    SolveJointBundle(&held.start, options);
+    options = JointBundleOptions();
+    options.use_lidar = false;
+    options.use_joint = false;
+    SolveJointBundle(&no_lidar.start, options);
+
+    EXPECT_LT(RotationErrorDeg(refined.start.right_from_left.rotation,
+                               refined.truth.right_from_left.rotation), 1e-4);
+    // Turned in place: the baseline is the given one.
+    EXPECT_LT((refined.start.right_from_left.Inverse().translation - right_center).norm(), 1e-12);
+    double refined_deg = 0, held_deg = 0;
+    const double refined_m = MaxStationError(refined.start, refined.truth, &refined_deg);
+    const double held_m = MaxStationError(held.start, held.truth, &held_deg);
+    EXPECT_LT(refined_m, 1e-4);
+    EXPECT_LT(refined_deg, 1e-3);
+    EXPECT_GT(held_m, 20 * refined_m) << "held, the turned camera should bias the poses";
+    EXPECT_LT(RotationErrorDeg(held.start.right_from_left.rotation, turned), 1e-12);
+    EXPECT_LT(RotationErrorDeg(no_lidar.start.right_from_left.rotation, turned), 1e-12);
+  }
+}
+
 TEST(JointBundle, BadOptionsAndIndicesAreRefused) {
   Scene scene = MakeScene(7, false, 4, 0, 0);
   JointBundleOptions options;

@@ -92,7 +92,7 @@ int main(int argc, char** argv) {
   app.add_option("--Triangulation.min_angle_deg", mapper.triangulation.min_triangulation_angle_deg,
                  "smallest angle between the rays of a sample, degrees")->capture_default_str();
   bool skip_bundle_adjustment = false, no_lidar_residuals = false, no_joint_residuals = false,
-       fix_lidar_from_rig = false;
+       fix_lidar_from_rig = false, fix_right_from_left = false;
   colmap_lidar::JointBundleOptions& ba = mapper.refinement.bundle;
   app.add_flag("--BundleAdjustment.skip", skip_bundle_adjustment,
                "no joint bundle adjustment: poses of the pose graph, points of the triangulation");
@@ -102,6 +102,9 @@ int main(int argc, char** argv) {
                "leave out the joint residuals (visual points to LiDAR planes)");
   app.add_flag("--BundleAdjustment.fix_lidar_from_rig", fix_lidar_from_rig,
                "keep rig.json's lidar_from_rig instead of refining it");
+  app.add_flag("--BundleAdjustment.fix_right_from_left", fix_right_from_left,
+               "keep rig.json's rotation of the right camera instead of refining it against "
+               "the LiDAR (its baseline is always kept)");
   app.add_option("--BundleAdjustment.max_reprojection_error_px", ba.max_reprojection_error_px,
                  "outlier threshold of the camera residuals, pixels")->capture_default_str();
   app.add_option("--BundleAdjustment.max_lidar_error_m", ba.max_lidar_error_m,
@@ -122,6 +125,9 @@ int main(int argc, char** argv) {
                  "Huber loss scale of the joint residuals, m")->capture_default_str();
   app.add_option("--BundleAdjustment.max_num_iterations", ba.max_num_iterations,
                  "Ceres iterations per solve")->capture_default_str();
+  app.add_option("--BundleAdjustment.min_right_turn_px", mapper.refinement.min_right_turn_px,
+                 "the right camera's rotation, refined in the first round, is kept only when it "
+                 "turned by this much at the image, pixels")->capture_default_str();
   app.add_option("--BundleAdjustment.max_num_rounds", mapper.refinement.max_num_rounds,
                  "outer rounds (associate, solve, remove outliers, solve)")->capture_default_str();
   app.add_option("--BundleAdjustment.min_relative_cost_change",
@@ -325,6 +331,7 @@ int main(int argc, char** argv) {
   mapper.refinement.bundle.use_lidar = !no_lidar_residuals;
   mapper.refinement.bundle.use_joint = !no_joint_residuals;
   mapper.refinement.bundle.refine_lidar_from_rig = !fix_lidar_from_rig;
+  mapper.refinement.bundle.refine_right_from_left_rotation = !fix_right_from_left;
   if (app.get_subcommands().empty()) {
     return colmap_lidar::RunLidarMapper(mapper_paths, mapper, std::cout, std::cerr);
   }

@@ -227,19 +227,21 @@ Json StatsJson(const JointBundleStats& stats) {
 
 // Stage 5 for one component: the triangulated points and their inlier
 // observations, the scans' planes, the rounds of RefineJointly; then the
-// refined poses, lidar_from_rig, points and tracks back into the component.
+// refined poses, lidar_from_rig, the right camera's right_from_left (its
+// rotation refined, its baseline held), points and tracks back into the
+// component.
 // Returns the component's part of the report.
 Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const RigConfig& rig,
                      const LidarMapperOptions& options,
                      const std::map<uint32_t, std::vector<Keypoint>>& keypoints,
                      ScanPlanesCache* scan_planes, PoseGraphComponent* component,
-                     ModelPoints* mp, Rigid3d* lidar_from_rig, std::ostream& out,
-                     std::ostream& err) {
+                     ModelPoints* mp, Rigid3d* lidar_from_rig, Rigid3d* right_from_left,
+                     std::ostream& out, std::ostream& err) {
   JointBundleProblem problem;
   problem.rig_from_world = component->rig_from_world;
   problem.fixed_station = component->root;
   problem.lidar_from_rig = *lidar_from_rig;
-  problem.right_from_left = stereo.right_from_left;
+  problem.right_from_left = *right_from_left;
   std::vector<size_t> track_of_point;
   for (size_t t = 0; t < mp->tracks.size(); ++t) {
     if (!mp->points[t]) continue;
@@ -274,18 +276,20 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
     refinement.bundle.use_joint = false;
   }
   const Rigid3d lidar_before = *lidar_from_rig;
+  const Rigid3d right_before = *right_from_left;
   const JointRefinementResult result =
       RefineJointly(&problem, component->stations, planes, refinement, &out);
 
   // Back into the component: poses, the extrinsic, the views.
   component->rig_from_world = problem.rig_from_world;
   *lidar_from_rig = problem.lidar_from_rig;
+  *right_from_left = problem.right_from_left;
   for (uint32_t id : mp->image_ids) {
     const StationImage& where = stations.station_of_image.at(id);
     const Rigid3d& rig_from_world =
         problem.rig_from_world[static_cast<size_t>(where.station_index)];
     mp->views[mp->view_of_image.at(id)].cam_from_world =
-        where.camera == kLeftCamera ? rig_from_world : stereo.right_from_left * rig_from_world;
+        where.camera == kLeftCamera ? rig_from_world : *right_from_left * rig_from_world;
   }
   // Points: their surviving observations make the tracks; fewer than two
   // and the point goes.
@@ -324,9 +328,18 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
                       {"removed_points", r.removed.points},
                       {"before", StatsJson(r.before)},
                       {"after", StatsJson(r.after)},
-                      {"final_cost", r.final_cost}});
+                      {"final_cost", r.final_cost},
+                      {"right_rotation_refined", r.right_rotation_refined},
+                      {"right_turn_deg", r.right_turn_deg},
+                      {"right_turn_px", r.right_turn_px}});
   }
   const Rigid3d change = *lidar_from_rig * lidar_before.Inverse();
+  const double right_change_deg =
+      right_from_left->rotation.angularDistance(right_before.rotation) * 180.0 / M_PI;
+  if (right_change_deg > 0) {
+    out << "      right camera turned by " << right_change_deg
+        << " deg in the rig (its rotation refined against the LiDAR, the baseline held)\n";
+  }
   return {{"num_stations", component->stations.size()},
           {"num_points", num_points},
           {"residuals_before", StatsJson(result.initial)},
@@ -336,7 +349,10 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
           {"lidar_from_rig_after", lidar_from_rig->ToParams()},
           {"lidar_from_rig_change_m", change.translation.norm()},
           {"lidar_from_rig_change_deg",
-           change.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180.0 / M_PI}};
+           change.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180.0 / M_PI},
+          {"right_from_left_before", right_before.ToParams()},
+          {"right_from_left_after", right_from_left->ToParams()},
+          {"right_from_left_change_deg", right_change_deg}};
 }
 
 }  // namespace
@@ -416,6 +432,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     std::vector<PoseGraphComponent> kept;
     std::vector<ModelPoints> model_points;
     std::vector<Rigid3d> lidar_from_rig_of;
+    std::vector<Rigid3d> right_from_left_of;
     std::vector<std::string> left_out;  // stations in no model, of the last pass
     StationGrids grids;                 // of the first pass, reused in the second
     StationImageEvidence image_evidence;  // of the last pass's extrinsic
@@ -588,6 +605,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
                              : "joint bundle adjustment again",
                    &report);
       lidar_from_rig_of.assign(kept.size(), validation_extrinsic);
+      right_from_left_of.assign(kept.size(), stereo.right_from_left);
       Json adjusted = Json::array();
       if (options.joint_bundle_adjustment) {
         if (!rig.lidar_from_rig && pass == 0) {
@@ -597,7 +615,8 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
         for (size_t c = 0; c < kept.size(); ++c) {
           adjusted.push_back(AdjustComponent(stations, stereo, rig, options, keypoints,
                                              &scan_planes, &kept[c], &model_points[c],
-                                             &lidar_from_rig_of[c], out, err));
+                                             &lidar_from_rig_of[c], &right_from_left_of[c],
+                                             out, err));
         }
       }
       stage5.Done(options.joint_bundle_adjustment
@@ -675,6 +694,11 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
       if (!cloud.points.empty()) WritePly(temp_path + "/lidar_cloud.ply", cloud);
       RigConfig model_rig = rig;
       if (rig.lidar_from_rig) model_rig.lidar_from_rig = lidar_from_rig_of[c];
+      // The right camera as refined (the reference camera's cam_from_rig is
+      // the identity: the rig frame is the left camera's).
+      for (RigCameraConfig& camera : model_rig.cameras) {
+        if (!camera.ref_sensor) camera.cam_from_rig = right_from_left_of[c];
+      }
       WriteRigConfig(model_rig, temp_path + "/rig.json");
       fs::rename(temp_path, final_path);
       // The model against its own scans: stations it puts together whose
