@@ -134,9 +134,6 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
   JointBundleOptions bundle = options.bundle;
   bundle.num_threads = options.num_threads;
   const Rigid3d right_from_left_given = problem->right_from_left;
-  // A turn found in the first round is judged after it; the rounds after it
-  // settle the poses with the rotation kept or put back.
-  if (options.max_num_rounds < 2) bundle.refine_right_from_left_rotation = false;
   const auto key_points = SampleScanKeyPoints(planes_by_station, options);
   JointRefinementResult result;
   double previous_cost = -1;
@@ -144,7 +141,8 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
   auto seconds_since = [](Clock::time_point t) {
     return std::chrono::duration<double>(Clock::now() - t).count();
   };
-  for (int round = 0; round < options.max_num_rounds; ++round) {
+  int num_rounds = options.max_num_rounds;
+  for (int round = 0; round < num_rounds; ++round) {
     const auto associate_start = Clock::now();
     problem->lidar = options.bundle.use_lidar
                          ? AssociateLidarObservations(*problem, stations, planes_by_station,
@@ -169,8 +167,11 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.num_joint = problem->joint.size();
     r.final_cost = summary.final_cost;
     r.right_rotation_refined = first.right_rotation_refined || summary.right_rotation_refined;
-    if (round == 0 && r.right_rotation_refined) {
-      // Kept only when the turn is one the images resolve.
+    bool put_back = false;
+    if (r.right_rotation_refined) {
+      // Kept only while the turn is one the images resolve; judged after
+      // every round, since a first round with a wrong extrinsic turns the
+      // camera to make up for it and the later rounds take that back.
       r.right_turn_deg =
           problem->right_from_left.rotation.angularDistance(right_from_left_given.rotation) * 180 /
           M_PI;
@@ -181,6 +182,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
         problem->right_from_left = right_from_left_given;
         bundle.refine_right_from_left_rotation = false;
         r.right_rotation_refined = false;
+        put_back = true;
       }
     }
     result.rounds.push_back(r);
@@ -196,7 +198,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
            << " -> " << r.after.joint.rms << " m" << std::setprecision(1) << " (associate "
            << r.associate_seconds << " s, solve " << r.solve_seconds << " s, "
            << r.num_iterations << " iterations)\n";
-      if (round == 0 && r.right_turn_deg > 0) {
+      if (r.right_turn_deg > 0) {
         *log << std::setprecision(3) << "        the right camera turned by " << r.right_turn_deg
              << " deg (" << r.right_turn_px << " px at the image) against the LiDAR: ";
         if (r.right_rotation_refined) {
@@ -212,6 +214,13 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     const bool settled = previous_cost >= 0 && std::abs(summary.final_cost - previous_cost) <=
                                                    options.min_relative_cost_change * previous_cost;
     previous_cost = summary.final_cost;
+    // A camera put back needs one more round to settle the poses with it
+    // (once at most: it is held from then on).
+    if (put_back) {
+      if (round + 1 == num_rounds) ++num_rounds;
+      previous_cost = -1;
+      continue;
+    }
     if (settled) break;
   }
   result.final = ComputeJointBundleStats(*problem);

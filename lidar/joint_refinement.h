@@ -34,12 +34,13 @@ struct JointRefinementOptions {
   double max_association_distance = 0.2;  // m
   int max_num_rounds = 4;
   // The right camera's rotation (bundle.refine_right_from_left_rotation) is
-  // refined in the first round and kept only when it turned by at least
+  // refined, and after each round kept only while it has turned by at least
   // this much at the image (angle times focal length, pixels); otherwise it
-  // is put back as given and held in the later rounds. A smaller turn is
-  // within what the other residuals' small systematic errors make of a free
-  // rotation (0.1-0.17 px on generated corridors with a true rig, which
-  // doubled the error of the poses); KITTI's calibration needs 0.5 px.
+  // is put back as given, held from then on, and one more round settles
+  // the poses. A smaller turn is within what the other residuals' small
+  // systematic errors make of a free rotation (0.10-0.21 px on generated
+  // corridors with a true rig, which doubled the error of the poses);
+  // KITTI's calibration needs 0.5 px.
   double min_right_turn_px = 0.3;
   // Rounds stop when |cost - previous cost| <= this * previous cost.
   double min_relative_cost_change = 1e-3;
@@ -55,8 +56,9 @@ struct JointRefinementRound {
   double final_cost = 0;
   double associate_seconds = 0, solve_seconds = 0;
   int num_iterations = 0;  // of both solves
-  // Whether the right camera's rotation was refined in the round; in the
-  // first round, how far it turned (degrees, and pixels at the image).
+  // Whether the right camera's rotation was refined in (and kept after)
+  // the round, and how far from the given one it had turned after it
+  // (degrees, and pixels at the image; 0 when held).
   bool right_rotation_refined = false;
   double right_turn_deg = 0, right_turn_px = 0;
 };
