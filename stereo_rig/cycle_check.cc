@@ -6,6 +6,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "colmap_ext/union_find.h"
+
 namespace colmap_lidar {
 
 bool CycleCheckOptions::Check(std::string* error) const {
@@ -106,26 +108,19 @@ class KeptTriplets {
   std::vector<int> checks_, passed_;
 };
 
-// Stations joined by the kept edges (union-find over station indices).
-class StationGroups {
- public:
-  int Root(int station) {
-    auto it = parent_.find(station);
-    if (it == parent_.end() || it->second == station) return station;
-    return it->second = Root(it->second);
-  }
-  // Joins the groups of a and b; false when they were one already.
-  bool Join(int a, int b) {
-    a = Root(a);
-    b = Root(b);
-    if (a == b) return false;
-    parent_[a] = b;
-    return true;
-  }
 
- private:
-  std::map<int, int> parent_;
-};
+// The stations of `edges` numbered 0, 1, ... (in increasing id), for a
+// UnionFind of the stations the kept edges join.
+std::map<int, size_t> DenseStations(const std::vector<MotionEdge>& edges) {
+  std::map<int, size_t> dense;
+  for (const MotionEdge& e : edges) {
+    dense.emplace(e.station_i, 0);
+    dense.emplace(e.station_j, 0);
+  }
+  size_t next = 0;
+  for (auto& [station, index] : dense) index = next++;
+  return dense;
+}
 
 // CycleCheckOptions::prune over the unique edges; kept[e] on return.
 std::vector<bool> PrunedVote(const std::vector<MotionEdge>& edges,
@@ -171,14 +166,18 @@ std::vector<bool> PrunedVote(const std::vector<MotionEdge>& edges,
     if (counts.kept(e) && counts.checks(e) == 0 && initial_checks[e] > 0) unverified.push_back(e);
   }
   for (size_t e : unverified) counts.Set(e, false);
-  StationGroups groups;
+  const std::map<int, size_t> dense = DenseStations(edges);
+  UnionFind groups(dense.size());
+  auto join = [&](size_t e) {
+    return groups.Union(dense.at(edges[e].station_i), dense.at(edges[e].station_j));
+  };
   for (size_t e : unique) {
-    if (counts.kept(e)) groups.Join(edges[e].station_i, edges[e].station_j);
+    if (counts.kept(e)) join(e);
   }
   std::stable_sort(unverified.begin(), unverified.end(),
                    [&](size_t a, size_t b) { return initial_rate[a] > initial_rate[b]; });
   for (size_t e : unverified) {
-    if (groups.Join(edges[e].station_i, edges[e].station_j)) counts.Set(e, true);
+    if (join(e)) counts.Set(e, true);
   }
   std::vector<bool> kept(edges.size(), false);
   for (size_t e : unique) kept[e] = counts.kept(e);
@@ -216,7 +215,8 @@ std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
   // triplets against the kept edges is kept or rejected by them; one without
   // is kept if it joins stations the kept edges do not connect yet, else it
   // waits for a later pass (and is rejected if it never gets any).
-  StationGroups groups;
+  const std::map<int, size_t> dense = DenseStations(edges);
+  UnionFind groups(dense.size());
   std::vector<bool> decided(n, false);
   for (bool changed = true; changed;) {
     changed = false;
@@ -226,14 +226,15 @@ std::vector<bool> RobustChoice(const std::vector<MotionEdge>& edges,
         decided[e] = true;
         changed = true;
         if (!counts.Consistent(e, min_success_rate)) continue;
-      } else if (groups.Root(edges[e].station_i) != groups.Root(edges[e].station_j)) {
+      } else if (groups.Find(dense.at(edges[e].station_i)) !=
+                 groups.Find(dense.at(edges[e].station_j))) {
         decided[e] = true;
         changed = true;
       } else {
         continue;
       }
       counts.Set(e, true);
-      groups.Join(edges[e].station_i, edges[e].station_j);
+      groups.Union(dense.at(edges[e].station_i), dense.at(edges[e].station_j));
     }
   }
   // 3. Prune the worst kept edge while one fails.

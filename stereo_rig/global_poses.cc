@@ -9,6 +9,8 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include "colmap_ext/union_find.h"
+
 namespace colmap_lidar {
 
 bool PoseGraphOptions::Check(std::string* error) const {
@@ -29,31 +31,6 @@ bool PoseGraphOptions::Check(std::string* error) const {
 }
 
 namespace {
-
-// Union-find over station indices.
-class DisjointSets {
- public:
-  explicit DisjointSets(int n) : parent_(static_cast<size_t>(n)) {
-    std::iota(parent_.begin(), parent_.end(), 0);
-  }
-  int Find(int x) {
-    while (parent_[static_cast<size_t>(x)] != x) {
-      parent_[static_cast<size_t>(x)] = parent_[static_cast<size_t>(parent_[static_cast<size_t>(x)])];
-      x = parent_[static_cast<size_t>(x)];
-    }
-    return x;
-  }
-  bool Union(int a, int b) {
-    a = Find(a);
-    b = Find(b);
-    if (a == b) return false;
-    parent_[static_cast<size_t>(std::max(a, b))] = std::min(a, b);
-    return true;
-  }
-
- private:
-  std::vector<int> parent_;
-};
 
 void CheckEdges(int num_stations, const std::vector<PoseGraphEdge>& edges) {
   for (size_t e = 0; e < edges.size(); ++e) {
@@ -137,15 +114,15 @@ struct RelativePoseLogError {
 std::vector<std::vector<int>> ConnectedComponents(int num_stations,
                                                   const std::vector<PoseGraphEdge>& edges) {
   CheckEdges(num_stations, edges);
-  DisjointSets sets(num_stations);
+  UnionFind sets(static_cast<size_t>(num_stations));
   std::vector<bool> has_edge(static_cast<size_t>(num_stations), false);
   for (const PoseGraphEdge& e : edges) {
-    sets.Union(e.station_i, e.station_j);
+    sets.Union(static_cast<size_t>(e.station_i), static_cast<size_t>(e.station_j));
     has_edge[static_cast<size_t>(e.station_i)] = has_edge[static_cast<size_t>(e.station_j)] = true;
   }
   std::map<int, std::vector<int>> by_root;
   for (int s = 0; s < num_stations; ++s) {
-    if (has_edge[static_cast<size_t>(s)]) by_root[sets.Find(s)].push_back(s);
+    if (has_edge[static_cast<size_t>(s)]) by_root[static_cast<int>(sets.Find(static_cast<size_t>(s)))].push_back(s);
   }
   std::vector<std::vector<int>> components;
   for (auto& [root, stations] : by_root) components.push_back(std::move(stations));
@@ -161,10 +138,13 @@ std::vector<size_t> MaximumSpanningForest(int num_stations,
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(),
                    [&](size_t a, size_t b) { return edges[a].weight > edges[b].weight; });
-  DisjointSets sets(num_stations);
+  UnionFind sets(static_cast<size_t>(num_stations));
   std::vector<size_t> chosen;
   for (size_t e : order) {
-    if (sets.Union(edges[e].station_i, edges[e].station_j)) chosen.push_back(e);
+    if (sets.Union(static_cast<size_t>(edges[e].station_i),
+                   static_cast<size_t>(edges[e].station_j))) {
+      chosen.push_back(e);
+    }
   }
   return chosen;
 }

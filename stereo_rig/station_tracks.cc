@@ -6,6 +6,8 @@
 #include <unordered_map>
 #include <utility>
 
+#include "colmap_ext/union_find.h"
+
 namespace colmap_lidar {
 namespace {
 
@@ -16,35 +18,29 @@ constexpr std::pair<StationView, StationView> kViewPairs[] = {
     {kViewI, kViewL}, {kViewJ, kViewK}, {kViewJ, kViewL},
 };
 
-// Union-find over the keypoints (view, point2D_idx) that the matches touch.
+// Union-find over the keypoints (view, point2D_idx) that the matches touch:
+// each keypoint a node, numbered as first seen.
 class KeypointUnionFind {
  public:
   int Node(int view, uint32_t point2D_idx) {
     const uint64_t key = (static_cast<uint64_t>(view) << 32) | point2D_idx;
-    const auto [it, inserted] = node_of_key_.emplace(key, static_cast<int>(parent_.size()));
+    const auto [it, inserted] = node_of_key_.emplace(key, static_cast<int>(sets_.size()));
     if (inserted) {
-      parent_.push_back(it->second);
+      sets_.Add();
       keypoints_.emplace_back(view, point2D_idx);
     }
     return it->second;
   }
 
-  int Find(int node) {
-    while (parent_[node] != node) {
-      parent_[node] = parent_[parent_[node]];  // path halving
-      node = parent_[node];
-    }
-    return node;
-  }
+  int Find(int node) { return static_cast<int>(sets_.Find(static_cast<size_t>(node))); }
+  void Union(int a, int b) { sets_.Union(static_cast<size_t>(a), static_cast<size_t>(b)); }
 
-  void Union(int a, int b) { parent_[Find(a)] = Find(b); }
-
-  int num_nodes() const { return static_cast<int>(parent_.size()); }
+  int num_nodes() const { return static_cast<int>(sets_.size()); }
   const std::pair<int, uint32_t>& keypoint(int node) const { return keypoints_[node]; }
 
  private:
   std::unordered_map<uint64_t, int> node_of_key_;
-  std::vector<int> parent_;
+  UnionFind sets_;
   std::vector<std::pair<int, uint32_t>> keypoints_;  // (view, point2D_idx) of each node
 };
 
