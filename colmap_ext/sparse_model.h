@@ -37,9 +37,13 @@ struct Image {
   std::vector<Point2D> points2D;
 };
 
+// A keypoint of an image: an element of a point's track.
 struct TrackElement {
   uint32_t image_id = 0;
   uint32_t point2D_idx = 0;
+  bool operator==(const TrackElement& o) const {
+    return image_id == o.image_id && point2D_idx == o.point2D_idx;
+  }
 };
 
 struct Point3D {

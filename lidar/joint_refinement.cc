@@ -173,8 +173,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
       // every round, since a first round with a wrong extrinsic turns the
       // camera to make up for it and the later rounds take that back.
       r.right_turn_deg =
-          problem->right_from_left.rotation.angularDistance(right_from_left_given.rotation) * 180 /
-          M_PI;
+          RotationDistanceDeg(right_from_left_given.rotation, problem->right_from_left.rotation);
       double focal_px = 0;
       for (const BundleCameraObservation& o : problem->camera) focal_px = std::max(focal_px, o.focal_px);
       r.right_turn_px = r.right_turn_deg * M_PI / 180 * focal_px;

@@ -219,8 +219,7 @@ std::vector<PoseGraphComponent> EstimateGlobalPoses(int num_stations,
       const Rigid3d estimated = result.rig_from_world[static_cast<size_t>(edge.station_j)] *
                                 result.rig_from_world[static_cast<size_t>(edge.station_i)].Inverse();
       const Rigid3d disagreement = edge.j_from_i.Inverse() * estimated;
-      const double angle_deg =
-          disagreement.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180.0 / M_PI;
+      const double angle_deg = RotationAngleDeg(disagreement.rotation);
       const bool in_tree = std::find(result.tree_edges.begin(), result.tree_edges.end(), e) !=
                            result.tree_edges.end();
       if (in_tree || (angle_deg <= options.max_tree_disagreement_deg &&

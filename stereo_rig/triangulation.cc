@@ -10,27 +10,26 @@
 
 #include <Eigen/Dense>
 
+#include "colmap_ext/union_find.h"
+
 namespace colmap_lidar {
 
-std::vector<std::vector<TrackElement2D>> BuildTracks(const std::vector<TwoViewGeometryRow>& rows,
+std::vector<std::vector<TrackElement>> BuildTracks(const std::vector<TwoViewGeometryRow>& rows,
                                                      const std::vector<uint32_t>& use_image,
                                                      size_t min_length) {
   const std::set<uint32_t> allowed(use_image.begin(), use_image.end());
+  // Each keypoint a node, numbered as first seen.
   std::unordered_map<uint64_t, size_t> node_of;
   std::vector<uint64_t> keys;
-  std::vector<size_t> parent;
+  UnionFind sets;
   auto node = [&](uint32_t image_id, uint32_t point2D_idx) {
     const uint64_t key = (static_cast<uint64_t>(image_id) << 32) | point2D_idx;
     const auto [it, inserted] = node_of.emplace(key, keys.size());
     if (inserted) {
       keys.push_back(key);
-      parent.push_back(parent.size());
+      sets.Add();
     }
     return it->second;
-  };
-  auto find = [&](size_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
   };
   for (const TwoViewGeometryRow& row : rows) {
     if (row.geometry.config == static_cast<int>(TwoViewGeometryConfig::kDegenerate)) continue;
@@ -38,20 +37,20 @@ std::vector<std::vector<TrackElement2D>> BuildTracks(const std::vector<TwoViewGe
       continue;
     }
     for (const FeatureMatch& m : row.geometry.inlier_matches) {
-      const size_t a = find(node(row.image_id1, m.point2D_idx1));
-      const size_t b = find(node(row.image_id2, m.point2D_idx2));
-      if (a != b) parent[std::max(a, b)] = std::min(a, b);
+      const size_t a = node(row.image_id1, m.point2D_idx1);  // numbered in this order
+      const size_t b = node(row.image_id2, m.point2D_idx2);
+      sets.Union(a, b);
     }
   }
-  std::map<size_t, std::vector<TrackElement2D>> by_root;
+  std::map<size_t, std::vector<TrackElement>> by_root;
   for (size_t n = 0; n < keys.size(); ++n) {
-    by_root[find(n)].push_back({static_cast<uint32_t>(keys[n] >> 32),
+    by_root[sets.Find(n)].push_back({static_cast<uint32_t>(keys[n] >> 32),
                                 static_cast<uint32_t>(keys[n] & 0xffffffffu)});
   }
-  std::vector<std::vector<TrackElement2D>> tracks;
+  std::vector<std::vector<TrackElement>> tracks;
   for (auto& [root, track] : by_root) {
     if (track.size() < min_length) continue;
-    std::sort(track.begin(), track.end(), [](const TrackElement2D& a, const TrackElement2D& b) {
+    std::sort(track.begin(), track.end(), [](const TrackElement& a, const TrackElement& b) {
       return a.image_id != b.image_id ? a.image_id < b.image_id : a.point2D_idx < b.point2D_idx;
     });
     tracks.push_back(std::move(track));

@@ -19,23 +19,16 @@
 #include "colmap_ext/camera_models.h"
 #include "colmap_ext/database.h"
 #include "colmap_ext/rigid3.h"
+#include "colmap_ext/sparse_model.h"
 
 namespace colmap_lidar {
-
-struct TrackElement2D {
-  uint32_t image_id = 0;
-  uint32_t point2D_idx = 0;
-  bool operator==(const TrackElement2D& o) const {
-    return image_id == o.image_id && point2D_idx == o.point2D_idx;
-  }
-};
 
 // Connected components of the keypoints under the inlier matches of `rows`
 // (rows whose config is DEGENERATE or that have no inliers add nothing),
 // with at least `min_length` elements; each track sorted by (image, point),
 // tracks in order of their smallest element. Only images in
 // `use_image` (if not empty) take part.
-std::vector<std::vector<TrackElement2D>> BuildTracks(const std::vector<TwoViewGeometryRow>& rows,
+std::vector<std::vector<TrackElement>> BuildTracks(const std::vector<TwoViewGeometryRow>& rows,
                                                      const std::vector<uint32_t>& use_image,
                                                      size_t min_length);
 

@@ -25,14 +25,14 @@ TEST(BuildTracks, ChainsInlierMatchesAndSkipsDegeneratePairs) {
       row(3, 4, 2, {})};
   const auto all = BuildTracks(rows, {}, 2);
   ASSERT_EQ(all.size(), 3u);
-  EXPECT_EQ(all[0], (std::vector<TrackElement2D>{{1, 0}, {2, 0}, {3, 5}}));
-  EXPECT_EQ(all[1], (std::vector<TrackElement2D>{{1, 4}, {2, 9}}));
-  EXPECT_EQ(all[2], (std::vector<TrackElement2D>{{4, 1}, {5, 1}}));
+  EXPECT_EQ(all[0], (std::vector<TrackElement>{{1, 0}, {2, 0}, {3, 5}}));
+  EXPECT_EQ(all[1], (std::vector<TrackElement>{{1, 4}, {2, 9}}));
+  EXPECT_EQ(all[2], (std::vector<TrackElement>{{4, 1}, {5, 1}}));
   EXPECT_EQ(BuildTracks(rows, {}, 3).size(), 1u);
   // Only images 1 and 2.
   const auto some = BuildTracks(rows, {1, 2}, 2);
   ASSERT_EQ(some.size(), 2u);
-  EXPECT_EQ(some[0], (std::vector<TrackElement2D>{{1, 0}, {2, 0}}));
+  EXPECT_EQ(some[0], (std::vector<TrackElement>{{1, 0}, {2, 0}}));
 }
 
 struct Scene {

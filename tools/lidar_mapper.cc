@@ -173,7 +173,7 @@ struct ModelPoints {
   std::vector<uint32_t> image_ids;
   std::map<uint32_t, size_t> view_of_image;
   std::vector<TriangulationView> views;
-  std::vector<std::vector<TrackElement2D>> tracks;
+  std::vector<std::vector<TrackElement>> tracks;
   std::vector<std::optional<TriangulatedTrack>> points;
 };
 
@@ -249,7 +249,7 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
     problem.points_in_world.push_back(mp->points[t]->point_in_world);
     track_of_point.push_back(t);
     for (size_t k : mp->points[t]->inliers) {
-      const TrackElement2D& e = mp->tracks[t][k];
+      const TrackElement& e = mp->tracks[t][k];
       const StationImage& where = stations.station_of_image.at(e.image_id);
       const Camera& camera = where.camera == kLeftCamera ? stereo.left : stereo.right;
       const Keypoint& kp = keypoints.at(e.image_id)[e.point2D_idx];
@@ -298,8 +298,8 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
   std::vector<double> error_sum(problem.points_in_world.size(), 0);
   for (size_t k = 0; k < problem.camera.size(); ++k) {
     const BundleCameraObservation& o = problem.camera[k];
-    const std::vector<TrackElement2D>& track = mp->tracks[track_of_point[o.point]];
-    const TrackElement2D element{o.image_id, o.point2D_idx};
+    const std::vector<TrackElement>& track = mp->tracks[track_of_point[o.point]];
+    const TrackElement element{o.image_id, o.point2D_idx};
     const auto it = std::find(track.begin(), track.end(), element);
     inliers[o.point].push_back(static_cast<size_t>(it - track.begin()));
     error_sum[o.point] += residuals[k];
@@ -335,7 +335,7 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
   }
   const Rigid3d change = *lidar_from_rig * lidar_before.Inverse();
   const double right_change_deg =
-      right_from_left->rotation.angularDistance(right_before.rotation) * 180.0 / M_PI;
+      RotationDistanceDeg(right_before.rotation, right_from_left->rotation);
   if (right_change_deg > 0) {
     out << "      right camera turned by " << right_change_deg
         << " deg in the rig (its rotation refined against the LiDAR, the baseline held)\n";
@@ -348,8 +348,7 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
           {"lidar_from_rig_before", lidar_before.ToParams()},
           {"lidar_from_rig_after", lidar_from_rig->ToParams()},
           {"lidar_from_rig_change_m", change.translation.norm()},
-          {"lidar_from_rig_change_deg",
-           change.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180.0 / M_PI},
+          {"lidar_from_rig_change_deg", RotationAngleDeg(change.rotation)},
           {"right_from_left_before", right_before.ToParams()},
           {"right_from_left_after", right_from_left->ToParams()},
           {"right_from_left_change_deg", right_change_deg}};
@@ -447,8 +446,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
       if (pass == 1) {
         // The extrinsic of the largest model.
         const Rigid3d change = lidar_from_rig_of.front() * validation_extrinsic.Inverse();
-        const double change_deg =
-            change.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180.0 / M_PI;
+        const double change_deg = RotationAngleDeg(change.rotation);
         const double change_m = change.translation.norm();
         report["lidar_from_rig_change_first_pass"] = {{"translation_m", change_m},
                                                       {"rotation_deg", change_deg}};
@@ -578,7 +576,7 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
         mp.points.resize(mp.tracks.size());
         ParallelFor(mp.tracks.size(), options.num_threads, [&](size_t t) {
           std::vector<TrackObservation> observations;
-          for (const TrackElement2D& e : mp.tracks[t]) {
+          for (const TrackElement& e : mp.tracks[t]) {
             const std::vector<Keypoint>& kps = keypoints.at(e.image_id);
             if (e.point2D_idx >= kps.size()) {
               throw std::runtime_error(paths.database_path + ": a match refers to keypoint " +
@@ -674,11 +672,11 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
         point.xyz = tri.point_in_world;
         point.error = tri.mean_error_px;
         for (size_t k : tri.inliers) {
-          const TrackElement2D& e = mp.tracks[t][k];
-          point.track.push_back({e.image_id, e.point2D_idx});
+          const TrackElement& e = mp.tracks[t][k];
+          point.track.push_back(e);
           model.images.at(e.image_id).points2D[e.point2D_idx].point3D_id = next_id;
         }
-        const TrackElement2D& first = mp.tracks[t][tri.inliers.front()];
+        const TrackElement& first = mp.tracks[t][tri.inliers.front()];
         point.color = colors.At(model.images.at(first.image_id).name,
                                 model.images.at(first.image_id).points2D[first.point2D_idx].xy);
         error_sum += tri.mean_error_px;
