@@ -1,6 +1,7 @@
 # lidar: scans, occupancy grids and LiDAR residuals. Plain Eigen containers;
 # no COLMAP formats (PCL and OctoMap will stay behind adapters in here).
 add_library(lidar
+  cell_key.cc
   occupancy_grid.cc
   octomap_grid.cc
   point_cloud.cc

@@ -8,26 +8,6 @@
 #include <string>
 
 namespace colmap_lidar {
-namespace {
-
-// floor(point / resolution) per coordinate; the caller makes sure each fits
-// in int32.
-CellKey FloorKey(const Eigen::Vector3d& point, double resolution) {
-  return (point / resolution).array().floor().cast<int32_t>().matrix();
-}
-
-// False if a cell index of `point` does not fit in int32 (or is NaN).
-bool FitsInt32Key(const Eigen::Vector3d& point, double resolution) {
-  const Eigen::Array3d index = (point / resolution).array().floor();
-  return (index >= static_cast<double>(std::numeric_limits<int32_t>::min())).all() &&
-         (index <= static_cast<double>(std::numeric_limits<int32_t>::max())).all();
-}
-
-Eigen::Vector3d CenterOfKey(const CellKey& key, double resolution) {
-  return (key.cast<double>() + Eigen::Vector3d::Constant(0.5)) * resolution;
-}
-
-}  // namespace
 
 VoxelGrid::VoxelGrid(double resolution) : resolution_(resolution) {
   if (!(resolution > 0) || !std::isfinite(resolution)) {
@@ -36,25 +16,19 @@ VoxelGrid::VoxelGrid(double resolution) : resolution_(resolution) {
   }
 }
 
-size_t VoxelGrid::KeyHash::operator()(const CellKey& k) const {
-  // Three large primes (Teschner et al.'s spatial hash).
-  return static_cast<size_t>((static_cast<uint64_t>(static_cast<uint32_t>(k.x())) * 73856093u) ^
-                             (static_cast<uint64_t>(static_cast<uint32_t>(k.y())) * 19349669u) ^
-                             (static_cast<uint64_t>(static_cast<uint32_t>(k.z())) * 83492791u));
-}
-
 CellKey VoxelGrid::KeyOf(const Eigen::Vector3d& point) const {
-  if (!FitsInt32Key(point, resolution_)) {
+  const std::optional<CellKey> key = CellKeyOf(point, resolution_);
+  if (!key) {
     std::ostringstream message;
     message << "point (" << point.transpose() << ") has no cell key: an index is beyond int32 at "
             << "resolution " << resolution_ << " m";
     throw std::out_of_range(message.str());
   }
-  return FloorKey(point, resolution_);
+  return *key;
 }
 
 Eigen::Vector3d VoxelGrid::CenterOf(const CellKey& key) const {
-  return CenterOfKey(key, resolution_);
+  return CellCenter(key, resolution_);
 }
 
 void VoxelGrid::Set(const CellKey& key, CellState state) {
@@ -71,8 +45,8 @@ CellState VoxelGrid::StateOf(const CellKey& key) const {
 }
 
 CellState VoxelGrid::StateAt(const Eigen::Vector3d& point) const {
-  if (!FitsInt32Key(point, resolution_)) return CellState::kUnknown;
-  return StateOf(FloorKey(point, resolution_));
+  const std::optional<CellKey> key = CellKeyOf(point, resolution_);
+  return key ? StateOf(*key) : CellState::kUnknown;
 }
 
 std::vector<Eigen::Vector3d> VoxelGrid::OccupiedCenters() const {
@@ -321,7 +295,7 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
     const double range = p.norm();
     if (!std::isfinite(range) || range > options_.max_range || range < 1e-6) continue;
     // |p| <= max_range keeps the key within the set's range (Check()).
-    occupied_.Insert(FloorKey(p, options_.resolution));
+    occupied_.Insert(CellKeyOfBounded(p, options_.resolution));
     float& bin = max_range_[static_cast<size_t>(binning_.BinOf(p))];
     bin = std::max(bin, static_cast<float>(range));
   }
@@ -361,7 +335,7 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
   }
   occupied_centers_.reserve(occupied_.size());
   for (const CellKey& key : occupied_.Keys()) {
-    occupied_centers_.push_back(CenterOfKey(key, options_.resolution));
+    occupied_centers_.push_back(CellCenter(key, options_.resolution));
   }
 }
 
@@ -369,10 +343,10 @@ CellState ScanOccupancyGrid::StateAt(const Eigen::Vector3d& point) const {
   // Far points (and non-finite ones, which fail the comparison) are unknown;
   // the rest have keys within range.
   if (!(point.squaredNorm() <= max_known_distance_sq_)) return CellState::kUnknown;
-  const CellKey key = FloorKey(point, options_.resolution);
+  const CellKey key = CellKeyOfBounded(point, options_.resolution);
   if (occupied_.Contains(key)) return CellState::kOccupied;
   // A cell centre is never at the sensor: |centre| >= resolution * sqrt(3) / 2.
-  const Eigen::Vector3d center = CenterOfKey(key, options_.resolution);
+  const Eigen::Vector3d center = CellCenter(key, options_.resolution);
   const size_t bin = static_cast<size_t>(binning_.BinOf(center));
   const float measured = max_range_[bin];
   const double distance = center.norm();

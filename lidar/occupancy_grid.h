@@ -15,11 +15,12 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "lidar/cell_key.h"
+
 namespace colmap_lidar {
 
 enum class CellState : int8_t { kUnknown = -1, kFree = 0, kOccupied = 1 };
 
-using CellKey = Eigen::Matrix<int32_t, 3, 1>;
 
 // What the consistency ratio needs of a grid.
 class OccupancyGrid {
@@ -50,11 +51,8 @@ class VoxelGrid : public OccupancyGrid {
   size_t NumCells(CellState state) const;
 
  private:
-  struct KeyHash {
-    size_t operator()(const CellKey& k) const;
-  };
   double resolution_;
-  std::unordered_map<CellKey, CellState, KeyHash> cells_;
+  std::unordered_map<CellKey, CellState, CellKeyHash> cells_;
 };
 
 // A set of cell keys with coordinates in [kMinCoordinate, kMaxCoordinate]

@@ -14,6 +14,8 @@
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
+#include "lidar/cell_key.h"
+
 namespace colmap_lidar {
 
 // PCL's KD-tree over the indexed points, in float (PCL's point type); the
@@ -45,13 +47,6 @@ uint64_t UniformBelow(uint64_t n, std::mt19937_64* rng) {
   return draw % n;
 }
 
-using VoxelKey = std::array<int64_t, 3>;
-
-VoxelKey VoxelOf(const Eigen::Vector3d& point, double spacing) {
-  return {static_cast<int64_t>(std::floor(point.x() / spacing)),
-          static_cast<int64_t>(std::floor(point.y() / spacing)),
-          static_cast<int64_t>(std::floor(point.z() / spacing))};
-}
 
 }  // namespace
 
@@ -187,12 +182,19 @@ std::vector<ScanPlanes::KeyPoint> ScanPlanes::SampleKeyPoints(double spacing, si
 
   // 1. Thinning: the points sorted by voxel (then by index), one run per
   //    voxel; its representative is the point nearest the run's centroid.
-  std::vector<std::pair<VoxelKey, size_t>> by_voxel;
+  //    (A point whose voxel has no key, far beyond any scan's range, is
+  //    left out.)
+  std::vector<std::pair<CellKey, size_t>> by_voxel;
   by_voxel.reserve(points_.size());
   for (size_t i = 0; i < points_.size(); ++i) {
-    by_voxel.emplace_back(VoxelOf(points_[i], spacing), i);
+    if (const std::optional<CellKey> key = CellKeyOf(points_[i], spacing)) {
+      by_voxel.emplace_back(*key, i);
+    }
   }
-  std::sort(by_voxel.begin(), by_voxel.end());
+  std::sort(by_voxel.begin(), by_voxel.end(), [](const auto& a, const auto& b) {
+    if (a.first != b.first) return CellKeyLess()(a.first, b.first);
+    return a.second < b.second;
+  });
   std::vector<size_t> candidates;  // one point index per voxel, in voxel order
   for (size_t begin = 0; begin < by_voxel.size();) {
     size_t end = begin + 1;

@@ -39,6 +39,7 @@ colmap_lidar_add_test(stereo_rig_test
 
 colmap_lidar_add_test(lidar_test
   SOURCES point_cloud_test.cc occupancy_grid_test.cc scan_io_test.cc scan_planes_test.cc
+          cell_key_test.cc
   LIBS lidar)
 
 colmap_lidar_add_test(kitti_converter_test

@@ -11,11 +11,13 @@
 #include <ostream>
 #include <set>
 #include <unordered_map>
+#include <unordered_set>
 
 #include <nlohmann/json.hpp>
 #include <stb_image.h>
 
 #include "colmap_ext/parallel.h"
+#include "lidar/cell_key.h"
 #include "lidar/scan_io.h"
 #include "stereo_rig/rig_config.h"
 #include "stereo_rig/stations.h"
@@ -134,7 +136,7 @@ PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
                       const std::vector<Rigid3d>& rig_from_world, const Rigid3d& lidar_from_rig,
                       double voxel, std::ostream& err) {
   PointCloud merged;
-  std::unordered_map<uint64_t, bool> taken;
+  std::unordered_set<CellKey, CellKeyHash> taken;
   bool every_scan_has_intensity = true;
   for (int s : stations) {
     const Station& station = set.stations[static_cast<size_t>(s)];
@@ -152,11 +154,9 @@ PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
     for (size_t k = 0; k < scan.points.size(); ++k) {
       const Eigen::Vector3d p = world_from_lidar * scan.points[k];
       if (voxel > 0) {
-        const Eigen::Vector3d cell = (p / voxel).array().floor();
-        const uint64_t key = (static_cast<uint64_t>(static_cast<int64_t>(cell.x()) & 0x1fffff) << 42) |
-                             (static_cast<uint64_t>(static_cast<int64_t>(cell.y()) & 0x1fffff) << 21) |
-                             (static_cast<uint64_t>(static_cast<int64_t>(cell.z()) & 0x1fffff));
-        if (!taken.emplace(key, true).second) continue;
+        // A point whose voxel has no key (beyond int32 cells) stays out.
+        const std::optional<CellKey> key = CellKeyOf(p, voxel);
+        if (!key || !taken.insert(*key).second) continue;
       }
       merged.points.push_back(p);
       if (every_scan_has_intensity) merged.intensities.push_back(scan.intensities[k]);
