@@ -2,6 +2,7 @@
 # camera models, sparse models, rigid transforms). Depends on Eigen and SQLite
 # only; everything else in the project reads COLMAP data through it.
 add_library(colmap_ext
+  atomic_file.cc
   camera_models.cc
   database.cc
   rigid3.cc

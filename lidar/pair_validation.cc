@@ -11,6 +11,7 @@
 #include <ostream>
 #include <stdexcept>
 
+#include "colmap_ext/atomic_file.h"
 #include "colmap_ext/parallel.h"
 #include "lidar/scan_io.h"
 
@@ -360,10 +361,7 @@ RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSe
 
 void WritePairValidationCsv(const std::string& path, const StationSet& stations,
                             const std::vector<PairValidation>& validations) {
-  const std::string temp = path + ".tmp";
-  {
-    std::ofstream out(temp);
-    if (!out) throw std::runtime_error(path + ": cannot write the validation table");
+  WriteFileAtomically(path, "the validation table", [&](std::ostream& out) {
     out << "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
            "image_distinct_rate,image_conflict_rate,image_valid,rejected_by\n";
     auto number = [](bool computed, double value) {
@@ -383,10 +381,7 @@ void WritePairValidationCsv(const std::string& path, const StationSet& stations,
           << number(v.image.checked, v.image.conflict_rate) << ","
           << (v.image_valid ? 1 : 0) << "," << v.RejectedBy() << "\n";
     }
-    out.close();
-    if (!out) throw std::runtime_error(path + ": cannot write the validation table");
-  }
-  std::filesystem::rename(temp, path);
+  });
 }
 
 }  // namespace colmap_lidar

@@ -14,6 +14,7 @@
 #include <ostream>
 #include <stdexcept>
 
+#include "colmap_ext/atomic_file.h"
 #include "colmap_ext/parallel.h"
 #include "stereo_rig/station_tracks.h"
 
@@ -184,10 +185,7 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
 
 void WriteRelativeMotionsCsv(const std::string& path, const StationSet& stations,
                              const std::vector<StationPairMotion>& motions) {
-  const std::string temp = path + ".tmp";
-  {
-    std::ofstream out(temp);
-    if (!out) throw std::runtime_error(path + ": cannot write the relative-motion table");
+  WriteFileAtomically(path, "the relative-motion table", [&](std::ostream& out) {
     out << "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz\n";
     char line[512];
     for (const StationPairMotion& m : motions) {
@@ -199,10 +197,7 @@ void WriteRelativeMotionsCsv(const std::string& path, const StationSet& stations
                     m.motion.num_inliers, p[0], p[1], p[2], p[3], p[4], p[5], p[6]);
       out << line;
     }
-    out.close();
-    if (!out) throw std::runtime_error(path + ": cannot write the relative-motion table");
-  }
-  std::filesystem::rename(temp, path);
+  });
 }
 
 std::vector<RelativeMotionRecord> ReadRelativeMotionsCsv(const std::string& path) {

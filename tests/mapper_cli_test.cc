@@ -188,6 +188,40 @@ TEST(MapperCli, RelativeMotionsRefusesARigThatFitsNoImage) {
                 dir.File("none.db"), "does not exist");
 }
 
+// --output_path naming one of the command's own inputs (the database, the
+// rig, the motion table; also through another spelling of the path) fails
+// before any work, and the input is left byte for byte as it was. Before,
+// the CSV replaced the database and the command exited 0.
+TEST(MapperCli, AnOutputPathThatIsAnInputIsRefusedAndTheInputKept) {
+  TempDir dir;
+  const std::string db = MakeDatabase(dir);
+  const std::string rig = dir.File("rig.json");
+  test::WriteStringToFile(rig, R"([{"cameras": [{"image_prefix": "left/", "ref_sensor": true},
+                                                 {"image_prefix": "right/"}]}])");
+  const std::string motions = dir.File("motions.csv");
+  test::WriteStringToFile(
+      motions, "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz\n");
+  const std::string db_bytes = test::ReadFileToString(db);
+  const std::string rig_bytes = test::ReadFileToString(rig);
+  const std::string motions_bytes = test::ReadFileToString(motions);
+  const std::string db_other_spelling = dir.File(".") + "/./database.db";
+  for (const std::string& target : {db, db_other_spelling, rig}) {
+    ExpectFailure("relative_motions --database_path " + db + " --rig_config " + rig +
+                      " --output_path " + target,
+                  target, "is an input of this run");
+  }
+  for (const std::string& target : {db, rig, motions}) {
+    ExpectFailure("filter_pairs --database_path " + db + " --rig_config " + rig +
+                      " --lidar_path " + dir.File(".") + " --motions_path " + motions +
+                      " --output_path " + target,
+                  target, "is an input of this run");
+  }
+  EXPECT_EQ(test::ReadFileToString(db), db_bytes);
+  EXPECT_EQ(test::ReadFileToString(rig), rig_bytes);
+  EXPECT_EQ(test::ReadFileToString(motions), motions_bytes);
+  EXPECT_FALSE(std::filesystem::exists(db + ".tmp"));
+}
+
 TEST(MapperCli, ApplyRigWritesIntrinsicsAndRestoreDatabaseUndoesIt) {
   TempDir dir;
   const std::string db = MakeDatabase(dir);

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "colmap_ext/atomic_file.h"
 #include "tools/cli.h"
 #include "tools/match_report.h"
 
@@ -23,12 +24,10 @@ int main(int argc, char** argv) {
         colmap_lidar::ComputeMatchReport(database_path, ground_truth_path);
     colmap_lidar::PrintMatchReport(report, std::cout);
     if (!output_path.empty()) {
-      const std::string temp = output_path + ".tmp";
-      std::ofstream out(temp);
-      out << colmap_lidar::MatchReportToJson(report).dump(2) << "\n";
-      out.close();
-      if (!out) throw std::runtime_error(output_path + ": cannot write");
-      std::filesystem::rename(temp, output_path);
+      colmap_lidar::WriteFileAtomically(
+          output_path, "the match report",
+          [&](std::ostream& out) { out << colmap_lidar::MatchReportToJson(report).dump(2) << "\n"; },
+          {database_path});
     }
     return 0;
   } catch (const std::exception& e) {

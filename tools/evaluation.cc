@@ -17,6 +17,8 @@
 #include <Eigen/SVD>
 #include <Eigen/Geometry>
 
+#include "colmap_ext/atomic_file.h"
+
 namespace colmap_lidar {
 namespace {
 
@@ -276,29 +278,6 @@ ordered_json AlignmentJson(const AlignmentEvaluation& a, bool with_scale) {
 ordered_json PoseErrorJson(const PoseError& e) {
   return {{"translation_error_m", e.translation_error_m},
           {"rotation_error_deg", e.rotation_error_deg}};
-}
-
-// Writes `text` to path + ".tmp" and renames it onto `path`.
-void WriteFileAtomically(const std::string& path, const std::string& text) {
-  const fs::path target(path);
-  if (target.has_parent_path()) fs::create_directories(target.parent_path());
-  const std::string temp = path + ".tmp";
-  {
-    std::ofstream out(temp, std::ios::binary);
-    out << text;
-    out.close();
-    if (!out) {
-      std::error_code ignored;
-      fs::remove(temp, ignored);
-      throw std::runtime_error(temp + ": cannot write the evaluation report");
-    }
-  }
-  std::error_code ec;
-  fs::rename(temp, target, ec);
-  if (ec) {
-    fs::remove(temp, ec);
-    throw std::runtime_error(path + ": cannot write the evaluation report");
-  }
 }
 
 }  // namespace
@@ -842,7 +821,8 @@ int RunEvaluation(const EvaluationOptions& options, std::ostream& out, std::ostr
                                                         : ordered_json(nullptr)},
                              {"multi_model", true}};
         json.update(MultiModelEvaluationToJson(summary));
-        WriteFileAtomically(options.output_path, json.dump(2) + "\n");
+        WriteFileAtomically(options.output_path, "the evaluation report",
+                            [&](std::ostream& out) { out << json.dump(2) << "\n"; });
         out << "\n  report written to " << options.output_path << "\n";
       }
       return 0;
@@ -867,7 +847,8 @@ int RunEvaluation(const EvaluationOptions& options, std::ostream& out, std::ostr
                            {"true_rig_path", true_rig ? ordered_json(true_rig_path)
                                                       : ordered_json(nullptr)}};
       json.update(EvaluationToJson(evaluation));
-      WriteFileAtomically(options.output_path, json.dump(2) + "\n");
+      WriteFileAtomically(options.output_path, "the evaluation report",
+                            [&](std::ostream& out) { out << json.dump(2) << "\n"; });
       out << "\n  report written to " << options.output_path << "\n";
     }
     return 0;

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <stb_image.h>
 
+#include "colmap_ext/atomic_file.h"
 #include "colmap_ext/parallel.h"
 #include "lidar/cell_key.h"
 #include "lidar/scan_io.h"
@@ -775,13 +776,8 @@ int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& opti
     report["total_seconds"] = std::chrono::duration<double>(Clock::now() - total_start).count();
     stage6.Done(std::to_string(kept.size()) + " model(s) written", {{"num_models", kept.size()}});
     const std::string report_path = paths.output_path + "/report.json";
-    {
-      std::ofstream file(report_path + ".tmp");
-      file << report.dump(2) << "\n";
-      file.close();
-      if (!file) throw std::runtime_error(report_path + ": cannot write the report");
-    }
-    fs::rename(report_path + ".tmp", report_path);
+    WriteFileAtomically(report_path, "the report",
+                        [&](std::ostream& file) { file << report.dump(2) << "\n"; });
     out << "report: " << report_path << "\n";
     return 0;
   } catch (const std::exception& e) {

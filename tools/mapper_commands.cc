@@ -5,6 +5,8 @@
 #include <map>
 #include <ostream>
 
+#include "colmap_ext/atomic_file.h"
+
 namespace colmap_lidar {
 
 namespace {
@@ -113,6 +115,8 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
       err << "error: " << error << "\n";
       return 2;
     }
+    // Before any work: the table must not replace what it is made from.
+    CheckNotAnInput(output_path, {database_path, rig_config_path});
     const RigConfig rig = ReadRigConfig(rig_config_path);
     const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
     const StationSet stations = ReadStations(db, rig, rig_config_path, "", err);
@@ -149,6 +153,9 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
       err << "error: both the grid check and the cycle check are off; nothing to do\n";
       return 2;
     }
+    // Before any work: the table must not replace what it is made from.
+    CheckNotAnInput(paths.output_path,
+                    {paths.database_path, paths.rig_config_path, paths.motions_path});
     const RigConfig rig = ReadRigConfig(paths.rig_config_path);
     if (options.grid_check && !rig.lidar_from_rig) {
       err << "error: " << paths.rig_config_path

@@ -10,6 +10,7 @@
 #include <ostream>
 #include <sstream>
 
+#include "colmap_ext/atomic_file.h"
 #include "colmap_ext/sparse_model.h"
 #include "stereo_rig/relative_motions.h"
 #include "stereo_rig/rig_config.h"
@@ -307,14 +308,9 @@ int RunValidationReport(const ValidationReportOptions& options, std::ostream& ou
           {"num_outliers", num_outliers},
           {"methods", ValidationMethodsToJson(methods)},
           {"motions", rows}};
-      const std::string temp = options.output_path + ".tmp";
-      {
-        std::ofstream file(temp);
-        file << report.dump(2) << "\n";
-        file.close();
-        if (!file) throw std::runtime_error(options.output_path + ": cannot write the report");
-      }
-      std::filesystem::rename(temp, options.output_path);
+      WriteFileAtomically(options.output_path, "the report",
+                          [&](std::ostream& file) { file << report.dump(2) << "\n"; },
+                          {options.motions_path, options.rig_config_path, options.database_path});
     }
     return 0;
   } catch (const std::exception& e) {

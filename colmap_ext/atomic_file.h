@@ -1,0 +1,27 @@
+// The one way this project writes a file: through a temporary next to it
+// (PATH.tmp), renamed into place once complete, so that an interrupted run
+// never leaves a half-written file under the final name; and never over one
+// of the run's own inputs.
+#pragma once
+
+#include <functional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace colmap_lidar {
+
+// Throws std::runtime_error naming both paths if `output_path` is one of
+// `input_paths` (the same file, through any spelling or link). Paths that
+// do not exist yet are compared as spelled, made absolute.
+void CheckNotAnInput(const std::string& output_path, const std::vector<std::string>& input_paths);
+
+// Writes PATH.tmp with `write_body`, then renames it onto `path`; creates
+// the parent folder. On failure the temporary is removed and
+// std::runtime_error says "PATH: cannot write WHAT" (and why, where known).
+// `input_paths`: CheckNotAnInput first.
+void WriteFileAtomically(const std::string& path, const std::string& what,
+                         const std::function<void(std::ostream&)>& write_body,
+                         const std::vector<std::string>& input_paths = {});
+
+}  // namespace colmap_lidar
