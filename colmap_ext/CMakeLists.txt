@@ -4,6 +4,7 @@
 add_library(colmap_ext
   atomic_file.cc
   camera_models.cc
+  csv.cc
   database.cc
   rigid3.cc
   sparse_model.cc

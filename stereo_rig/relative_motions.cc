@@ -15,6 +15,7 @@
 #include <stdexcept>
 
 #include "colmap_ext/atomic_file.h"
+#include "colmap_ext/csv.h"
 #include "colmap_ext/parallel.h"
 #include "stereo_rig/station_tracks.h"
 
@@ -203,41 +204,12 @@ void WriteRelativeMotionsCsv(const std::string& path, const StationSet& stations
 std::vector<RelativeMotionRecord> ReadRelativeMotionsCsv(const std::string& path) {
   static const char* const kHeader =
       "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz";
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open the relative-motion table");
-  std::string line;
-  std::getline(in, line);
-  if (!line.empty() && line.back() == '\r') line.pop_back();
-  if (line != kHeader) {
-    throw std::runtime_error(path + ": not a relative-motion table: header '" + line +
-                             "', expected '" + kHeader + "'");
-  }
   std::vector<RelativeMotionRecord> records;
   std::set<std::pair<std::string, std::string>> seen;
-  for (int line_number = 2; std::getline(in, line); ++line_number) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.empty()) continue;
-    const std::string where = path + ":" + std::to_string(line_number) + ": ";
-    std::vector<std::string> fields;
-    std::stringstream ss(line);
-    for (std::string field; std::getline(ss, field, ',');) fields.push_back(field);
-    if (fields.size() != 12) {
-      throw std::runtime_error(where + std::to_string(fields.size()) + " fields, expected 12");
-    }
-    auto number = [&](size_t k) {
-      size_t used = 0;
-      double value = 0;
-      try {
-        value = std::stod(fields[k], &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != fields[k].size() || fields[k].empty() || !std::isfinite(value)) {
-        throw std::runtime_error(where + "field " + std::to_string(k + 1) + " '" + fields[k] +
-                                 "' is not a finite number");
-      }
-      return value;
-    };
+  for (const CsvRow& row : ReadCsvTable(path, kHeader, "relative-motion table")) {
+    const std::string where = path + ":" + std::to_string(row.line_number) + ": ";
+    const std::vector<std::string>& fields = row.fields;
+    auto number = [&](size_t k) { return CsvNumber(path, row, k); };
     RelativeMotionRecord r;
     r.station_i = fields[0];
     r.station_j = fields[1];

@@ -22,7 +22,7 @@ target_link_libraries(test_support PUBLIC GTest::gtest GTest::gmock)
 
 colmap_lidar_add_test(colmap_ext_test
   SOURCES rigid3_test.cc camera_models_test.cc database_test.cc sparse_model_test.cc
-          parallel_test.cc union_find_test.cc
+          parallel_test.cc union_find_test.cc csv_test.cc
   LIBS colmap_ext SQLite::SQLite3)
 
 colmap_lidar_add_test(colmap_interop_test

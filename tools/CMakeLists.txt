@@ -66,7 +66,7 @@ target_link_libraries(colmap_lidar_eval PRIVATE evaluation CLI11::CLI11)
 install(TARGETS colmap_lidar_eval colmap_lidar_match_report RUNTIME DESTINATION bin)
 
 add_executable(colmap_lidar_eval_motions colmap_lidar_eval_motions_main.cc)
-target_link_libraries(colmap_lidar_eval_motions PRIVATE colmap_ext stereo_rig CLI11::CLI11)
+target_link_libraries(colmap_lidar_eval_motions PRIVATE colmap_ext stereo_rig match_report CLI11::CLI11)
 
 # The paper's Table I: validation methods against ground-truth labels.
 add_library(validation_report STATIC validation_report.cc)

@@ -12,28 +12,13 @@
 
 #include "colmap_ext/sparse_model.h"
 #include "stereo_rig/relative_motions.h"
+#include "tools/match_report.h"
 #include "tools/cli.h"
 
 namespace {
 
 using colmap_lidar::Rigid3d;
 
-std::vector<std::vector<std::string>> ReadCsv(const std::string& path, const std::string& header) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open");
-  std::string line;
-  std::getline(in, line);
-  if (line != header) throw std::runtime_error(path + ": unexpected header '" + line + "'");
-  std::vector<std::vector<std::string>> rows;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    std::vector<std::string> fields;
-    std::stringstream ss(line);
-    for (std::string f; std::getline(ss, f, ',');) fields.push_back(f);
-    rows.push_back(fields);
-  }
-  return rows;
-}
 
 }  // namespace
 
@@ -61,12 +46,7 @@ int main(int argc, char** argv) {
     const std::string overlap_path = ground_truth_path + "/overlap.csv";
     const bool has_overlap = std::ifstream(overlap_path).good();
     std::map<std::pair<std::string, std::string>, double> overlap;
-    if (has_overlap) {
-      for (const auto& r :
-           ReadCsv(overlap_path, "station_i,station_j,fraction_i_in_j,fraction_j_in_i")) {
-        overlap[{r.at(0), r.at(1)}] = std::max(std::stod(r.at(2)), std::stod(r.at(3)));
-      }
-    }
+    if (has_overlap) overlap = colmap_lidar::ReadStationOverlaps(overlap_path);
     const std::vector<colmap_lidar::RelativeMotionRecord> rows =
         colmap_lidar::ReadRelativeMotionsCsv(motions_path);
     int correct[2] = {0, 0}, total[2] = {0, 0};
@@ -80,7 +60,7 @@ int main(int argc, char** argv) {
       const double rot = colmap_lidar::RotationDistanceDeg(estimate.rotation, actual.rotation);
       const double trans = (estimate.translation - actual.translation).norm();
       const double scale = estimate.translation.norm() / actual.translation.norm() - 1;
-      const auto o = overlap.find({r.station_i, r.station_j});
+      const auto o = overlap.find(std::minmax(r.station_i, r.station_j));
       const int overlapping = !has_overlap || o != overlap.end() ? 1 : 0;
       ++total[overlapping];
       const bool ok = rot < max_rotation_deg && trans < max_translation_m;

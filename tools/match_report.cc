@@ -9,10 +9,21 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "colmap_ext/csv.h"
 #include "colmap_ext/database.h"
 #include "stereo_rig/rig_config.h"
 
 namespace colmap_lidar {
+std::map<std::pair<std::string, std::string>, double> ReadStationOverlaps(const std::string& path) {
+  std::map<std::pair<std::string, std::string>, double> overlaps;
+  for (const CsvRow& row : ReadCsvTable(path, "station_i,station_j,fraction_i_in_j,fraction_j_in_i",
+                                        "overlap table")) {
+    overlaps[std::minmax(row.fields[0], row.fields[1])] =
+        std::max(CsvNumber(path, row, 2), CsvNumber(path, row, 3));
+  }
+  return overlaps;
+}
+
 namespace {
 
 // "left/000012.png" -> "000012" for prefix "left/".
@@ -22,33 +33,6 @@ std::string StationOf(const std::string& image_name, const std::string& prefix) 
   return dot == std::string::npos ? rest : rest.substr(0, dot);
 }
 
-std::map<std::pair<std::string, std::string>, double> ReadOverlaps(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path + ": cannot open overlap table");
-  std::map<std::pair<std::string, std::string>, double> overlaps;
-  std::string line;
-  std::getline(in, line);
-  if (line != "station_i,station_j,fraction_i_in_j,fraction_j_in_i") {
-    throw std::runtime_error(path + ": unexpected header '" + line + "'");
-  }
-  int line_number = 1;
-  while (std::getline(in, line)) {
-    ++line_number;
-    if (line.empty()) continue;
-    std::stringstream ss(line);
-    std::string a, b, f1, f2;
-    if (!std::getline(ss, a, ',') || !std::getline(ss, b, ',') || !std::getline(ss, f1, ',') ||
-        !std::getline(ss, f2)) {
-      throw std::runtime_error(path + ":" + std::to_string(line_number) + ": expected 4 fields");
-    }
-    try {
-      overlaps[std::minmax(a, b)] = std::max(std::stod(f1), std::stod(f2));
-    } catch (const std::exception&) {
-      throw std::runtime_error(path + ":" + std::to_string(line_number) + ": bad number");
-    }
-  }
-  return overlaps;
-}
 
 // Station -> the repeated sign designs it sees (synth.json's
 // "sign_designs_seen"); empty where the file or the entry is absent.
@@ -92,7 +76,7 @@ MatchReport ComputeMatchReport(const std::string& database_path,
                                const std::string& ground_truth_path) {
   namespace fs = std::filesystem;
   const RigConfig rig = ReadRigConfig((fs::path(ground_truth_path) / "rig.json").string());
-  const auto overlaps = ReadOverlaps((fs::path(ground_truth_path) / "overlap.csv").string());
+  const auto overlaps = ReadStationOverlaps((fs::path(ground_truth_path) / "overlap.csv").string());
   const auto signs_seen = ReadSignsSeen((fs::path(ground_truth_path) / "synth.json").string());
   const Database db = Database::Open(database_path);
 

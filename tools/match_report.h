@@ -9,6 +9,7 @@
 #include <iosfwd>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -34,6 +35,10 @@ struct MatchReport {
 };
 
 // Throws std::runtime_error naming the file that cannot be read.
+// A dataset's ground_truth/overlap.csv: per station pair (names in order,
+// the smaller first) the larger of its two overlap fractions.
+std::map<std::pair<std::string, std::string>, double> ReadStationOverlaps(const std::string& path);
+
 MatchReport ComputeMatchReport(const std::string& database_path,
                                const std::string& ground_truth_path);
 nlohmann::ordered_json MatchReportToJson(const MatchReport& report);

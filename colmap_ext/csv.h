@@ -1,0 +1,27 @@
+// The one CSV reader of the project's tables (motions.csv, validation.csv,
+// overlap.csv): a fixed header line, then rows of comma-separated fields
+// (no quoting; names hold no commas), CRLF or LF, blank lines skipped.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace colmap_lidar {
+
+struct CsvRow {
+  int line_number = 0;  // in the file, the header being line 1
+  std::vector<std::string> fields;
+};
+
+// The rows of the table at `path`, each with as many fields as the header.
+// `what` names the table in messages ("relative-motion table"). Throws
+// std::runtime_error "PATH: cannot open the WHAT", "PATH: not a WHAT:
+// header '...', expected '...'" or "PATH:LINE: N fields, expected M".
+std::vector<CsvRow> ReadCsvTable(const std::string& path, const std::string& header,
+                                 const std::string& what);
+
+// Field k (0-based) of `row` as a finite number; throws std::runtime_error
+// "PATH:LINE: field K+1 'TEXT' is not a finite number".
+double CsvNumber(const std::string& path, const CsvRow& row, size_t k);
+
+}  // namespace colmap_lidar
