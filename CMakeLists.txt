@@ -38,6 +38,13 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 # One library per module; the link lists say who may depend on whom:
 #   colmap_ext  <- stereo_rig <- tools
 #   lidar (no COLMAP formats) <- tools
+# The layering, checked on every build: a library that includes a header of
+# a layer it may not use fails it (scripts/check_layers.sh has the table).
+add_custom_target(check_layers ALL
+  COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_layers.sh ${PROJECT_SOURCE_DIR}
+  COMMENT "Checking the layers' #include lines (scripts/check_layers.sh)"
+  VERBATIM)
+
 add_subdirectory(colmap_ext)
 add_subdirectory(lidar)
 add_subdirectory(stereo_rig)

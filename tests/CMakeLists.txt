@@ -87,3 +87,7 @@ colmap_lidar_add_test(joint_bundle_adjustment_test
 colmap_lidar_add_test(lidar_refinement_test
   SOURCES joint_refinement_test.cc
   LIBS lidar_refinement)
+
+# The layering check itself: the tree passes, forbidden includes fail.
+add_test(NAME Layers.AForbiddenIncludeFailsTheCheck
+         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/check_layers_test.sh)
