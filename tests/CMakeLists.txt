@@ -20,6 +20,11 @@ add_library(test_support STATIC test_support.cc)
 target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_support PUBLIC GTest::gtest GTest::gmock)
 
+# Unit tests, one binary per library: colmap_ext_test, stereo_rig_test,
+# lidar_test, lidar_validation_test, lidar_refinement_test, synth_test,
+# evaluation_test, kitti_converter_test. Integration tests, apart: the
+# programs and COLMAP itself (colmap_interop_test, mapper_cli_test,
+# tools_cli_test, lidar_mapper_test).
 colmap_lidar_add_test(colmap_ext_test
   SOURCES rigid3_test.cc camera_models_test.cc database_test.cc sparse_model_test.cc
           parallel_test.cc union_find_test.cc csv_test.cc
@@ -34,7 +39,9 @@ colmap_lidar_add_test(mapper_cli_test
   LIBS colmap_ext nlohmann_json::nlohmann_json SQLite::SQLite3)
 
 colmap_lidar_add_test(stereo_rig_test
-  SOURCES rig_config_test.cc
+  SOURCES rig_config_test.cc stations_test.cc relative_motion_test.cc
+          relative_motions_csv_test.cc cycle_check_test.cc global_poses_test.cc
+          triangulation_test.cc joint_bundle_adjustment_test.cc
   LIBS stereo_rig)
 
 colmap_lidar_add_test(lidar_test
@@ -59,19 +66,6 @@ colmap_lidar_add_test(tools_cli_test
   SOURCES tools_cli_test.cc
   LIBS colmap_ext match_report nlohmann_json::nlohmann_json)
 
-colmap_lidar_add_test(relative_motion_test
-  SOURCES relative_motion_test.cc relative_motions_csv_test.cc global_poses_test.cc
-          triangulation_test.cc
-  LIBS stereo_rig)
-
-colmap_lidar_add_test(stations_test
-  SOURCES stations_test.cc
-  LIBS stereo_rig)
-
-colmap_lidar_add_test(cycle_check_test
-  SOURCES cycle_check_test.cc
-  LIBS stereo_rig)
-
 colmap_lidar_add_test(lidar_validation_test
   SOURCES pair_validation_test.cc image_consistency_test.cc
   LIBS lidar_validation synth)
@@ -79,10 +73,6 @@ colmap_lidar_add_test(lidar_validation_test
 colmap_lidar_add_test(lidar_mapper_test
   SOURCES lidar_mapper_test.cc
   LIBS lidar_mapper evaluation synth nlohmann_json::nlohmann_json)
-
-colmap_lidar_add_test(joint_bundle_adjustment_test
-  SOURCES joint_bundle_adjustment_test.cc
-  LIBS stereo_rig)
 
 colmap_lidar_add_test(lidar_refinement_test
   SOURCES joint_refinement_test.cc
