@@ -108,7 +108,6 @@ class KeptTriplets {
   std::vector<int> checks_, passed_;
 };
 
-
 // The stations of `edges` numbered 0, 1, ... (in increasing id), for a
 // UnionFind of the stations the kept edges join.
 std::map<int, size_t> DenseStations(const std::vector<MotionEdge>& edges) {

@@ -54,6 +54,15 @@ Vector3<T> ApplyInverse(const T* q, const T* t, const Vector3<T>& x) {
   return rotation.conjugate() * (x - translation);
 }
 
+// A point in a camera's frame against its observation in normalised image
+// coordinates, scaled to pixels over sigma.
+template <typename T>
+void NormalisedImageResidual(const Vector3<T>& in_cam, const Eigen::Vector2d& xy, double scale,
+                             T* residual) {
+  residual[0] = T(scale) * (in_cam[0] / in_cam[2] - T(xy.x()));
+  residual[1] = T(scale) * (in_cam[1] / in_cam[2] - T(xy.y()));
+}
+
 // Reprojection of a world point into the left camera (the rig) or, through
 // the fixed cam_from_rig, the right one; pixels divided by sigma.
 struct RigReprojectionError {
@@ -66,8 +75,7 @@ struct RigReprojectionError {
     const Vector3<T> in_rig = Apply(rig_q, rig_t, Vector3<T>(point[0], point[1], point[2]));
     const Vector3<T> in_cam =
         cam_from_rig.rotation.cast<T>() * in_rig + cam_from_rig.translation.cast<T>();
-    residual[0] = T(scale) * (in_cam[0] / in_cam[2] - T(xy.x()));
-    residual[1] = T(scale) * (in_cam[1] / in_cam[2] - T(xy.y()));
+    NormalisedImageResidual(in_cam, xy, scale, residual);
     return true;
   }
 
@@ -96,8 +104,7 @@ struct RightCameraReprojectionError {
     const Vector3<T> in_rig = Apply(rig_q, rig_t, Vector3<T>(point[0], point[1], point[2]));
     const Eigen::Map<const Eigen::Quaternion<T>> right_from_rig(right_q);
     const Vector3<T> in_cam = right_from_rig * (in_rig - right_center_in_rig.cast<T>());
-    residual[0] = T(scale) * (in_cam[0] / in_cam[2] - T(xy.x()));
-    residual[1] = T(scale) * (in_cam[1] / in_cam[2] - T(xy.y()));
+    NormalisedImageResidual(in_cam, xy, scale, residual);
     return true;
   }
 

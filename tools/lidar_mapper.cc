@@ -335,12 +335,9 @@ Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const 
                       {"right_turn_px", r.right_turn_px}});
   }
   const Rigid3d change = *lidar_from_rig * lidar_before.Inverse();
+  // The turn is in the rounds' log lines (RefineJointly); here, the report.
   const double right_change_deg =
       RotationDistanceDeg(right_before.rotation, right_from_left->rotation);
-  if (right_change_deg > 0) {
-    out << "      right camera turned by " << right_change_deg
-        << " deg in the rig (its rotation refined against the LiDAR, the baseline held)\n";
-  }
   return {{"num_stations", component->stations.size()},
           {"num_points", num_points},
           {"residuals_before", StatsJson(result.initial)},
