@@ -35,19 +35,24 @@ find_program(COLMAP_EXECUTABLE colmap)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
-# One library per module; the link lists say who may depend on whom:
-#   colmap_ext  <- stereo_rig <- tools
-#   lidar (no COLMAP formats) <- tools
-# The layering, checked on every build: a library that includes a header of
-# a layer it may not use fails it (scripts/check_layers.sh has the table).
+# One library per folder; each may use only the layers below it:
+#   base <- colmap_ext <- stereo_rig <- sfm <- eval <- tools
+#   base <- lidar <- sfm;  colmap_ext, lidar <- datasets <- tools
+# checked on every build: a library that includes a header of a layer it may
+# not use fails it (scripts/check_layers.sh has the table,
+# docs/ARCHITECTURE.md draws it).
 add_custom_target(check_layers ALL
   COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_layers.sh ${PROJECT_SOURCE_DIR}
   COMMENT "Checking the layers' #include lines (scripts/check_layers.sh)"
   VERBATIM)
 
+add_subdirectory(base)
 add_subdirectory(colmap_ext)
 add_subdirectory(lidar)
 add_subdirectory(stereo_rig)
+add_subdirectory(sfm)
+add_subdirectory(eval)
+add_subdirectory(datasets)
 add_subdirectory(tools)
 
 if(COLMAP_LIDAR_BUILD_TESTS)

@@ -1,16 +1,17 @@
-# colmap_ext: COLMAP's interfaces as this project meets them (database,
-# camera models, sparse models, rigid transforms). Depends on Eigen and SQLite
-# only; everything else in the project reads COLMAP data through it.
+# colmap_ext: COLMAP's formats and interfaces only: the database, sparse
+# models, camera models, the rig config, images as COLMAP's image folder holds
+# them, and the `colmap` program run as a child process.
 add_library(colmap_ext
-  atomic_file.cc
   camera_models.cc
-  csv.cc
+  colmap_runner.cc
   database.cc
-  rigid3.cc
+  rig_config.cc
   sparse_model.cc
+  stb_image_impl.cc
 )
-target_include_directories(colmap_ext PUBLIC ${PROJECT_SOURCE_DIR})
+set_source_files_properties(stb_image_impl.cc PROPERTIES COMPILE_OPTIONS -w)
+target_include_directories(colmap_ext PUBLIC ${PROJECT_SOURCE_DIR} ${STB_INCLUDE_DIR})
 target_link_libraries(colmap_ext
-  PUBLIC Eigen3::Eigen
-  PRIVATE SQLite::SQLite3
+  PUBLIC base
+  PRIVATE SQLite::SQLite3 nlohmann_json::nlohmann_json
 )

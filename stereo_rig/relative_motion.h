@@ -75,7 +75,7 @@
 #include <Eigen/Core>
 
 #include "colmap_ext/camera_models.h"
-#include "colmap_ext/rigid3.h"
+#include "base/rigid3.h"
 
 namespace colmap_lidar {
 

@@ -6,7 +6,7 @@
 #include <unordered_map>
 #include <utility>
 
-#include "colmap_ext/union_find.h"
+#include "base/union_find.h"
 
 namespace colmap_lidar {
 namespace {

@@ -17,7 +17,7 @@
 
 #include "colmap_ext/camera_models.h"
 #include "colmap_ext/database.h"
-#include "stereo_rig/rig_config.h"
+#include "colmap_ext/rig_config.h"
 
 namespace colmap_lidar {
 

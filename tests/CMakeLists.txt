@@ -20,63 +20,59 @@ add_library(test_support STATIC test_support.cc)
 target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_support PUBLIC GTest::gtest GTest::gmock)
 
-# Unit tests, one binary per library: colmap_ext_test, stereo_rig_test,
-# lidar_test, lidar_validation_test, lidar_refinement_test, synth_test,
-# evaluation_test, kitti_converter_test. Integration tests, apart: the
-# programs and COLMAP itself (colmap_interop_test, mapper_cli_test,
-# tools_cli_test, lidar_mapper_test).
+# Unit tests, one binary per library (base_test, colmap_ext_test, lidar_test,
+# stereo_rig_test, sfm_test, eval_test, datasets_test); the generated scenes
+# of datasets/ serve as test data for the layers below them. Integration
+# tests, apart: the programs and COLMAP itself (colmap_interop_test,
+# mapper_cli_test, tools_cli_test) and the whole pipeline end to end
+# (lidar_mapper_test).
+colmap_lidar_add_test(base_test
+  SOURCES rigid3_test.cc parallel_test.cc union_find_test.cc csv_test.cc
+  LIBS base)
+
 colmap_lidar_add_test(colmap_ext_test
-  SOURCES rigid3_test.cc camera_models_test.cc database_test.cc sparse_model_test.cc
-          parallel_test.cc union_find_test.cc csv_test.cc
+  SOURCES camera_models_test.cc database_test.cc sparse_model_test.cc rig_config_test.cc
   LIBS colmap_ext SQLite::SQLite3)
-
-colmap_lidar_add_test(colmap_interop_test
-  SOURCES colmap_interop_test.cc
-  LIBS colmap_ext demo_images nlohmann_json::nlohmann_json SQLite::SQLite3)
-
-colmap_lidar_add_test(mapper_cli_test
-  SOURCES mapper_cli_test.cc
-  LIBS colmap_ext nlohmann_json::nlohmann_json SQLite::SQLite3)
-
-colmap_lidar_add_test(stereo_rig_test
-  SOURCES rig_config_test.cc stations_test.cc relative_motion_test.cc
-          relative_motions_csv_test.cc cycle_check_test.cc global_poses_test.cc
-          triangulation_test.cc joint_bundle_adjustment_test.cc
-  LIBS stereo_rig)
 
 colmap_lidar_add_test(lidar_test
   SOURCES point_cloud_test.cc occupancy_grid_test.cc scan_io_test.cc scan_planes_test.cc
           cell_key_test.cc
   LIBS lidar)
 
-colmap_lidar_add_test(kitti_converter_test
-  SOURCES kitti_converter_test.cc
-  LIBS kitti_converter lidar lidar_validation)
+colmap_lidar_add_test(stereo_rig_test
+  SOURCES stations_test.cc relative_motion_test.cc
+  LIBS stereo_rig)
 
-colmap_lidar_add_test(synth_test
-  SOURCES synth_test.cc
-  LIBS synth stereo_rig)
+colmap_lidar_add_test(sfm_test
+  SOURCES relative_motions_csv_test.cc pair_validation_test.cc image_consistency_test.cc
+          cycle_check_test.cc global_poses_test.cc triangulation_test.cc
+          joint_bundle_adjustment_test.cc joint_refinement_test.cc
+  LIBS sfm datasets)
 
-colmap_lidar_add_test(evaluation_test
+colmap_lidar_add_test(eval_test
   SOURCES evaluation_test.cc
-  LIBS evaluation demo_images)
+  LIBS eval datasets)
 
-# The programs of tools/ run as a user runs them.
+colmap_lidar_add_test(datasets_test
+  SOURCES synth_test.cc kitti_converter_test.cc
+  LIBS datasets sfm)
+
+# Integration: COLMAP itself, the programs as a user runs them, end to end.
+colmap_lidar_add_test(colmap_interop_test
+  SOURCES colmap_interop_test.cc
+  LIBS colmap_ext datasets nlohmann_json::nlohmann_json SQLite::SQLite3)
+
+colmap_lidar_add_test(mapper_cli_test
+  SOURCES mapper_cli_test.cc
+  LIBS colmap_ext nlohmann_json::nlohmann_json SQLite::SQLite3)
+
 colmap_lidar_add_test(tools_cli_test
   SOURCES tools_cli_test.cc
-  LIBS colmap_ext match_report nlohmann_json::nlohmann_json)
-
-colmap_lidar_add_test(lidar_validation_test
-  SOURCES pair_validation_test.cc image_consistency_test.cc
-  LIBS lidar_validation synth)
+  LIBS eval nlohmann_json::nlohmann_json)
 
 colmap_lidar_add_test(lidar_mapper_test
   SOURCES lidar_mapper_test.cc
-  LIBS lidar_mapper evaluation synth nlohmann_json::nlohmann_json)
-
-colmap_lidar_add_test(lidar_refinement_test
-  SOURCES joint_refinement_test.cc
-  LIBS lidar_refinement)
+  LIBS sfm eval datasets nlohmann_json::nlohmann_json)
 
 # The layering check itself: the tree passes, forbidden includes fail.
 add_test(NAME Layers.AForbiddenIncludeFailsTheCheck

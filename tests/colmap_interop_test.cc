@@ -11,10 +11,10 @@
 #include <gtest/gtest.h>
 
 #include "colmap_ext/database.h"
-#include "colmap_ext/rigid3.h"
+#include "base/rigid3.h"
 #include "colmap_ext/sparse_model.h"
 #include "tests/test_support.h"
-#include "tools/demo_images.h"
+#include "datasets/demo_images.h"
 
 namespace colmap_lidar {
 namespace {

@@ -1,5 +1,5 @@
 // The one CSV reader of the project's tables.
-#include "colmap_ext/csv.h"
+#include "base/csv.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

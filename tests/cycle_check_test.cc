@@ -1,4 +1,4 @@
-#include "stereo_rig/cycle_check.h"
+#include "sfm/cycle_check.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,5 @@
 #include "colmap_ext/database.h"
-#include "colmap_ext/rigid3.h"
+#include "base/rigid3.h"
 
 #include <sqlite3.h>
 

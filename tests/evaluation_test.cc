@@ -1,7 +1,7 @@
-// colmap_lidar_eval (tools/evaluation.h): metrics on models with known
+// colmap_lidar_eval (eval/evaluation.h): metrics on models with known
 // errors, degenerate inputs, the program's files and exit codes, and a model
 // made by the real `colmap mapper` (skipped where `colmap` is absent).
-#include "tools/evaluation.h"
+#include "eval/evaluation.h"
 
 #include <algorithm>
 #include <cmath>
@@ -16,11 +16,11 @@
 
 #include <gtest/gtest.h>
 
-#include "colmap_ext/rigid3.h"
+#include "base/rigid3.h"
 #include "colmap_ext/sparse_model.h"
-#include "stereo_rig/rig_config.h"
+#include "colmap_ext/rig_config.h"
 #include "tests/test_support.h"
-#include "tools/demo_images.h"
+#include "datasets/demo_images.h"
 
 namespace colmap_lidar {
 namespace {

@@ -1,6 +1,6 @@
-// Global pose initialisation (stereo_rig/global_poses.h): spanning forest,
+// Global pose initialisation (sfm/global_poses.h): spanning forest,
 // components, and the pose graph against known trajectories.
-#include "stereo_rig/global_poses.h"
+#include "sfm/global_poses.h"
 
 #include <algorithm>
 #include <random>

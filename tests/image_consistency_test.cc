@@ -1,4 +1,4 @@
-// The image check (lidar/image_consistency.h) on a hand-built facade: a flat
+// The image check (sfm/image_consistency.h) on a hand-built facade: a flat
 // wall over flat ground, identical panels every `period` metres along it
 // and unique texture between them, seen by a stereo pair from stations one
 // metre apart. Keypoints are the projections of the wall's features (some
@@ -6,7 +6,7 @@
 // features with noise; scans sample the wall and the ground. A motion shifted
 // by the panels' period keeps the wall and the ground on themselves, so the
 // grid check passes it; only the panels' keypoints find their match there.
-#include "lidar/image_consistency.h"
+#include "sfm/image_consistency.h"
 
 #include <cmath>
 #include <random>
@@ -14,7 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "lidar/occupancy_grid.h"
-#include "lidar/pair_validation.h"
+#include "sfm/pair_validation.h"
 
 namespace colmap_lidar {
 namespace {

@@ -1,6 +1,6 @@
 // The joint bundle adjustment on hand-built problems with exact answers: a
 // box-shaped room seen by a stereo rig and a LiDAR from several stations.
-#include "stereo_rig/joint_bundle_adjustment.h"
+#include "sfm/joint_bundle_adjustment.h"
 
 #include <cmath>
 #include <random>

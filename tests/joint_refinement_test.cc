@@ -1,7 +1,7 @@
-// The associations of the joint refinement (lidar/joint_refinement.h) on
+// The associations of the joint refinement (sfm/joint_refinement.h) on
 // scans of a box room sampled by hand: at the true poses every key point and
 // every visual point meets the plane it lies on; a wrong pose loses them.
-#include "lidar/joint_refinement.h"
+#include "sfm/joint_refinement.h"
 
 #include <cmath>
 #include <random>

@@ -1,4 +1,4 @@
-#include "tools/kitti_converter.h"
+#include "datasets/kitti_converter.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -9,7 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "lidar/occupancy_grid.h"
-#include "lidar/pair_validation.h"
+#include "sfm/pair_validation.h"
 #include "lidar/point_cloud.h"
 #include "tests/test_support.h"
 

@@ -1,9 +1,9 @@
-// colmap_lidar_mapper without subcommand (tools/lidar_mapper.h) on databases
+// colmap_lidar_mapper without subcommand (sfm/lidar_mapper.h) on databases
 // built from generated worlds with known poses: exact feature tracks (true
 // scene points seen by the cameras, 0.5 px noise) stand in for COLMAP's
 // matching, the scans are simulated. The models must come back metric and
 // at the true poses.
-#include "tools/lidar_mapper.h"
+#include "sfm/lidar_mapper.h"
 
 #include <filesystem>
 #include <iostream>
@@ -16,11 +16,11 @@
 #include <nlohmann/json.hpp>
 
 #include "lidar/scan_io.h"
-#include "stereo_rig/rig_config.h"
+#include "colmap_ext/rig_config.h"
 #include "tests/test_support.h"
-#include "tools/evaluation.h"
-#include "tools/synth/render.h"
-#include "tools/synth/world.h"
+#include "eval/evaluation.h"
+#include "datasets/synth/render.h"
+#include "datasets/synth/world.h"
 
 namespace colmap_lidar {
 namespace {

@@ -1,7 +1,7 @@
-// The LiDAR validation of relative motions (lidar/pair_validation.h) on
+// The LiDAR validation of relative motions (sfm/pair_validation.h) on
 // scans simulated in generated worlds with known poses, and filter_pairs run
 // as a user runs it.
-#include "lidar/pair_validation.h"
+#include "sfm/pair_validation.h"
 
 #include <cmath>
 #include <filesystem>
@@ -13,10 +13,10 @@
 #include <gtest/gtest.h>
 
 #include "lidar/scan_io.h"
-#include "stereo_rig/relative_motions.h"
+#include "sfm/relative_motions.h"
 #include "tests/test_support.h"
-#include "tools/synth/render.h"
-#include "tools/synth/world.h"
+#include "datasets/synth/render.h"
+#include "datasets/synth/world.h"
 
 namespace colmap_lidar {
 namespace {

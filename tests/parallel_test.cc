@@ -1,4 +1,4 @@
-#include "colmap_ext/parallel.h"
+#include "base/parallel.h"
 
 #include <atomic>
 #include <stdexcept>

@@ -5,7 +5,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "stereo_rig/relative_motions.h"
+#include "sfm/relative_motions.h"
 #include "tests/test_support.h"
 
 namespace colmap_lidar {

@@ -1,4 +1,4 @@
-#include "stereo_rig/rig_config.h"
+#include "colmap_ext/rig_config.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "colmap_ext/rigid3.h"
+#include "base/rigid3.h"
 
 #include <random>
 

@@ -9,11 +9,11 @@
 #include <gtest/gtest.h>
 
 #include "colmap_ext/sparse_model.h"
-#include "stereo_rig/rig_config.h"
+#include "colmap_ext/rig_config.h"
 #include "tests/test_support.h"
-#include "tools/synth/dataset.h"
-#include "tools/synth/render.h"
-#include "tools/synth/world.h"
+#include "datasets/synth/dataset.h"
+#include "datasets/synth/render.h"
+#include "datasets/synth/world.h"
 
 namespace colmap_lidar::synth {
 namespace {

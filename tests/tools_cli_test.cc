@@ -12,7 +12,7 @@
 #include "colmap_ext/database.h"
 #include "colmap_ext/sparse_model.h"
 #include "tests/test_support.h"
-#include "tools/match_report.h"
+#include "eval/match_report.h"
 
 namespace colmap_lidar {
 namespace {

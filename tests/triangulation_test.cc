@@ -1,6 +1,6 @@
-// RANSAC triangulation of tracks (stereo_rig/triangulation.h) on known
+// RANSAC triangulation of tracks (sfm/triangulation.h) on known
 // points and cameras, and track building from verified matches.
-#include "stereo_rig/triangulation.h"
+#include "sfm/triangulation.h"
 
 #include <random>
 

@@ -1,5 +1,5 @@
 // The one union-find of the project against a brute-force labelling.
-#include "colmap_ext/union_find.h"
+#include "base/union_find.h"
 
 #include <random>
 #include <vector>

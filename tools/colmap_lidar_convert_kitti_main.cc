@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "tools/cli.h"
-#include "tools/kitti_converter.h"
+#include "datasets/kitti_converter.h"
 
 namespace {
 

@@ -1,9 +1,9 @@
 // colmap_lidar_eval: compares a COLMAP sparse model (ours or `colmap
-// mapper`'s) with the ground truth of a dataset; see tools/evaluation.h.
+// mapper`'s) with the ground truth of a dataset; see eval/evaluation.h.
 #include <iostream>
 
 #include "tools/cli.h"
-#include "tools/evaluation.h"
+#include "eval/evaluation.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"colmap_lidar_eval: registration, trajectory (ATE after similarity "

@@ -11,8 +11,8 @@
 #include <sstream>
 
 #include "colmap_ext/sparse_model.h"
-#include "stereo_rig/relative_motions.h"
-#include "tools/match_report.h"
+#include "sfm/relative_motions.h"
+#include "eval/match_report.h"
 #include "tools/cli.h"
 
 namespace {

@@ -1,10 +1,10 @@
 // colmap_lidar_eval_validation: the paper's Table I on a dataset with ground
 // truth: confusion matrix, recall and precision of RC, TC, GC, SR(0.9),
-// SR(0.6), GC+SR(0.9) and GC+SR(0.6); see tools/validation_report.h.
+// SR(0.6), GC+SR(0.9) and GC+SR(0.6); see eval/validation_report.h.
 #include <iostream>
 
 #include "tools/cli.h"
-#include "tools/validation_report.h"
+#include "eval/validation_report.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"colmap_lidar_eval_validation: how well the validation methods (rotation / "

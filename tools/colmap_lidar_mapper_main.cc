@@ -4,14 +4,14 @@
 #include <string>
 
 #include "tools/cli.h"
-#include "tools/lidar_mapper.h"
-#include "tools/mapper_commands.h"
+#include "sfm/lidar_mapper.h"
+#include "sfm/mapper_commands.h"
 
 int main(int argc, char** argv) {
   CLI::App app{
       "colmap_lidar_mapper: LiDAR-enhanced Structure-from-Motion on COLMAP "
       "databases (stereo stations + LiDAR scans -> metric COLMAP model)"};
-  // Without subcommand: the whole pipeline (tools/lidar_mapper.h).
+  // Without subcommand: the whole pipeline (sfm/lidar_mapper.h).
   app.require_subcommand(0, 1);
   colmap_lidar::LidarMapperPaths mapper_paths;
   colmap_lidar::LidarMapperOptions mapper;

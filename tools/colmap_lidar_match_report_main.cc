@@ -1,12 +1,12 @@
 // colmap_lidar_match_report: what COLMAP's matching found on a dataset with
-// ground truth (tools/match_report.h).
+// ground truth (eval/match_report.h).
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 
-#include "colmap_ext/atomic_file.h"
+#include "base/atomic_file.h"
 #include "tools/cli.h"
-#include "tools/match_report.h"
+#include "eval/match_report.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"colmap_lidar_match_report: features per image, inliers per station pair and "

@@ -1,9 +1,9 @@
 // colmap_lidar_synth: writes a synthetic stereo + rotating-LiDAR dataset with
-// ground truth (tools/synth/dataset.h, docs/DATASET_FORMAT.md).
+// ground truth (datasets/synth/dataset.h, docs/DATASET_FORMAT.md).
 #include <iostream>
 
 #include "tools/cli.h"
-#include "tools/synth/dataset.h"
+#include "datasets/synth/dataset.h"
 
 int main(int argc, char** argv) {
   using colmap_lidar::synth::SynthOptions;

@@ -1,0 +1,10 @@
+# base: primitives every layer uses and none of the project's headers: rigid
+# transforms (Rigid3d), union-find, the atomic file writer, CSV reading, the
+# worker-thread helper.
+add_library(base
+  atomic_file.cc
+  csv.cc
+  rigid3.cc
+)
+target_include_directories(base PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(base PUBLIC Eigen3::Eigen Threads::Threads)

@@ -1,0 +1,64 @@
+#include "base/csv.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace colmap_lidar {
+
+namespace {
+
+std::vector<std::string> SplitFields(const std::string& line) {
+  std::vector<std::string> fields;
+  std::stringstream ss(line);
+  for (std::string field; std::getline(ss, field, ',');) fields.push_back(field);
+  return fields;
+}
+
+}  // namespace
+
+std::vector<CsvRow> ReadCsvTable(const std::string& path, const std::string& header,
+                                 const std::string& what) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open the " + what);
+  std::string line;
+  std::getline(in, line);
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  if (line != header) {
+    throw std::runtime_error(path + ": not a " + what + ": header '" + line + "', expected '" +
+                             header + "'");
+  }
+  const size_t num_fields = SplitFields(header).size();
+  std::vector<CsvRow> rows;
+  for (int line_number = 2; std::getline(in, line); ++line_number) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) continue;
+    CsvRow row{line_number, SplitFields(line)};
+    if (row.fields.size() != num_fields) {
+      throw std::runtime_error(path + ":" + std::to_string(line_number) + ": " +
+                               std::to_string(row.fields.size()) + " fields, expected " +
+                               std::to_string(num_fields));
+    }
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+double CsvNumber(const std::string& path, const CsvRow& row, size_t k) {
+  const std::string& text = row.fields.at(k);
+  size_t used = 0;
+  double value = 0;
+  try {
+    value = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != text.size() || text.empty() || !std::isfinite(value)) {
+    throw std::runtime_error(path + ":" + std::to_string(row.line_number) + ": field " +
+                             std::to_string(k + 1) + " '" + text + "' is not a finite number");
+  }
+  return value;
+}
+
+}  // namespace colmap_lidar

@@ -1,0 +1,149 @@
+// Joint LiDAR-camera bundle adjustment (paper, "Joint Pose Refinement"), the
+// optimiser alone: given the observations, it refines the station poses
+// (rig_from_world), the visual points and lidar_from_rig together, with a
+// Huber loss on three kinds of residual:
+//   - camera: reprojection of a point through the rig into the left or the
+//     right image, pixels (RigReprojectionError);
+//   - LiDAR: a key point of scan a, mapped into scan b, against the local
+//     plane of scan b there, metres (LidarPointToPlaneError);
+//   - joint: a visual point, mapped into scan b, against the local plane of
+//     scan b there, metres (JointPointToPlaneError).
+// Which key point meets which plane is decided outside (sfm/joint_refinement.h
+// finds the planes and re-associates each round); this file only solves and
+// removes outliers. Observations of the camera are given undistorted, as
+// normalised image coordinates with the focal length that turns them back
+// into pixels, so the intrinsics stay fixed and need no template code.
+//
+// The gauge: one station is held fixed; the stereo baseline and the LiDAR
+// fix the scale. The right camera is right_from_left * rig (the rig frame is
+// the left camera's). Its position in the rig (the baseline) is held; its
+// rotation may be refined where the LiDAR is used: a turn of the right
+// camera about the vertical by a few hundredths of a degree is a constant
+// disparity offset, which biases every stereo depth at range (KITTI's
+// calibration has one of about 0.5 px, a 1% scale error) and which only a
+// metric depth, the LiDAR's, sees. Whether a turn is kept is decided by the
+// caller (sfm/joint_refinement.h: only a turn the images can resolve).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "base/rigid3.h"
+
+namespace colmap_lidar {
+
+struct BundleCameraObservation {
+  int station = -1;
+  bool right = false;  // false: the left camera (the rig frame)
+  size_t point = 0;    // index into the points
+  Eigen::Vector2d xy = Eigen::Vector2d::Zero();  // normalised image coordinates
+  double focal_px = 1;  // pixels per normalised unit (the camera's mean focal length)
+  // Bookkeeping for the caller (the model's track element); not used here.
+  uint32_t image_id = 0;
+  uint32_t point2D_idx = 0;
+};
+
+// A key point of scan a and the plane of scan b it lies on, each in its own
+// scan's frame.
+struct LidarPlaneObservation {
+  int station_a = -1;
+  Eigen::Vector3d point_in_lidar_a = Eigen::Vector3d::Zero();
+  int station_b = -1;
+  Eigen::Vector3d plane_center_in_lidar_b = Eigen::Vector3d::Zero();
+  Eigen::Vector3d plane_normal_in_lidar_b = Eigen::Vector3d::UnitZ();  // unit
+};
+
+// A visual point and the plane of one station's scan it lies on.
+struct JointPlaneObservation {
+  size_t point = 0;
+  int station = -1;
+  Eigen::Vector3d plane_center_in_lidar = Eigen::Vector3d::Zero();
+  Eigen::Vector3d plane_normal_in_lidar = Eigen::Vector3d::UnitZ();  // unit
+};
+
+struct JointBundleProblem {
+  std::vector<Rigid3d> rig_from_world;  // by station index
+  int fixed_station = -1;               // held fixed (the gauge); must be observed
+  Rigid3d lidar_from_rig;
+  Rigid3d right_from_left;
+  std::vector<Eigen::Vector3d> points_in_world;
+  std::vector<BundleCameraObservation> camera;
+  std::vector<LidarPlaneObservation> lidar;
+  std::vector<JointPlaneObservation> joint;
+};
+
+struct JointBundleOptions {
+  // Residuals are divided by their sigma; the Huber loss starts at
+  // huber_* (same unit as the residual).
+  double camera_sigma_px = 1.0;
+  double lidar_sigma_m = 0.02;
+  double joint_sigma_m = 0.02;
+  double camera_huber_px = 2.0;
+  double lidar_huber_m = 0.04;
+  double joint_huber_m = 0.04;
+  // Outlier thresholds of RemoveJointBundleOutliers (the defaults).
+  double max_reprojection_error_px = 4.0;
+  double max_lidar_error_m = 0.1;
+  double max_joint_error_m = 0.1;
+  // A point keeps at least this many camera observations, or it is removed
+  // with all its observations.
+  int min_point_observations = 2;
+  bool refine_lidar_from_rig = true;
+  // The right camera's rotation relative to the left one (the baseline
+  // stays as given), where LiDAR or joint residuals are used.
+  bool refine_right_from_left_rotation = true;
+  bool use_lidar = true;  // LiDAR-LiDAR residuals
+  bool use_joint = true;  // visual point to LiDAR plane residuals
+  int max_num_iterations = 50;
+  int num_threads = 1;  // 0 = all cores
+  bool Check(std::string* error) const;
+};
+
+// RMS and median of one kind of residual (pixels or metres, unweighted).
+struct ResidualStats {
+  size_t count = 0;
+  double rms = 0;
+  double median = 0;
+};
+
+struct JointBundleStats {
+  ResidualStats camera, lidar, joint;
+};
+
+// The residuals of every observation at the problem's current state:
+// pixels (the norm of the 2-vector) for the camera, metres (signed) for the
+// planes.
+std::vector<double> CameraResiduals(const JointBundleProblem& problem);
+std::vector<double> LidarResiduals(const JointBundleProblem& problem);
+std::vector<double> JointResiduals(const JointBundleProblem& problem);
+JointBundleStats ComputeJointBundleStats(const JointBundleProblem& problem);
+
+struct JointBundleSummary {
+  double initial_cost = 0;  // Ceres cost (weighted, with the loss)
+  double final_cost = 0;
+  int num_iterations = 0;
+  bool converged = false;
+  std::string report;  // Ceres' one-line report
+  bool right_rotation_refined = false;
+};
+
+// Refines the problem in place. Throws std::invalid_argument for bad options
+// or observations referring to stations or points out of range, and when
+// the fixed station is not one that is observed.
+JointBundleSummary SolveJointBundle(JointBundleProblem* problem, const JointBundleOptions& options);
+
+struct OutlierCounts {
+  size_t camera = 0, lidar = 0, joint = 0, points = 0;
+};
+
+// Removes the observations beyond the thresholds, then the points left with
+// fewer than min_point_observations camera observations (and their joint
+// observations). Points are not renumbered: a removed point keeps its slot
+// and simply has no observations left. Orders are kept.
+OutlierCounts RemoveJointBundleOutliers(JointBundleProblem* problem,
+                                        const JointBundleOptions& options);
+
+}  // namespace colmap_lidar

@@ -1,0 +1,229 @@
+#include "sfm/joint_refinement.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <ostream>
+#include <set>
+
+#include "base/parallel.h"
+
+namespace colmap_lidar {
+
+bool JointRefinementOptions::Check(std::string* error) const {
+  if (!bundle.Check(error)) return false;
+  auto fail = [error](const char* message) {
+    if (error) *error = message;
+    return false;
+  };
+  if (!(key_point_spacing > 0)) return fail("joint refinement: key_point_spacing must be positive");
+  if (!(max_station_distance > 0)) {
+    return fail("joint refinement: max_station_distance must be positive");
+  }
+  if (max_neighbour_stations < 1) {
+    return fail("joint refinement: max_neighbour_stations must be at least 1");
+  }
+  if (!(max_association_distance > 0)) {
+    return fail("joint refinement: max_association_distance must be positive");
+  }
+  if (max_num_rounds < 1) return fail("joint refinement: max_num_rounds must be at least 1");
+  if (!(min_right_turn_px >= 0)) {
+    return fail("joint refinement: min_right_turn_px must not be negative");
+  }
+  if (!(min_relative_cost_change >= 0)) {
+    return fail("joint refinement: min_relative_cost_change must not be negative");
+  }
+  return true;
+}
+
+namespace {
+
+Rigid3d LidarFromWorld(const JointBundleProblem& problem, int station) {
+  return problem.lidar_from_rig * problem.rig_from_world[static_cast<size_t>(station)];
+}
+
+}  // namespace
+
+std::vector<std::vector<ScanPlanes::KeyPoint>> SampleScanKeyPoints(
+    const std::vector<const ScanPlanes*>& planes_by_station, const JointRefinementOptions& options) {
+  std::vector<std::vector<ScanPlanes::KeyPoint>> key_points(planes_by_station.size());
+  ParallelFor(planes_by_station.size(), options.num_threads, [&](size_t s) {
+    if (planes_by_station[s] == nullptr) return;
+    key_points[s] = planes_by_station[s]->SampleKeyPoints(
+        options.key_point_spacing, options.max_key_points_per_scan, options.random_seed + s);
+  });
+  return key_points;
+}
+
+std::vector<LidarPlaneObservation> AssociateLidarObservations(
+    const JointBundleProblem& problem, const std::vector<int>& stations,
+    const std::vector<const ScanPlanes*>& planes_by_station,
+    const std::vector<std::vector<ScanPlanes::KeyPoint>>& key_points,
+    const JointRefinementOptions& options) {
+  std::vector<std::vector<LidarPlaneObservation>> per_station(stations.size());
+  ParallelFor(stations.size(), options.num_threads, [&](size_t k) {
+    const int a = stations[k];
+    if (planes_by_station[static_cast<size_t>(a)] == nullptr) return;
+    const Rigid3d world_from_lidar_a = LidarFromWorld(problem, a).Inverse();
+    const Eigen::Vector3d center_a = world_from_lidar_a.translation;
+    // The nearest stations with a scan, within range.
+    std::vector<std::pair<double, int>> near;
+    for (int b : stations) {
+      if (b == a || planes_by_station[static_cast<size_t>(b)] == nullptr) continue;
+      const double d =
+          (LidarFromWorld(problem, b).Inverse().translation - center_a).norm();
+      if (d <= options.max_station_distance) near.emplace_back(d, b);
+    }
+    std::sort(near.begin(), near.end());
+    if (near.size() > static_cast<size_t>(options.max_neighbour_stations)) {
+      near.resize(static_cast<size_t>(options.max_neighbour_stations));
+    }
+    for (const auto& [distance, b] : near) {
+      const Rigid3d b_from_a = LidarFromWorld(problem, b) * world_from_lidar_a;
+      const ScanPlanes& planes_b = *planes_by_station[static_cast<size_t>(b)];
+      for (const ScanPlanes::KeyPoint& key : key_points[static_cast<size_t>(a)]) {
+        const auto patch = planes_b.NearestPlane(b_from_a * key.point,
+                                                 options.max_association_distance);
+        if (!patch) continue;
+        per_station[k].push_back({a, key.point, b, patch->center, patch->normal});
+      }
+    }
+  });
+  std::vector<LidarPlaneObservation> observations;
+  for (auto& list : per_station) {
+    observations.insert(observations.end(), list.begin(), list.end());
+  }
+  return observations;
+}
+
+std::vector<JointPlaneObservation> AssociateJointObservations(
+    const JointBundleProblem& problem, const std::vector<const ScanPlanes*>& planes_by_station,
+    const JointRefinementOptions& options) {
+  // The stations that see each point.
+  std::vector<std::vector<int>> seen_by(problem.points_in_world.size());
+  for (const BundleCameraObservation& o : problem.camera) {
+    std::vector<int>& list = seen_by[o.point];
+    if (std::find(list.begin(), list.end(), o.station) == list.end()) list.push_back(o.station);
+  }
+  std::vector<std::vector<JointPlaneObservation>> per_point(problem.points_in_world.size());
+  ParallelFor(problem.points_in_world.size(), options.num_threads, [&](size_t p) {
+    for (int s : seen_by[p]) {
+      const ScanPlanes* planes = planes_by_station[static_cast<size_t>(s)];
+      if (planes == nullptr) continue;
+      const auto patch = planes->NearestPlane(LidarFromWorld(problem, s) * problem.points_in_world[p],
+                                              options.max_association_distance);
+      if (!patch) continue;
+      per_point[p].push_back({p, s, patch->center, patch->normal});
+    }
+  });
+  std::vector<JointPlaneObservation> observations;
+  for (auto& list : per_point) observations.insert(observations.end(), list.begin(), list.end());
+  return observations;
+}
+
+JointRefinementResult RefineJointly(JointBundleProblem* problem,
+                                    const std::vector<int>& stations,
+                                    const std::vector<const ScanPlanes*>& planes_by_station,
+                                    const JointRefinementOptions& options, std::ostream* log) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  if (planes_by_station.size() != problem->rig_from_world.size()) {
+    throw std::invalid_argument("joint refinement: one scan slot per station is needed");
+  }
+  JointBundleOptions bundle = options.bundle;
+  bundle.num_threads = options.num_threads;
+  const Rigid3d right_from_left_given = problem->right_from_left;
+  const auto key_points = SampleScanKeyPoints(planes_by_station, options);
+  JointRefinementResult result;
+  double previous_cost = -1;
+  using Clock = std::chrono::steady_clock;
+  auto seconds_since = [](Clock::time_point t) {
+    return std::chrono::duration<double>(Clock::now() - t).count();
+  };
+  int num_rounds = options.max_num_rounds;
+  for (int round = 0; round < num_rounds; ++round) {
+    const auto associate_start = Clock::now();
+    problem->lidar = options.bundle.use_lidar
+                         ? AssociateLidarObservations(*problem, stations, planes_by_station,
+                                                      key_points, options)
+                         : std::vector<LidarPlaneObservation>();
+    problem->joint = options.bundle.use_joint
+                         ? AssociateJointObservations(*problem, planes_by_station, options)
+                         : std::vector<JointPlaneObservation>();
+    JointRefinementRound r;
+    r.associate_seconds = seconds_since(associate_start);
+    const auto solve_start = Clock::now();
+    r.before = ComputeJointBundleStats(*problem);
+    if (round == 0) result.initial = r.before;
+    const JointBundleSummary first = SolveJointBundle(problem, bundle);
+    r.removed = RemoveJointBundleOutliers(problem, bundle);
+    const JointBundleSummary summary = SolveJointBundle(problem, bundle);
+    r.solve_seconds = seconds_since(solve_start);
+    r.num_iterations = first.num_iterations + summary.num_iterations;
+    r.after = ComputeJointBundleStats(*problem);
+    r.num_camera = problem->camera.size();
+    r.num_lidar = problem->lidar.size();
+    r.num_joint = problem->joint.size();
+    r.final_cost = summary.final_cost;
+    r.right_rotation_refined = first.right_rotation_refined || summary.right_rotation_refined;
+    bool put_back = false;
+    if (r.right_rotation_refined) {
+      // Kept only while the turn is one the images resolve; judged after
+      // every round, since a first round with a wrong extrinsic turns the
+      // camera to make up for it and the later rounds take that back.
+      r.right_turn_deg =
+          RotationDistanceDeg(right_from_left_given.rotation, problem->right_from_left.rotation);
+      double focal_px = 0;
+      for (const BundleCameraObservation& o : problem->camera) focal_px = std::max(focal_px, o.focal_px);
+      r.right_turn_px = r.right_turn_deg * M_PI / 180 * focal_px;
+      if (r.right_turn_px < options.min_right_turn_px) {
+        problem->right_from_left = right_from_left_given;
+        bundle.refine_right_from_left_rotation = false;
+        r.right_rotation_refined = false;
+        put_back = true;
+      }
+    }
+    result.rounds.push_back(r);
+    if (log != nullptr) {
+      const std::ios::fmtflags flags = log->flags();
+      const std::streamsize precision = log->precision();
+      *log << std::fixed << std::setprecision(4);
+      *log << "      round " << round + 1 << ": " << r.num_camera << " camera, " << r.num_lidar
+           << " LiDAR, " << r.num_joint << " joint observations; removed " << r.removed.camera
+           << " / " << r.removed.lidar << " / " << r.removed.joint << "; RMS "
+           << r.before.camera.rms << " -> " << r.after.camera.rms << " px, "
+           << r.before.lidar.rms << " -> " << r.after.lidar.rms << " m, " << r.before.joint.rms
+           << " -> " << r.after.joint.rms << " m" << std::setprecision(1) << " (associate "
+           << r.associate_seconds << " s, solve " << r.solve_seconds << " s, "
+           << r.num_iterations << " iterations)\n";
+      if (r.right_turn_deg > 0) {
+        *log << std::setprecision(3) << "        the right camera turned by " << r.right_turn_deg
+             << " deg (" << r.right_turn_px << " px at the image) against the LiDAR: ";
+        if (r.right_rotation_refined) {
+          *log << "refined\n";
+        } else {
+          *log << "below " << options.min_right_turn_px << " px, put back and held\n";
+        }
+      }
+      *log << std::flush;
+      log->flags(flags);
+      log->precision(precision);
+    }
+    const bool settled = previous_cost >= 0 && std::abs(summary.final_cost - previous_cost) <=
+                                                   options.min_relative_cost_change * previous_cost;
+    previous_cost = summary.final_cost;
+    // A camera put back needs one more round to settle the poses with it
+    // (once at most: it is held from then on).
+    if (put_back) {
+      if (round + 1 == num_rounds) ++num_rounds;
+      previous_cost = -1;
+      continue;
+    }
+    if (settled) break;
+  }
+  result.final = ComputeJointBundleStats(*problem);
+  return result;
+}
+
+}  // namespace colmap_lidar

@@ -1,0 +1,98 @@
+// The outer loop of the joint pose refinement (paper, "Joint Pose
+// Refinement"): each round associates observations with the scans' local
+// planes at the current poses, then solves the joint bundle adjustment
+// (sfm/joint_bundle_adjustment.h), removes the outliers beyond the
+// thresholds and solves again; rounds end when the cost changes little.
+//   - LiDAR observations: key points sampled from each scan, mapped into the
+//     scans of the nearest stations within range, each against the plane
+//     of the nearest patch there (lidar/scan_planes.h);
+//   - joint observations: each visual point against the nearest patch of the
+//     scan of every station whose cameras see it.
+// Camera observations are given and only ever removed (outliers).
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "lidar/scan_planes.h"
+#include "sfm/joint_bundle_adjustment.h"
+
+namespace colmap_lidar {
+
+struct JointRefinementOptions {
+  JointBundleOptions bundle;
+  double key_point_spacing = 0.5;       // m, one key point per voxel of this side
+  size_t max_key_points_per_scan = 800;
+  // LiDAR observations join a scan to its max_neighbour_stations nearest
+  // stations closer than max_station_distance (at the current poses).
+  double max_station_distance = 10;     // m
+  int max_neighbour_stations = 4;
+  // A mapped key point or visual point takes the patch around its nearest
+  // scan point only when that point is this close.
+  double max_association_distance = 0.2;  // m
+  int max_num_rounds = 4;
+  // The right camera's rotation (bundle.refine_right_from_left_rotation) is
+  // refined, and after each round kept only while it has turned by at least
+  // this much at the image (angle times focal length, pixels); otherwise it
+  // is put back as given, held from then on, and one more round settles
+  // the poses. A smaller turn is within what the other residuals' small
+  // systematic errors make of a free rotation (0.10-0.21 px on generated
+  // corridors with a true rig, which doubled the error of the poses);
+  // KITTI's calibration needs 0.5 px.
+  double min_right_turn_px = 0.3;
+  // Rounds stop when |cost - previous cost| <= this * previous cost.
+  double min_relative_cost_change = 1e-3;
+  uint64_t random_seed = 1;
+  int num_threads = 1;
+  bool Check(std::string* error) const;
+};
+
+struct JointRefinementRound {
+  size_t num_camera = 0, num_lidar = 0, num_joint = 0;  // observations associated / kept
+  OutlierCounts removed;
+  JointBundleStats before, after;
+  double final_cost = 0;
+  double associate_seconds = 0, solve_seconds = 0;
+  int num_iterations = 0;  // of both solves
+  // Whether the right camera's rotation was refined in (and kept after)
+  // the round, and how far from the given one it had turned after it
+  // (degrees, and pixels at the image; 0 when held).
+  bool right_rotation_refined = false;
+  double right_turn_deg = 0, right_turn_px = 0;
+};
+
+struct JointRefinementResult {
+  JointBundleStats initial, final;
+  std::vector<JointRefinementRound> rounds;
+};
+
+// The key points of every scan (empty for stations without planes), sampled
+// once: they stay the same through the rounds.
+std::vector<std::vector<ScanPlanes::KeyPoint>> SampleScanKeyPoints(
+    const std::vector<const ScanPlanes*>& planes_by_station, const JointRefinementOptions& options);
+
+// Refines `problem` in place: its poses, points and lidar_from_rig, and its
+// camera observations (outliers removed); its LiDAR and joint observations
+// are replaced by each round's associations and are those of the last round
+// on return. planes_by_station[s] is station s's scan (nullptr: none);
+// problem->rig_from_world holds every station, only those in `stations`
+// take part. Progress, one line per round, goes to `log` if not null.
+JointRefinementResult RefineJointly(JointBundleProblem* problem,
+                                    const std::vector<int>& stations,
+                                    const std::vector<const ScanPlanes*>& planes_by_station,
+                                    const JointRefinementOptions& options, std::ostream* log);
+
+// The associations of one round at the problem's current state (exposed for
+// tests): LiDAR observations and joint observations.
+std::vector<LidarPlaneObservation> AssociateLidarObservations(
+    const JointBundleProblem& problem, const std::vector<int>& stations,
+    const std::vector<const ScanPlanes*>& planes_by_station,
+    const std::vector<std::vector<ScanPlanes::KeyPoint>>& key_points,
+    const JointRefinementOptions& options);
+std::vector<JointPlaneObservation> AssociateJointObservations(
+    const JointBundleProblem& problem, const std::vector<const ScanPlanes*>& planes_by_station,
+    const JointRefinementOptions& options);
+
+}  // namespace colmap_lidar

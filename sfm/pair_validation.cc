@@ -1,0 +1,387 @@
+#include "sfm/pair_validation.h"
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <ostream>
+#include <stdexcept>
+
+#include "base/atomic_file.h"
+#include "base/parallel.h"
+#include "lidar/scan_io.h"
+
+namespace colmap_lidar {
+
+bool PairValidationOptions::Check(std::string* error) const {
+  if (!(min_consistency_ratio >= 0 && min_consistency_ratio < 1)) {
+    if (error) *error = "min_consistency_ratio must be in [0, 1)";
+    return false;
+  }
+  if (grid_check && !grid.Check(error)) return false;
+  if (image_check && !image.Check(error)) return false;
+  if (cycle_check && !cycle.Check(error)) return false;
+  return true;
+}
+
+std::string PairValidation::RejectedBy() const {
+  if (!grid_valid) return "grid";
+  if (!image_valid) return "image";
+  if (!cycle_valid) return "cycle";
+  return "";
+}
+
+size_t StationGrids::NumUsable() const {
+  size_t n = 0;
+  for (const auto& grid : grids) n += grid ? 1 : 0;
+  return n;
+}
+
+StationGrids BuildStationGrids(const std::vector<std::string>& scan_paths,
+                               const ScanGridOptions& options, int num_threads,
+                               std::ostream* log) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  StationGrids result;
+  result.grids.resize(scan_paths.size());
+  std::vector<std::string> problems(scan_paths.size());
+  std::atomic<size_t> done{0};
+  std::mutex log_mutex;
+  ParallelFor(scan_paths.size(), num_threads, [&](size_t i) {
+    if (scan_paths[i].empty()) return;
+    try {
+      ScanReadStats stats;
+      const PointCloud cloud = ReadScan(scan_paths[i], &stats);
+      auto grid = std::make_unique<ScanOccupancyGrid>(cloud.points, options);
+      if (grid->NumOccupied() == 0) {
+        problems[i] = scan_paths[i] + ": no point within " + std::to_string(options.EffectiveMaxRange()) +
+                      " m of the sensor";
+      } else {
+        result.grids[i] = std::move(grid);
+      }
+    } catch (const std::exception& e) {
+      problems[i] = e.what();
+    }
+    const size_t n = ++done;
+    if (log && (n % 50 == 0 || n == scan_paths.size())) {
+      std::lock_guard<std::mutex> lock(log_mutex);
+      *log << "occupancy grids: " << n << " of " << scan_paths.size() << " scans\n";
+    }
+  });
+  for (const std::string& problem : problems) {
+    if (!problem.empty()) {
+      result.warnings.push_back("unusable scan, its station takes no part in the LiDAR checks: " +
+                                problem);
+    }
+  }
+  return result;
+}
+
+StationGrids BuildStationGrids(const StationSet& stations, const ScanGridOptions& options,
+                               int num_threads, std::ostream* log) {
+  std::vector<std::string> scan_paths;
+  for (const Station& station : stations.stations) scan_paths.push_back(station.lidar_path);
+  return BuildStationGrids(scan_paths, options, num_threads, log);
+}
+
+namespace {
+
+Eigen::Isometry3d ToIsometry(const Rigid3d& b_from_a) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = b_from_a.rotation.toRotationMatrix();
+  T.translation() = b_from_a.translation;
+  return T;
+}
+
+}  // namespace
+
+void CheckGridConsistency(const ScanOccupancyGrid& grid_i, const ScanOccupancyGrid& grid_j,
+                          const Rigid3d& left_j_from_left_i, const Rigid3d& lidar_from_rig,
+                          double min_consistency_ratio, PairValidation* result) {
+  const Rigid3d lidar_j_from_lidar_i =
+      lidar_from_rig * left_j_from_left_i * lidar_from_rig.Inverse();
+  const Eigen::Isometry3d j_from_i = ToIsometry(lidar_j_from_lidar_i);
+  result->rc_ij = ComputeConsistencyRatio(grid_i, grid_j, j_from_i);
+  result->rc_ji = ComputeConsistencyRatio(grid_j, grid_i, j_from_i.inverse());
+  result->grid_checked = true;
+  result->grid_valid = result->rc_ij.ratio > min_consistency_ratio &&
+                       result->rc_ji.ratio > min_consistency_ratio;
+}
+
+std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& motions,
+                                                 const StationGrids& grids,
+                                                 const Rigid3d& lidar_from_rig,
+                                                 const PairValidationOptions& options,
+                                                 std::ostream* log,
+                                                 const StationImageEvidence* images) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  std::vector<PairValidation> results(motions.size());
+  for (size_t m = 0; m < motions.size(); ++m) {
+    const MotionEdge& edge = motions[m];
+    for (int s : {edge.station_i, edge.station_j}) {
+      if (s < 0 || static_cast<size_t>(s) >= grids.grids.size()) {
+        throw std::invalid_argument("motion " + std::to_string(m) + " refers to station index " +
+                                    std::to_string(s) + " of " +
+                                    std::to_string(grids.grids.size()));
+      }
+    }
+    results[m].station_i = edge.station_i;
+    results[m].station_j = edge.station_j;
+  }
+  if (options.grid_check) {
+    std::atomic<size_t> done{0};
+    std::mutex log_mutex;
+    ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
+      const auto& grid_i = grids.grids[static_cast<size_t>(motions[m].station_i)];
+      const auto& grid_j = grids.grids[static_cast<size_t>(motions[m].station_j)];
+      if (grid_i && grid_j) {
+        CheckGridConsistency(*grid_i, *grid_j, motions[m].j_from_i, lidar_from_rig,
+                             options.min_consistency_ratio, &results[m]);
+      }
+      const size_t n = ++done;
+      if (log && (n % 500 == 0 || n == motions.size())) {
+        std::lock_guard<std::mutex> lock(log_mutex);
+        *log << "grid check: " << n << " of " << motions.size() << " station pairs\n";
+      }
+    });
+  }
+  if (options.image_check && images != nullptr) {
+    if (images->stations.size() != grids.grids.size()) {
+      throw std::invalid_argument("image evidence of " + std::to_string(images->stations.size()) +
+                                  " stations for " + std::to_string(grids.grids.size()));
+    }
+    std::atomic<size_t> done{0};
+    std::mutex log_mutex;
+    ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
+      PairValidation& r = results[m];
+      r.image = CheckImageConsistency(*images, motions[m].station_i, motions[m].station_j,
+                                      motions[m].j_from_i, options.image);
+      r.image_valid = r.image.valid;
+      const size_t n = ++done;
+      if (log && (n % 500 == 0 || n == motions.size())) {
+        std::lock_guard<std::mutex> lock(log_mutex);
+        *log << "image check: " << n << " of " << motions.size() << " station pairs\n";
+      }
+    });
+  }
+  if (options.cycle_check) {
+    std::vector<bool> kept(motions.size());
+    for (size_t m = 0; m < motions.size(); ++m) {
+      kept[m] = results[m].grid_valid && results[m].image_valid;
+    }
+    const std::vector<std::optional<EdgeCycleResult>> cycles =
+        CheckTripletCyclesAmong(motions, kept, options.cycle);
+    for (size_t m = 0; m < motions.size(); ++m) {
+      if (!cycles[m]) continue;
+      PairValidation& r = results[m];
+      r.cycle_checked = true;
+      r.cycle = *cycles[m];
+      r.cycle_valid = cycles[m]->valid;
+    }
+  }
+  for (PairValidation& r : results) r.valid = r.grid_valid && r.image_valid && r.cycle_valid;
+  return results;
+}
+
+StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
+                                                     const std::vector<MotionEdge>& motions,
+                                                     const Rigid3d& lidar_from_rig,
+                                                     const PairValidationOptions& options,
+                                                     std::ostream* log, const Database* database,
+                                                     const StereoRig* rig) {
+  StationPairsValidation result;
+  result.grids.grids.resize(stations.stations.size());
+  if (options.grid_check) {
+    result.grids = BuildStationGrids(stations, options.grid, options.num_threads, log);
+    if (log) {
+      for (const std::string& warning : result.grids.warnings) *log << "warning: " << warning << "\n";
+    }
+  }
+  const bool image_check = options.image_check && database != nullptr && rig != nullptr;
+  if (image_check) {
+    result.images = BuildStationImageEvidence(*database, stations, *rig, lidar_from_rig,
+                                              options.image, options.num_threads, log);
+    if (log) {
+      for (const std::string& warning : result.images.warnings) *log << "warning: " << warning << "\n";
+    }
+  }
+  result.validations = ValidateStationPairs(motions, result.grids, lidar_from_rig, options, log,
+                                            image_check ? &result.images : nullptr);
+  return result;
+}
+
+namespace {
+
+// The pairs (i, j) of a model's stations, in the order of model_stations,
+// whose sensors are at most max_distance_m apart (0: no bound) and whose
+// rigs turn by at most max_rotation_deg from each other, at the model's
+// poses, among the stations `take` accepts.
+template <typename Take>
+std::vector<std::pair<int, int>> ModelStationPairsInView(const std::vector<int>& model_stations,
+                                                         const std::vector<Rigid3d>& rig_from_world,
+                                                         double max_distance_m,
+                                                         double max_rotation_deg, Take&& take) {
+  std::vector<std::pair<int, int>> pairs;
+  for (size_t a = 0; a < model_stations.size(); ++a) {
+    for (size_t b = a + 1; b < model_stations.size(); ++b) {
+      const int i = model_stations[a], j = model_stations[b];
+      if (i < 0 || j < 0 || static_cast<size_t>(std::max(i, j)) >= rig_from_world.size()) {
+        throw std::invalid_argument("model station index outside the poses");
+      }
+      const bool take_i = take(i), take_j = take(j);  // both: each may refuse its index
+      if (!take_i || !take_j) continue;
+      const Eigen::Vector3d ci = rig_from_world[static_cast<size_t>(i)].Inverse().translation;
+      const Eigen::Vector3d cj = rig_from_world[static_cast<size_t>(j)].Inverse().translation;
+      if (max_distance_m > 0 && (ci - cj).norm() > max_distance_m) continue;
+      const Rigid3d j_from_i =
+          rig_from_world[static_cast<size_t>(j)] * rig_from_world[static_cast<size_t>(i)].Inverse();
+      if (RotationDistanceDeg(j_from_i.rotation, Eigen::Quaterniond::Identity()) > max_rotation_deg) {
+        continue;
+      }
+      pairs.emplace_back(i, j);
+    }
+  }
+  return pairs;
+}
+
+Rigid3d ModelMotion(const std::vector<Rigid3d>& rig_from_world, int i, int j) {
+  return rig_from_world[static_cast<size_t>(j)] * rig_from_world[static_cast<size_t>(i)].Inverse();
+}
+
+}  // namespace
+
+std::vector<PairValidation> FindModelScanContradictions(
+    const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
+    const StationGrids& grids, const Rigid3d& lidar_from_rig, double max_distance_m,
+    double min_consistency_ratio, int num_threads, size_t* num_checked,
+    double max_rotation_deg) {
+  const std::vector<std::pair<int, int>> pairs = ModelStationPairsInView(
+      model_stations, rig_from_world, max_distance_m, max_rotation_deg, [&](int s) {
+        if (static_cast<size_t>(s) >= grids.grids.size()) {
+          throw std::invalid_argument("model station index outside the grids or poses");
+        }
+        return grids.grids[static_cast<size_t>(s)] != nullptr;
+      });
+  std::vector<PairValidation> checks(pairs.size());
+  ParallelFor(pairs.size(), num_threads, [&](size_t p) {
+    const auto [i, j] = pairs[p];
+    checks[p].station_i = i;
+    checks[p].station_j = j;
+    CheckGridConsistency(*grids.grids[static_cast<size_t>(i)], *grids.grids[static_cast<size_t>(j)],
+                         ModelMotion(rig_from_world, i, j), lidar_from_rig, min_consistency_ratio,
+                         &checks[p]);
+    checks[p].valid = checks[p].grid_valid;
+  });
+  if (num_checked) *num_checked = checks.size();
+  std::vector<PairValidation> contradictions;
+  for (const PairValidation& v : checks) {
+    if (!v.grid_valid) contradictions.push_back(v);
+  }
+  return contradictions;
+}
+
+std::vector<PairValidation> FindModelImageContradictions(
+    const std::vector<int>& model_stations, const std::vector<Rigid3d>& rig_from_world,
+    const StationImageEvidence& evidence, const ImageConsistencyOptions& options,
+    double max_distance_m, double max_rotation_deg, int num_threads, size_t* num_checked) {
+  const std::vector<std::pair<int, int>> pairs = ModelStationPairsInView(
+      model_stations, rig_from_world, max_distance_m, max_rotation_deg,
+      [&](int s) { return static_cast<size_t>(s) < evidence.stations.size(); });
+  std::vector<PairValidation> checks(pairs.size());
+  ParallelFor(pairs.size(), num_threads, [&](size_t p) {
+    const auto [i, j] = pairs[p];
+    checks[p].station_i = i;
+    checks[p].station_j = j;
+    checks[p].image = CheckImageConsistency(evidence, i, j, ModelMotion(rig_from_world, i, j),
+                                            options);
+  });
+  size_t judged = 0;
+  std::vector<PairValidation> contradictions;
+  for (PairValidation& v : checks) {
+    if (!v.image.checked) continue;
+    ++judged;
+    if (v.image.valid || v.image.reason == "unconfirmed") continue;
+    v.image_valid = false;
+    v.valid = false;
+    contradictions.push_back(v);
+  }
+  if (num_checked) *num_checked = judged;
+  return contradictions;
+}
+
+RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSet& stations,
+                                             const std::vector<PairValidation>& validations,
+                                             bool reject_unvalidated) {
+  // Verdict per station pair (min, max): true = keep.
+  std::map<std::pair<int, int>, bool> keep;
+  for (const PairValidation& v : validations) {
+    keep[std::minmax(v.station_i, v.station_j)] = v.valid;
+  }
+  RejectionSummary summary;
+  std::set<std::pair<int, int>> rejected, unvalidated;
+  std::vector<Database::TwoViewGeometryUpdate> updates;
+  for (const TwoViewGeometryRow& row : database->ReadAllTwoViewGeometries()) {
+    const auto a = stations.station_of_image.find(row.image_id1);
+    const auto b = stations.station_of_image.find(row.image_id2);
+    if (a == stations.station_of_image.end() || b == stations.station_of_image.end()) continue;
+    const int sa = a->second.station_index, sb = b->second.station_index;
+    if (sa == sb) continue;
+    const auto pair = std::minmax(sa, sb);
+    const auto verdict = keep.find(pair);
+    if (verdict == keep.end()) {
+      if (!reject_unvalidated) continue;
+      unvalidated.insert(pair);
+    } else if (verdict->second) {
+      continue;
+    } else {
+      rejected.insert(pair);
+    }
+    const TwoViewGeometry& geometry = row.geometry;
+    if (geometry.config == static_cast<int>(TwoViewGeometryConfig::kDegenerate) &&
+        geometry.inlier_matches.empty()) {
+      ++summary.image_pairs_already_marked;
+      continue;
+    }
+    Database::TwoViewGeometryUpdate update;
+    update.pair_id = row.pair_id;
+    update.config = static_cast<int>(TwoViewGeometryConfig::kDegenerate);
+    updates.push_back(std::move(update));
+  }
+  database->UpdateTwoViewGeometries(updates);
+  for (const PairValidation& v : validations) summary.station_pairs_rejected += v.valid ? 0 : 1;
+  summary.station_pairs_unvalidated = unvalidated.size();
+  summary.image_pairs_marked = updates.size();
+  return summary;
+}
+
+void WritePairValidationCsv(const std::string& path, const StationSet& stations,
+                            const std::vector<PairValidation>& validations) {
+  WriteFileAtomically(path, "the validation table", [&](std::ostream& out) {
+    out << "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
+           "image_distinct_rate,image_conflict_rate,image_valid,rejected_by\n";
+    auto number = [](bool computed, double value) {
+      if (!computed) return std::string("nan");
+      char text[32];
+      std::snprintf(text, sizeof(text), "%.6f", value);
+      return std::string(text);
+    };
+    for (const PairValidation& v : validations) {
+      out << stations.stations.at(static_cast<size_t>(v.station_i)).name << ","
+          << stations.stations.at(static_cast<size_t>(v.station_j)).name << ","
+          << number(v.grid_checked, v.rc_ij.ratio) << "," << number(v.grid_checked, v.rc_ji.ratio)
+          << "," << (v.grid_valid ? 1 : 0) << ","
+          << number(v.cycle_checked, v.cycle.success_rate) << "," << (v.cycle_valid ? 1 : 0)
+          << "," << (v.valid ? 1 : 0) << ","
+          << number(v.image.checked, v.image.distinct_rate) << ","
+          << number(v.image.checked, v.image.conflict_rate) << ","
+          << (v.image_valid ? 1 : 0) << "," << v.RejectedBy() << "\n";
+    }
+  });
+}
+
+}  // namespace colmap_lidar
