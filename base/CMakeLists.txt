@@ -4,6 +4,7 @@
 add_library(base
   atomic_file.cc
   csv.cc
+  rays.cc
   rigid3.cc
 )
 target_include_directories(base PUBLIC ${PROJECT_SOURCE_DIR})

@@ -14,13 +14,19 @@
 
 namespace colmap_lidar {
 
-// num_threads <= 0 means all cores. The first exception thrown by `body`
-// stops the remaining indices and is rethrown here after all threads end.
+// The project's one num_threads convention, COLMAP's: -1 (or any value
+// below 1) means all cores, N > 0 means N threads.
+inline int EffectiveNumThreads(int num_threads) {
+  return num_threads > 0 ? num_threads
+                         : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
+// Runs body(0) ... body(count - 1) on EffectiveNumThreads(num_threads)
+// threads. The first exception thrown by `body` stops the remaining indices
+// and is rethrown here after all threads end.
 template <typename Body>
 void ParallelFor(size_t count, int num_threads, Body&& body) {
-  const size_t threads_wanted =
-      num_threads > 0 ? static_cast<size_t>(num_threads)
-                      : std::max<size_t>(1, std::thread::hardware_concurrency());
+  const size_t threads_wanted = static_cast<size_t>(EffectiveNumThreads(num_threads));
   const size_t num_workers = std::max<size_t>(1, std::min(threads_wanted, count));
   std::atomic<size_t> next{0};
   std::atomic<bool> failed{false};

@@ -26,7 +26,10 @@ struct PlanePatch {
 };
 
 struct ScanPlanesOptions {
-  int num_neighbours = 10;        // points of a patch (k nearest of the query)
+  // Points of a patch (the k nearest of the query). 20: with 10, the range
+  // noise (1.5 cm in the generated scans) tilts the normals by degrees and
+  // biases the extrinsic by centimetres along a corridor.
+  int num_neighbours = 20;
   double max_patch_radius = 0.5;  // m: the k-th neighbour farther than this -> no patch
   double max_plane_rms = 0.03;    // m: a flatter fit is needed
   // The patch's spread across (square root of the middle eigenvalue of its

@@ -85,13 +85,13 @@ step "filter_pairs (grid + cycle check) on a copy of the database"
 cp "$WORK/database_unfiltered.db" "$WORK/database_filtered.db"
 "$TOOLS/colmap_lidar_mapper" filter_pairs --database_path "$WORK/database_filtered.db" \
   --rig_config "$DATA/rig.json" --lidar_path "$DATA/lidar" --motions_path "$WORK/motions.csv" \
-  --output_path "$WORK/validation.csv" --cycle_check | tee "$WORK/filter_pairs.txt"
+  --output_path "$WORK/validation.csv" --Validation.cycle_check 1 | tee "$WORK/filter_pairs.txt"
 
 step "filter_pairs --reject_unvalidated (only validated station pairs reach COLMAP)"
 cp "$WORK/database_unfiltered.db" "$WORK/database_validated_only.db"
 "$TOOLS/colmap_lidar_mapper" filter_pairs --database_path "$WORK/database_validated_only.db" \
   --rig_config "$DATA/rig.json" --lidar_path "$DATA/lidar" --motions_path "$WORK/motions.csv" \
-  --output_path "$WORK/validation_validated_only.csv" --cycle_check --reject_unvalidated \
+  --output_path "$WORK/validation_validated_only.csv" --Validation.cycle_check 1 --reject_unvalidated \
   | tee "$WORK/filter_pairs_validated_only.txt"
 
 for variant in unfiltered filtered validated_only; do

@@ -9,6 +9,7 @@
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
+#include "base/parallel.h"
 #include "base/union_find.h"
 
 namespace colmap_lidar {
@@ -23,7 +24,6 @@ bool PoseGraphOptions::Check(std::string* error) const {
   }
   if (!(huber_scale >= 0)) return fail("pose graph huber_scale must not be negative");
   if (max_num_iterations < 0) return fail("pose graph max_num_iterations must not be negative");
-  if (num_threads < 1) return fail("pose graph num_threads must be at least 1");
   if (!(max_tree_disagreement_deg > 0) || !(max_tree_disagreement_m > 0)) {
     return fail("pose graph max_tree_disagreement_deg and _m must be positive");
   }
@@ -255,7 +255,7 @@ std::vector<PoseGraphComponent> EstimateGlobalPoses(int num_stations,
     ceres::Solver::Options solver_options;
     solver_options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
     solver_options.max_num_iterations = options.max_num_iterations;
-    solver_options.num_threads = options.num_threads;
+    solver_options.num_threads = EffectiveNumThreads(options.num_threads);
     solver_options.function_tolerance = 1e-10;
     solver_options.gradient_tolerance = 1e-12;
     solver_options.parameter_tolerance = 1e-10;

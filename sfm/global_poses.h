@@ -40,7 +40,7 @@ struct PoseGraphOptions {
   double max_tree_disagreement_deg = 10;
   double max_tree_disagreement_m = 1.0;
   int max_num_iterations = 100;
-  int num_threads = 1;
+  int num_threads = 1;  // -1 = all cores
   bool Check(std::string* error) const;
 };
 

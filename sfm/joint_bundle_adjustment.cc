@@ -10,6 +10,9 @@
 #include <ceres/rotation.h>
 #include <Eigen/Geometry>
 
+#include "base/parallel.h"
+#include "stereo_rig/residuals.h"
+
 namespace colmap_lidar {
 
 bool JointBundleOptions::Check(std::string* error) const {
@@ -36,140 +39,6 @@ bool JointBundleOptions::Check(std::string* error) const {
 }
 
 namespace {
-
-template <typename T>
-using Vector3 = Eigen::Matrix<T, 3, 1>;
-
-template <typename T>
-Vector3<T> Apply(const T* q, const T* t, const Vector3<T>& x) {
-  const Eigen::Map<const Eigen::Quaternion<T>> rotation(q);
-  const Eigen::Map<const Vector3<T>> translation(t);
-  return rotation * x + translation;
-}
-
-template <typename T>
-Vector3<T> ApplyInverse(const T* q, const T* t, const Vector3<T>& x) {
-  const Eigen::Map<const Eigen::Quaternion<T>> rotation(q);
-  const Eigen::Map<const Vector3<T>> translation(t);
-  return rotation.conjugate() * (x - translation);
-}
-
-// A point in a camera's frame against its observation in normalised image
-// coordinates, scaled to pixels over sigma.
-template <typename T>
-void NormalisedImageResidual(const Vector3<T>& in_cam, const Eigen::Vector2d& xy, double scale,
-                             T* residual) {
-  residual[0] = T(scale) * (in_cam[0] / in_cam[2] - T(xy.x()));
-  residual[1] = T(scale) * (in_cam[1] / in_cam[2] - T(xy.y()));
-}
-
-// Reprojection of a world point into the left camera (the rig) or, through
-// the fixed cam_from_rig, the right one; pixels divided by sigma.
-struct RigReprojectionError {
-  RigReprojectionError(const Rigid3d& cam_from_rig, const Eigen::Vector2d& xy, double focal,
-                       double sigma)
-      : cam_from_rig(cam_from_rig), xy(xy), scale(focal / sigma) {}
-
-  template <typename T>
-  bool operator()(const T* rig_q, const T* rig_t, const T* point, T* residual) const {
-    const Vector3<T> in_rig = Apply(rig_q, rig_t, Vector3<T>(point[0], point[1], point[2]));
-    const Vector3<T> in_cam =
-        cam_from_rig.rotation.cast<T>() * in_rig + cam_from_rig.translation.cast<T>();
-    NormalisedImageResidual(in_cam, xy, scale, residual);
-    return true;
-  }
-
-  static ceres::CostFunction* Create(const Rigid3d& cam_from_rig, const Eigen::Vector2d& xy,
-                                     double focal, double sigma) {
-    return new ceres::AutoDiffCostFunction<RigReprojectionError, 2, 4, 3, 3>(
-        new RigReprojectionError(cam_from_rig, xy, focal, sigma));
-  }
-
-  Rigid3d cam_from_rig;
-  Eigen::Vector2d xy;
-  double scale;
-};
-
-// Reprojection into the right camera with its rotation a parameter: the
-// camera turns in place about its centre in the rig (the baseline held),
-// right = rotation * (rig - centre); pixels divided by sigma.
-struct RightCameraReprojectionError {
-  RightCameraReprojectionError(const Eigen::Vector3d& right_center_in_rig,
-                               const Eigen::Vector2d& xy, double focal, double sigma)
-      : right_center_in_rig(right_center_in_rig), xy(xy), scale(focal / sigma) {}
-
-  template <typename T>
-  bool operator()(const T* rig_q, const T* rig_t, const T* point, const T* right_q,
-                  T* residual) const {
-    const Vector3<T> in_rig = Apply(rig_q, rig_t, Vector3<T>(point[0], point[1], point[2]));
-    const Eigen::Map<const Eigen::Quaternion<T>> right_from_rig(right_q);
-    const Vector3<T> in_cam = right_from_rig * (in_rig - right_center_in_rig.cast<T>());
-    NormalisedImageResidual(in_cam, xy, scale, residual);
-    return true;
-  }
-
-  static ceres::CostFunction* Create(const Eigen::Vector3d& right_center_in_rig,
-                                     const Eigen::Vector2d& xy, double focal, double sigma) {
-    return new ceres::AutoDiffCostFunction<RightCameraReprojectionError, 2, 4, 3, 3, 4>(
-        new RightCameraReprojectionError(right_center_in_rig, xy, focal, sigma));
-  }
-
-  Eigen::Vector3d right_center_in_rig;
-  Eigen::Vector2d xy;
-  double scale;
-};
-
-// A key point of scan a mapped into scan b: world_from_lidar_a, then
-// lidar_b_from_world; its signed distance to b's plane, divided by sigma.
-struct LidarPointToPlaneError {
-  LidarPointToPlaneError(const LidarPlaneObservation& o, double sigma)
-      : point_in_lidar_a(o.point_in_lidar_a),
-        center(o.plane_center_in_lidar_b),
-        normal(o.plane_normal_in_lidar_b),
-        inv_sigma(1.0 / sigma) {}
-
-  template <typename T>
-  bool operator()(const T* rig_a_q, const T* rig_a_t, const T* rig_b_q, const T* rig_b_t,
-                  const T* lidar_q, const T* lidar_t, T* residual) const {
-    const Vector3<T> in_rig_a = ApplyInverse(lidar_q, lidar_t, point_in_lidar_a.cast<T>().eval());
-    const Vector3<T> in_world = ApplyInverse(rig_a_q, rig_a_t, in_rig_a);
-    const Vector3<T> in_lidar_b = Apply(lidar_q, lidar_t, Apply(rig_b_q, rig_b_t, in_world));
-    residual[0] = T(inv_sigma) * normal.cast<T>().dot(in_lidar_b - center.cast<T>());
-    return true;
-  }
-
-  static ceres::CostFunction* Create(const LidarPlaneObservation& o, double sigma) {
-    return new ceres::AutoDiffCostFunction<LidarPointToPlaneError, 1, 4, 3, 4, 3, 4, 3>(
-        new LidarPointToPlaneError(o, sigma));
-  }
-
-  Eigen::Vector3d point_in_lidar_a, center, normal;
-  double inv_sigma;
-};
-
-// A visual point mapped into a station's scan frame; its signed distance to
-// the scan's plane there, divided by sigma.
-struct JointPointToPlaneError {
-  JointPointToPlaneError(const JointPlaneObservation& o, double sigma)
-      : center(o.plane_center_in_lidar), normal(o.plane_normal_in_lidar), inv_sigma(1.0 / sigma) {}
-
-  template <typename T>
-  bool operator()(const T* point, const T* rig_q, const T* rig_t, const T* lidar_q,
-                  const T* lidar_t, T* residual) const {
-    const Vector3<T> in_lidar = Apply(
-        lidar_q, lidar_t, Apply(rig_q, rig_t, Vector3<T>(point[0], point[1], point[2])));
-    residual[0] = T(inv_sigma) * normal.cast<T>().dot(in_lidar - center.cast<T>());
-    return true;
-  }
-
-  static ceres::CostFunction* Create(const JointPlaneObservation& o, double sigma) {
-    return new ceres::AutoDiffCostFunction<JointPointToPlaneError, 1, 3, 4, 3, 4, 3>(
-        new JointPointToPlaneError(o, sigma));
-  }
-
-  Eigen::Vector3d center, normal;
-  double inv_sigma;
-};
 
 Rigid3d CamFromRig(const JointBundleProblem& problem, bool right) {
   return right ? problem.right_from_left : Rigid3d();
@@ -220,7 +89,7 @@ std::vector<double> CameraResiduals(const JointBundleProblem& problem) {
   std::vector<double> residuals;
   residuals.reserve(problem.camera.size());
   for (const BundleCameraObservation& o : problem.camera) {
-    const RigReprojectionError error(CamFromRig(problem, o.right), o.xy, o.focal_px, 1.0);
+    const ReprojectionError error(CamFromRig(problem, o.right), o.xy, o.focal_px, 1.0);
     const Rigid3d& pose = problem.rig_from_world[static_cast<size_t>(o.station)];
     double r[2];
     error(pose.rotation.coeffs().data(), pose.translation.data(),
@@ -234,7 +103,8 @@ std::vector<double> LidarResiduals(const JointBundleProblem& problem) {
   std::vector<double> residuals;
   residuals.reserve(problem.lidar.size());
   for (const LidarPlaneObservation& o : problem.lidar) {
-    const LidarPointToPlaneError error(o, 1.0);
+    const LidarPointToPlaneError error(o.point_in_lidar_a, o.plane_center_in_lidar_b,
+                                       o.plane_normal_in_lidar_b, 1.0);
     const Rigid3d& a = problem.rig_from_world[static_cast<size_t>(o.station_a)];
     const Rigid3d& b = problem.rig_from_world[static_cast<size_t>(o.station_b)];
     double r = 0;
@@ -250,7 +120,7 @@ std::vector<double> JointResiduals(const JointBundleProblem& problem) {
   std::vector<double> residuals;
   residuals.reserve(problem.joint.size());
   for (const JointPlaneObservation& o : problem.joint) {
-    const JointPointToPlaneError error(o, 1.0);
+    const JointPointToPlaneError error(o.plane_center_in_lidar, o.plane_normal_in_lidar, 1.0);
     const Rigid3d& pose = problem.rig_from_world[static_cast<size_t>(o.station)];
     double r = 0;
     error(problem.points_in_world[o.point].data(), pose.rotation.coeffs().data(),
@@ -306,7 +176,7 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
           right_rotation.coeffs().data());
     } else {
       ceres_problem.AddResidualBlock(
-          RigReprojectionError::Create(CamFromRig(*problem, o.right), o.xy, o.focal_px,
+          ReprojectionError::Create(CamFromRig(*problem, o.right), o.xy, o.focal_px,
                                        options.camera_sigma_px),
           huber(options.camera_huber_px, options.camera_sigma_px), pose.rotation.coeffs().data(),
           pose.translation.data(), problem->points_in_world[o.point].data());
@@ -318,7 +188,8 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       Rigid3d& a = problem->rig_from_world[static_cast<size_t>(o.station_a)];
       Rigid3d& b = problem->rig_from_world[static_cast<size_t>(o.station_b)];
       ceres_problem.AddResidualBlock(
-          LidarPointToPlaneError::Create(o, options.lidar_sigma_m),
+          LidarPointToPlaneError::Create(o.point_in_lidar_a, o.plane_center_in_lidar_b,
+                                         o.plane_normal_in_lidar_b, options.lidar_sigma_m),
           huber(options.lidar_huber_m, options.lidar_sigma_m), a.rotation.coeffs().data(),
           a.translation.data(), b.rotation.coeffs().data(), b.translation.data(),
           lidar.rotation.coeffs().data(), lidar.translation.data());
@@ -332,7 +203,8 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       if (points.count(o.point) == 0) continue;
       Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
       ceres_problem.AddResidualBlock(
-          JointPointToPlaneError::Create(o, options.joint_sigma_m),
+          JointPointToPlaneError::Create(o.plane_center_in_lidar, o.plane_normal_in_lidar,
+                                         options.joint_sigma_m),
           huber(options.joint_huber_m, options.joint_sigma_m),
           problem->points_in_world[o.point].data(), pose.rotation.coeffs().data(),
           pose.translation.data(), lidar.rotation.coeffs().data(), lidar.translation.data());
@@ -368,9 +240,7 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   solver_options.linear_solver_type =
       stations.size() <= 200 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
   solver_options.max_num_iterations = options.max_num_iterations;
-  solver_options.num_threads =
-      options.num_threads > 0 ? options.num_threads
-                              : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  solver_options.num_threads = EffectiveNumThreads(options.num_threads);
   solver_options.function_tolerance = 1e-8;
   solver_options.gradient_tolerance = 1e-12;
   solver_options.parameter_tolerance = 1e-10;

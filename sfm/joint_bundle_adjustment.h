@@ -98,7 +98,7 @@ struct JointBundleOptions {
   bool use_lidar = true;  // LiDAR-LiDAR residuals
   bool use_joint = true;  // visual point to LiDAR plane residuals
   int max_num_iterations = 50;
-  int num_threads = 1;  // 0 = all cores
+  int num_threads = 1;  // -1 = all cores
   bool Check(std::string* error) const;
 };
 

@@ -45,7 +45,7 @@ struct JointRefinementOptions {
   // Rounds stop when |cost - previous cost| <= this * previous cost.
   double min_relative_cost_change = 1e-3;
   uint64_t random_seed = 1;
-  int num_threads = 1;
+  int num_threads = 1;  // -1 = all cores
   bool Check(std::string* error) const;
 };
 

@@ -63,31 +63,6 @@ Json PairValidationToJson(const PairValidation& v, const StationSet& stations) {
           {"success_rate", number(v.cycle_checked, v.cycle.success_rate)}};
 }
 
-// Logs the start of a stage and, from Done(), its time.
-class Stage {
- public:
-  Stage(std::ostream& out, int number, const char* name, Json* report)
-      : out_(out), name_(name), report_(report), start_(Clock::now()) {
-    out_ << "[" << number << "/6] " << name << "\n" << std::flush;
-  }
-  // Logs `summary` with the stage's time and records both in the report.
-  void Done(const std::string& summary, Json counts) {
-    const double seconds = std::chrono::duration<double>(Clock::now() - start_).count();
-    out_ << "      " << summary << " (" << std::fixed;
-    out_.precision(1);
-    out_ << seconds << " s)\n" << std::flush;
-    out_.unsetf(std::ios::fixed);
-    counts["seconds"] = seconds;
-    (*report_)["stages"][name_] = std::move(counts);
-  }
-
- private:
-  std::ostream& out_;
-  std::string name_;
-  Json* report_;
-  Clock::time_point start_;
-};
-
 // Colours of keypoints from the images, loaded lazily; grey where an image
 // cannot be read (one warning per image).
 class ImageColors {
@@ -226,561 +201,792 @@ Json StatsJson(const JointBundleStats& stats) {
           {"joint_m", one(stats.joint)}};
 }
 
-// Stage 5 for one component: the triangulated points and their inlier
-// observations, the scans' planes, the rounds of RefineJointly; then the
-// refined poses, lidar_from_rig, the right camera's right_from_left (its
-// rotation refined, its baseline held), points and tracks back into the
-// component.
-// Returns the component's part of the report.
-Json AdjustComponent(const StationSet& stations, const StereoRig& stereo, const RigConfig& rig,
-                     const LidarMapperOptions& options,
-                     const std::map<uint32_t, std::vector<Keypoint>>& keypoints,
-                     ScanPlanesCache* scan_planes, PoseGraphComponent* component,
-                     ModelPoints* mp, Rigid3d* lidar_from_rig, Rigid3d* right_from_left,
-                     std::ostream& out, std::ostream& err) {
-  JointBundleProblem problem;
-  problem.rig_from_world = component->rig_from_world;
-  problem.fixed_station = component->root;
-  problem.lidar_from_rig = *lidar_from_rig;
-  problem.right_from_left = *right_from_left;
-  std::vector<size_t> track_of_point;
-  for (size_t t = 0; t < mp->tracks.size(); ++t) {
-    if (!mp->points[t]) continue;
-    const size_t p = problem.points_in_world.size();
-    problem.points_in_world.push_back(mp->points[t]->point_in_world);
-    track_of_point.push_back(t);
-    for (size_t k : mp->points[t]->inliers) {
-      const TrackElement& e = mp->tracks[t][k];
-      const StationImage& where = stations.station_of_image.at(e.image_id);
-      const Camera& camera = where.camera == kLeftCamera ? stereo.left : stereo.right;
-      const Keypoint& kp = keypoints.at(e.image_id)[e.point2D_idx];
-      BundleCameraObservation o;
-      o.station = where.station_index;
-      o.right = where.camera == kRightCamera;
-      o.point = p;
-      o.xy = camera.CamFromImg(Eigen::Vector2d(kp.x, kp.y));
-      o.focal_px = camera.MeanFocalLength();
-      o.image_id = e.image_id;
-      o.point2D_idx = e.point2D_idx;
-      problem.camera.push_back(o);
-    }
-  }
-
-  // The component's scans' planes (others null).
-  std::vector<const ScanPlanes*> planes(stations.stations.size(), nullptr);
-  JointRefinementOptions refinement = options.refinement;
-  refinement.num_threads = options.num_threads;
-  if (rig.lidar_from_rig) {
-    planes = scan_planes->For(component->stations, options.num_threads, err);
-  } else {
-    refinement.bundle.use_lidar = false;
-    refinement.bundle.use_joint = false;
-  }
-  const Rigid3d lidar_before = *lidar_from_rig;
-  const Rigid3d right_before = *right_from_left;
-  const JointRefinementResult result =
-      RefineJointly(&problem, component->stations, planes, refinement, &out);
-
-  // Back into the component: poses, the extrinsic, the views.
-  component->rig_from_world = problem.rig_from_world;
-  *lidar_from_rig = problem.lidar_from_rig;
-  *right_from_left = problem.right_from_left;
-  for (uint32_t id : mp->image_ids) {
-    const StationImage& where = stations.station_of_image.at(id);
-    const Rigid3d& rig_from_world =
-        problem.rig_from_world[static_cast<size_t>(where.station_index)];
-    mp->views[mp->view_of_image.at(id)].cam_from_world =
-        where.camera == kLeftCamera ? rig_from_world : *right_from_left * rig_from_world;
-  }
-  // Points: their surviving observations make the tracks; fewer than two
-  // and the point goes.
-  const std::vector<double> residuals = CameraResiduals(problem);
-  std::vector<std::vector<size_t>> inliers(problem.points_in_world.size());
-  std::vector<double> error_sum(problem.points_in_world.size(), 0);
-  for (size_t k = 0; k < problem.camera.size(); ++k) {
-    const BundleCameraObservation& o = problem.camera[k];
-    const std::vector<TrackElement>& track = mp->tracks[track_of_point[o.point]];
-    const TrackElement element{o.image_id, o.point2D_idx};
-    const auto it = std::find(track.begin(), track.end(), element);
-    inliers[o.point].push_back(static_cast<size_t>(it - track.begin()));
-    error_sum[o.point] += residuals[k];
-  }
-  size_t num_points = 0;
-  for (size_t p = 0; p < inliers.size(); ++p) {
-    std::optional<TriangulatedTrack>& point = mp->points[track_of_point[p]];
-    if (inliers[p].size() < 2) {
-      point.reset();
-      continue;
-    }
-    std::sort(inliers[p].begin(), inliers[p].end());
-    point->point_in_world = problem.points_in_world[p];
-    point->mean_error_px = error_sum[p] / inliers[p].size();
-    point->inliers = std::move(inliers[p]);
-    ++num_points;
-  }
-  Json rounds = Json::array();
-  for (const JointRefinementRound& r : result.rounds) {
-    rounds.push_back({{"num_camera", r.num_camera},
-                      {"num_lidar", r.num_lidar},
-                      {"num_joint", r.num_joint},
-                      {"removed_camera", r.removed.camera},
-                      {"removed_lidar", r.removed.lidar},
-                      {"removed_joint", r.removed.joint},
-                      {"removed_points", r.removed.points},
-                      {"before", StatsJson(r.before)},
-                      {"after", StatsJson(r.after)},
-                      {"final_cost", r.final_cost},
-                      {"right_rotation_refined", r.right_rotation_refined},
-                      {"right_turn_deg", r.right_turn_deg},
-                      {"right_turn_px", r.right_turn_px}});
-  }
-  const Rigid3d change = *lidar_from_rig * lidar_before.Inverse();
-  // The turn is in the rounds' log lines (RefineJointly); here, the report.
-  const double right_change_deg =
-      RotationDistanceDeg(right_before.rotation, right_from_left->rotation);
-  return {{"num_stations", component->stations.size()},
-          {"num_points", num_points},
-          {"residuals_before", StatsJson(result.initial)},
-          {"residuals_after", StatsJson(result.final)},
-          {"rounds", rounds},
-          {"lidar_from_rig_before", lidar_before.ToParams()},
-          {"lidar_from_rig_after", lidar_from_rig->ToParams()},
-          {"lidar_from_rig_change_m", change.translation.norm()},
-          {"lidar_from_rig_change_deg", RotationAngleDeg(change.rotation)},
-          {"right_from_left_before", right_before.ToParams()},
-          {"right_from_left_after", right_from_left->ToParams()},
-          {"right_from_left_change_deg", right_change_deg}};
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
 }
+
+// Logs a stage's start ("[n/6] name") and, from Done(), its summary and time.
+class StageLog {
+ public:
+  StageLog(std::ostream& out, int number, std::string name)
+      : out_(out), name_(std::move(name)), start_(Clock::now()) {
+    out_ << "[" << number << "/6] " << name_ << "\n" << std::flush;
+  }
+  // Logs `summary` with the stage's time; returns the time, in seconds.
+  double Done(const std::string& summary) {
+    const double seconds = SecondsSince(start_);
+    out_ << "      " << summary << " (" << std::fixed;
+    out_.precision(1);
+    out_ << seconds << " s)\n" << std::flush;
+    out_.unsetf(std::ios::fixed);
+    return seconds;
+  }
+  const std::string& name() const { return name_; }
+
+ private:
+  std::ostream& out_;
+  std::string name_;
+  Clock::time_point start_;
+};
+
+// A stage's name in the log and report.json, and its time.
+struct StageTime {
+  std::string name;
+  double seconds = 0;
+};
+
+// How many motions each check rejected.
+struct RejectionCounts {
+  size_t grid = 0, image = 0, cycle = 0, valid = 0;
+};
+
+RejectionCounts CountRejections(const std::vector<PairValidation>& validations) {
+  RejectionCounts counts;
+  for (const PairValidation& v : validations) {
+    const std::string by = v.RejectedBy();
+    counts.grid += by == "grid" ? 1 : 0;
+    counts.image += by == "image" ? 1 : 0;
+    counts.cycle += by == "cycle" ? 1 : 0;
+    counts.valid += v.valid ? 1 : 0;
+  }
+  return counts;
+}
+
+// Stage 5's outcome for one model.
+struct ModelAdjustment {
+  size_t num_stations = 0;
+  size_t num_points = 0;
+  JointRefinementResult refinement;
+  Rigid3d lidar_from_rig_before, lidar_from_rig_after;
+  Rigid3d right_from_left_before, right_from_left_after;
+};
+
+// Stages 2 to 5 of one pass (the second one with the refined extrinsic).
+struct MapperPass {
+  std::vector<PairValidation> validations;      // 2, one per solved motion
+  std::vector<PoseGraphEdge> graph_edges;       // 3, the valid motions
+  std::vector<PoseGraphComponent> models;       // 3, the parts large enough
+  std::vector<std::string> stations_in_no_model;
+  std::vector<ModelPoints> points;              // 4, per model
+  size_t num_tracks = 0, num_points = 0;
+  std::vector<ModelAdjustment> adjustments;     // 5, per model when it ran
+  std::vector<Rigid3d> lidar_from_rig;          // per model, after stage 5
+  std::vector<Rigid3d> right_from_left;
+  StageTime validation_time, poses_time, triangulation_time, adjustment_time;
+};
+
+// Stage 6's outcome for one model: what was written and its checks.
+struct WrittenModel {
+  std::string path;
+  size_t num_images = 0, num_points3D = 0, num_observations = 0, num_lidar_points = 0;
+  double mean_reprojection_error_px = 0;
+  std::vector<PairValidation> lidar_contradictions;
+  size_t num_scan_pairs_checked = 0;
+  size_t num_image_pairs_checked = 0, num_image_contradicting = 0;
+};
+
+// The pipeline of the paper's Fig. 2, one method per stage. The stages keep
+// their results; the report is assembled from them once they have run.
+class LidarMapper {
+ public:
+  LidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& options, std::ostream& out,
+              std::ostream& err)
+      : paths_(paths), options_(options), out_(out), err_(err) {}
+
+  int Run() {
+    try {
+      std::string error;
+      if (!options_.Check(&error) || !paths_.Check(&error)) {
+        err_ << "error: " << error << "\n";
+        return 2;
+      }
+      if (fs::exists(paths_.output_path + "/0")) {
+        err_ << "error: " << paths_.output_path
+             << "/0 exists: the output folder already holds a model; choose another one\n";
+        return 1;
+      }
+      start_ = Clock::now();
+      SolveRelativeMotionsOfStations();  // 1
+      // Stages 2 to 5; once more when the bundle adjustment moved the
+      // extrinsic noticeably: the grid check depends on it (a 2 degree error
+      // moves a cell 10 m away by 35 cm), and the first pass may have
+      // rejected correct motions with it.
+      for (int pass = 0; pass < NumPasses(); ++pass) {
+        if (pass == 1 && !ExtrinsicMovedEnough()) break;
+        passes_.emplace_back();
+        ValidateMotions(pass);                     // 2
+        if (!ComputeGlobalPoses(pass)) return 1;   // 3
+        TriangulateTracks(pass);                   // 4
+        AdjustJointly(pass);                       // 5
+      }
+      WriteModels();  // 6
+      WriteReport();
+      return 0;
+    } catch (const std::exception& e) {
+      err_ << "error: " << e.what() << "\n";
+      return 1;
+    }
+  }
+
+ private:
+  const MapperPass& last() const { return passes_.back(); }
+  MapperPass& last() { return passes_.back(); }
+  const std::string& StationName(int s) const {
+    return stations_.stations[static_cast<size_t>(s)].name;
+  }
+
+  // 1. The rig, the database's images grouped into stations, and the
+  // relative motion of every candidate station pair.
+  void SolveRelativeMotionsOfStations() {
+    StageLog log(out_, 1, "stations and relative motions");
+    rig_ = ReadRigConfig(paths_.rig_config_path);
+    db_.emplace(Database::Open(paths_.database_path, Database::Mode::kReadOnly));
+    const std::vector<DatabaseImage> images = db_->ReadAllImages();
+    for (const DatabaseImage& image : images) image_by_id_[image.image_id] = image;
+    stations_ = GroupImagesIntoStations(images, rig_, paths_.lidar_path);
+    LogStationWarnings(stations_, paths_.rig_config_path, err_);
+    stereo_ = StereoRigFromConfig(rig_, *db_, stations_);
+    RelativeMotionsOptions motion_options = options_.motions;
+    motion_options.num_threads = options_.num_threads;
+    motions_ = SolveRelativeMotions(*db_, stations_, stereo_, motion_options, &err_);
+    for (const StationPairMotion& m : motions_.solved) {
+      edges_.push_back({m.station_i, m.station_j, m.motion.left_j_from_left_i});
+    }
+    rows_ = db_->ReadAllTwoViewGeometries();
+    scan_planes_ = std::make_unique<ScanPlanesCache>(stations_, options_.planes);
+    for (const Station& s : stations_.stations) num_with_scan_ += s.has_scan() ? 1 : 0;
+
+    validation_ = options_.validation;
+    validation_.num_threads = options_.num_threads;
+    if (!rig_.lidar_from_rig && validation_.grid_check) {
+      err_ << "warning: " << paths_.rig_config_path
+           << ": no \"lidar\" extrinsic; the grid check is skipped\n";
+      validation_.grid_check = false;
+    }
+    if (!rig_.lidar_from_rig) validation_.image_check = false;  // no depth for the images
+    validation_extrinsic_ = rig_.lidar_from_rig.value_or(Rigid3d());
+    motions_time_ = {log.name(), log.Done(std::to_string(stations_.stations.size()) +
+                                          " stations (" + std::to_string(num_with_scan_) +
+                                          " with a scan); " +
+                                          std::to_string(motions_.solved.size()) + " of " +
+                                          std::to_string(motions_.num_candidates) +
+                                          " candidate pairs solved")};
+  }
+
+  // Two passes where the second can differ: the grid check runs and the
+  // adjustment refines the extrinsic.
+  int NumPasses() const {
+    return options_.revalidate && validation_.grid_check && options_.joint_bundle_adjustment &&
+                   options_.refinement.bundle.refine_lidar_from_rig
+               ? 2
+               : 1;
+  }
+
+  // Between the passes: whether the largest model's extrinsic moved enough
+  // to validate again with it (then the validation takes it).
+  bool ExtrinsicMovedEnough() {
+    const Rigid3d change = passes_.front().lidar_from_rig.front() * validation_extrinsic_.Inverse();
+    first_pass_change_deg_ = RotationAngleDeg(change.rotation);
+    first_pass_change_m_ = change.translation.norm();
+    if (first_pass_change_deg_ < options_.revalidate_min_rotation_deg &&
+        first_pass_change_m_ < options_.revalidate_min_translation_m) {
+      return false;
+    }
+    out_ << "      lidar_from_rig moved by " << first_pass_change_m_ << " m and "
+         << first_pass_change_deg_
+         << " deg: the stages again from the validation, with the refined extrinsic\n";
+    validation_extrinsic_ = passes_.front().lidar_from_rig.front();
+    return true;
+  }
+
+  // 2. Every solved motion through the grid, image and cycle checks. The
+  // grids do not depend on the extrinsic and are built in the first pass
+  // only; the image check's depth images do and are built again.
+  void ValidateMotions(int pass) {
+    StageLog log(out_, 2,
+                 pass == 0 ? "validation (grid consistency, triplet cycles)"
+                           : "validation again, with the refined lidar_from_rig");
+    MapperPass& p = last();
+    if (pass == 0) {
+      StationPairsValidation first = ValidateStationPairsWithScans(
+          stations_, edges_, validation_extrinsic_, validation_, &err_, &*db_, &stereo_);
+      grids_ = std::move(first.grids);
+      image_evidence_ = std::move(first.images);
+      p.validations = std::move(first.validations);
+    } else {
+      if (validation_.image_check) {
+        BuildDepthImages(stations_, validation_extrinsic_, validation_.image,
+                         validation_.num_threads, &err_, &image_evidence_);
+      }
+      p.validations = ValidateStationPairs(edges_, grids_, validation_extrinsic_, validation_,
+                                           &err_,
+                                           validation_.image_check ? &image_evidence_ : nullptr);
+    }
+    const RejectionCounts counts = CountRejections(p.validations);
+    p.validation_time = {log.name(),
+                         log.Done(std::to_string(counts.valid) + " valid; rejected by the grid check " +
+                                  std::to_string(counts.grid) + ", by the image check " +
+                                  std::to_string(counts.image) + ", by the cycle check " +
+                                  std::to_string(counts.cycle))};
+  }
+
+  // 3. A maximum spanning tree and a pose graph per connected part of the
+  // valid motions; parts of fewer than min_component_stations are dropped.
+  // False (with the error) when no part is left.
+  bool ComputeGlobalPoses(int pass) {
+    StageLog log(out_, 3, pass == 0 ? "global poses (spanning tree, pose graph)"
+                                    : "global poses again");
+    MapperPass& p = last();
+    for (size_t m = 0; m < motions_.solved.size(); ++m) {
+      if (!p.validations[m].valid) continue;
+      const StationPairMotion& motion = motions_.solved[m];
+      p.graph_edges.push_back({motion.station_i, motion.station_j,
+                               motion.motion.left_j_from_left_i,
+                               static_cast<double>(std::max(1, motion.motion.num_correspondences))});
+    }
+    const int n = static_cast<int>(stations_.stations.size());
+    std::set<int> placed;
+    for (PoseGraphComponent& c : colmap_lidar::EstimateGlobalPoses(n, p.graph_edges, options_.pose_graph)) {
+      if (static_cast<int>(c.stations.size()) < options_.min_component_stations) continue;
+      placed.insert(c.stations.begin(), c.stations.end());
+      p.models.push_back(std::move(c));
+    }
+    if (p.models.empty()) {
+      err_ << "error: no " << options_.min_component_stations
+           << " stations are joined by valid relative motions: nothing to reconstruct ("
+           << motions_.solved.size() << " motions solved, " << p.graph_edges.size() << " valid)\n";
+      return false;
+    }
+    for (int s = 0; s < n; ++s) {
+      if (placed.count(s) == 0) p.stations_in_no_model.push_back(StationName(s));
+    }
+    Json sizes = Json::array();
+    size_t num_inconsistent = 0;
+    for (const PoseGraphComponent& c : p.models) {
+      sizes.push_back(c.stations.size());
+      num_inconsistent += c.inconsistent_edges.size();
+    }
+    p.poses_time = {log.name(),
+                    log.Done(std::to_string(p.models.size()) + " model(s), stations " +
+                             sizes.dump() + ", " + std::to_string(p.stations_in_no_model.size()) +
+                             " stations in none; " + std::to_string(num_inconsistent) +
+                             " valid motions left out, far from the spanning tree's poses")};
+    return true;
+  }
+
+  // 4. RANSAC triangulation of the tracks of COLMAP's verified matches, per
+  // model, at the pose graph's poses.
+  void TriangulateTracks(int pass) {
+    StageLog log(out_, 4, pass == 0 ? "RANSAC triangulation" : "RANSAC triangulation again");
+    MapperPass& p = last();
+    for (const PoseGraphComponent& model : p.models) {
+      p.points.push_back(TriangulateModel(model));
+      p.num_tracks += p.points.back().tracks.size();
+      for (const auto& point : p.points.back().points) p.num_points += point ? 1 : 0;
+    }
+    p.triangulation_time = {
+        log.name(), log.Done(std::to_string(p.num_points) + " points from " +
+                             std::to_string(p.num_tracks) + " tracks of at least " +
+                             std::to_string(options_.triangulation.min_num_views) + " views")};
+  }
+
+  ModelPoints TriangulateModel(const PoseGraphComponent& model) {
+    ModelPoints mp;
+    for (int s : model.stations) {
+      const Station& station = stations_.stations[static_cast<size_t>(s)];
+      const Rigid3d& rig_from_world = model.rig_from_world[static_cast<size_t>(s)];
+      for (StationCamera side : {kLeftCamera, kRightCamera}) {
+        const auto id = station.image_id(side);
+        if (!id) continue;
+        mp.view_of_image[*id] = mp.views.size();
+        mp.image_ids.push_back(*id);
+        mp.views.push_back({side == kLeftCamera ? &stereo_.left : &stereo_.right,
+                            side == kLeftCamera ? rig_from_world
+                                                : stereo_.right_from_left * rig_from_world});
+        keypoints_[*id] = db_->ReadKeypoints(*id);
+      }
+    }
+    mp.tracks =
+        BuildTracks(rows_, mp.image_ids, static_cast<size_t>(options_.triangulation.min_num_views));
+    mp.points.resize(mp.tracks.size());
+    ParallelFor(mp.tracks.size(), options_.num_threads, [&](size_t t) {
+      std::vector<TrackObservation> observations;
+      for (const TrackElement& e : mp.tracks[t]) {
+        const std::vector<Keypoint>& kps = keypoints_.at(e.image_id);
+        if (e.point2D_idx >= kps.size()) {
+          throw std::runtime_error(paths_.database_path + ": a match refers to keypoint " +
+                                   std::to_string(e.point2D_idx) + " of image " +
+                                   std::to_string(e.image_id) + ", which has " +
+                                   std::to_string(kps.size()));
+        }
+        observations.push_back({mp.view_of_image.at(e.image_id),
+                                Eigen::Vector2d(kps[e.point2D_idx].x, kps[e.point2D_idx].y)});
+      }
+      mp.points[t] = TriangulateTrack(mp.views, observations, options_.triangulation, t);
+    });
+    return mp;
+  }
+
+  // 5. The joint bundle adjustment of each model (RefineJointly's rounds);
+  // without it the models keep the pose graph's poses.
+  void AdjustJointly(int pass) {
+    StageLog log(out_, 5, pass == 0 ? "joint bundle adjustment (camera, LiDAR and joint residuals)"
+                                    : "joint bundle adjustment again");
+    MapperPass& p = last();
+    p.lidar_from_rig.assign(p.models.size(), validation_extrinsic_);
+    p.right_from_left.assign(p.models.size(), stereo_.right_from_left);
+    if (options_.joint_bundle_adjustment) {
+      if (!rig_.lidar_from_rig && pass == 0) {
+        err_ << "warning: " << paths_.rig_config_path
+             << ": no \"lidar\" extrinsic; the bundle adjustment uses the cameras only\n";
+      }
+      for (size_t c = 0; c < p.models.size(); ++c) {
+        p.adjustments.push_back(AdjustModel(&p.models[c], &p.points[c], &p.lidar_from_rig[c],
+                                            &p.right_from_left[c]));
+      }
+    }
+    p.adjustment_time = {log.name(), log.Done(options_.joint_bundle_adjustment
+                                                  ? std::to_string(p.models.size()) +
+                                                        " model(s) refined"
+                                                  : std::string("skipped (off in the options)"))};
+  }
+
+  // One model: the bundle problem from its points' inlier observations, the
+  // rounds of RefineJointly with the scans' planes, then the refined poses,
+  // extrinsic, right camera (rotation refined, baseline held) and points back.
+  ModelAdjustment AdjustModel(PoseGraphComponent* model, ModelPoints* mp, Rigid3d* lidar_from_rig,
+                              Rigid3d* right_from_left) {
+    ModelAdjustment result;
+    result.num_stations = model->stations.size();
+    result.lidar_from_rig_before = *lidar_from_rig;
+    result.right_from_left_before = *right_from_left;
+    std::vector<size_t> track_of_point;
+    JointBundleProblem problem = BundleProblemOf(*model, *mp, *lidar_from_rig, *right_from_left,
+                                                 &track_of_point);
+    // The model's scans' planes (others null).
+    std::vector<const ScanPlanes*> planes(stations_.stations.size(), nullptr);
+    JointRefinementOptions refinement = options_.refinement;
+    refinement.num_threads = options_.num_threads;
+    if (rig_.lidar_from_rig) {
+      planes = scan_planes_->For(model->stations, options_.num_threads, err_);
+    } else {
+      refinement.bundle.use_lidar = false;
+      refinement.bundle.use_joint = false;
+    }
+    result.refinement = RefineJointly(&problem, model->stations, planes, refinement, &out_);
+    model->rig_from_world = problem.rig_from_world;
+    *lidar_from_rig = problem.lidar_from_rig;
+    *right_from_left = problem.right_from_left;
+    result.lidar_from_rig_after = *lidar_from_rig;
+    result.right_from_left_after = *right_from_left;
+    for (uint32_t id : mp->image_ids) {
+      const StationImage& where = stations_.station_of_image.at(id);
+      const Rigid3d& rig_from_world =
+          problem.rig_from_world[static_cast<size_t>(where.station_index)];
+      mp->views[mp->view_of_image.at(id)].cam_from_world =
+          where.camera == kLeftCamera ? rig_from_world : *right_from_left * rig_from_world;
+    }
+    result.num_points = PointsFromProblem(problem, track_of_point, mp);
+    return result;
+  }
+
+  // The bundle problem of a model: its poses, extrinsic and right camera,
+  // each triangulated point with its inlier observations (track_of_point[p]:
+  // the track of problem point p).
+  JointBundleProblem BundleProblemOf(const PoseGraphComponent& model, const ModelPoints& mp,
+                                     const Rigid3d& lidar_from_rig, const Rigid3d& right_from_left,
+                                     std::vector<size_t>* track_of_point) const {
+    JointBundleProblem problem;
+    problem.rig_from_world = model.rig_from_world;
+    problem.fixed_station = model.root;
+    problem.lidar_from_rig = lidar_from_rig;
+    problem.right_from_left = right_from_left;
+    for (size_t t = 0; t < mp.tracks.size(); ++t) {
+      if (!mp.points[t]) continue;
+      const size_t p = problem.points_in_world.size();
+      problem.points_in_world.push_back(mp.points[t]->point_in_world);
+      track_of_point->push_back(t);
+      for (size_t k : mp.points[t]->inliers) {
+        const TrackElement& e = mp.tracks[t][k];
+        const StationImage& where = stations_.station_of_image.at(e.image_id);
+        const Camera& camera = where.camera == kLeftCamera ? stereo_.left : stereo_.right;
+        const Keypoint& kp = keypoints_.at(e.image_id)[e.point2D_idx];
+        BundleCameraObservation o;
+        o.station = where.station_index;
+        o.right = where.camera == kRightCamera;
+        o.point = p;
+        o.xy = camera.CamFromImg(Eigen::Vector2d(kp.x, kp.y));
+        o.focal_px = camera.MeanFocalLength();
+        o.image_id = e.image_id;
+        o.point2D_idx = e.point2D_idx;
+        problem.camera.push_back(o);
+      }
+    }
+    return problem;
+  }
+
+  // The adjusted points back into the model: a point's surviving
+  // observations make its track; with fewer than two it goes. Returns the
+  // number of points kept.
+  static size_t PointsFromProblem(const JointBundleProblem& problem,
+                                  const std::vector<size_t>& track_of_point, ModelPoints* mp) {
+    const std::vector<double> residuals = CameraResiduals(problem);
+    std::vector<std::vector<size_t>> inliers(problem.points_in_world.size());
+    std::vector<double> error_sum(problem.points_in_world.size(), 0);
+    for (size_t k = 0; k < problem.camera.size(); ++k) {
+      const BundleCameraObservation& o = problem.camera[k];
+      const std::vector<TrackElement>& track = mp->tracks[track_of_point[o.point]];
+      const TrackElement element{o.image_id, o.point2D_idx};
+      const auto it = std::find(track.begin(), track.end(), element);
+      inliers[o.point].push_back(static_cast<size_t>(it - track.begin()));
+      error_sum[o.point] += residuals[k];
+    }
+    size_t num_points = 0;
+    for (size_t p = 0; p < inliers.size(); ++p) {
+      std::optional<TriangulatedTrack>& point = mp->points[track_of_point[p]];
+      if (inliers[p].size() < 2) {
+        point.reset();
+        continue;
+      }
+      std::sort(inliers[p].begin(), inliers[p].end());
+      point->point_in_world = problem.points_in_world[p];
+      point->mean_error_px = error_sum[p] / inliers[p].size();
+      point->inliers = std::move(inliers[p]);
+      ++num_points;
+    }
+    return num_points;
+  }
+
+  // 6. Each model of the last pass into OUT/k (through a temporary folder
+  // renamed into place) with its merged cloud and rig, then checked against
+  // its own scans and images.
+  void WriteModels() {
+    const MapperPass& p = last();
+    if (!p.stations_in_no_model.empty()) {
+      err_ << "warning: " << p.stations_in_no_model.size() << " stations are in no model (e.g. "
+           << p.stations_in_no_model.front() << "): no valid motion joins them to the others\n";
+    }
+    StageLog log(out_, 6, "output");
+    fs::create_directories(paths_.output_path);
+    ImageColors colors(paths_.image_path, err_);
+    for (size_t c = 0; c < p.models.size(); ++c) {
+      WrittenModel written = WriteModel(c, &colors);
+      CheckModelAgainstScans(c, &written);
+      CheckModelAgainstImages(c, &written);
+      out_ << "      " << written.path << ": " << written.num_images << " images, "
+           << written.num_points3D << " points, " << written.num_lidar_points
+           << " LiDAR points\n";
+      written_.push_back(std::move(written));
+    }
+    output_time_ = {log.name(), log.Done(std::to_string(p.models.size()) + " model(s) written")};
+  }
+
+  WrittenModel WriteModel(size_t c, ImageColors* colors) {
+    const MapperPass& p = last();
+    const SparseModel model = SparseModelOf(p.points[c], colors);
+    WrittenModel written;
+    written.path = paths_.output_path + "/" + std::to_string(c);
+    const std::string temp_path = paths_.output_path + "/." + std::to_string(c) + ".writing";
+    fs::remove_all(temp_path);
+    WriteSparseModel(model, temp_path, options_.format);
+    const PointCloud cloud = MergeScans(p.models[c].stations, stations_, p.models[c].rig_from_world,
+                                        p.lidar_from_rig[c], options_.cloud_voxel_size, err_);
+    if (!cloud.points.empty()) WritePly(temp_path + "/lidar_cloud.ply", cloud);
+    RigConfig model_rig = rig_;
+    if (rig_.lidar_from_rig) model_rig.lidar_from_rig = p.lidar_from_rig[c];
+    // The right camera as refined (the reference camera's cam_from_rig is
+    // the identity: the rig frame is the left camera's).
+    for (RigCameraConfig& camera : model_rig.cameras) {
+      if (!camera.ref_sensor) camera.cam_from_rig = p.right_from_left[c];
+    }
+    WriteRigConfig(model_rig, temp_path + "/rig.json");
+    fs::rename(temp_path, written.path);
+    written.num_images = model.images.size();
+    written.num_points3D = model.points3D.size();
+    written.num_observations = model.NumObservations();
+    double error_sum = 0;
+    for (const auto& [id, point] : model.points3D) error_sum += point.error;
+    written.mean_reprojection_error_px =
+        model.points3D.empty() ? 0.0 : error_sum / model.points3D.size();
+    written.num_lidar_points = cloud.points.size();
+    return written;
+  }
+
+  // A model's images, cameras and points in COLMAP's form, each point
+  // coloured from the first image of its track.
+  SparseModel SparseModelOf(const ModelPoints& mp, ImageColors* colors) const {
+    SparseModel model;
+    for (uint32_t id : mp.image_ids) {
+      const DatabaseImage& db_image = image_by_id_.at(id);
+      const StationImage& where = stations_.station_of_image.at(id);
+      Camera camera = where.camera == kLeftCamera ? stereo_.left : stereo_.right;
+      camera.camera_id = db_image.camera_id;
+      const auto existing = model.cameras.find(camera.camera_id);
+      if (existing != model.cameras.end() && (existing->second.params != camera.params ||
+                                              existing->second.model_id != camera.model_id)) {
+        throw std::runtime_error(paths_.database_path + ": database camera " +
+                                 std::to_string(camera.camera_id) +
+                                 " is used by left and right images with different rig "
+                                 "intrinsics; give each side its own camera (apply_rig)");
+      }
+      model.cameras[camera.camera_id] = camera;
+      Image image;
+      image.image_id = id;
+      image.camera_id = db_image.camera_id;
+      image.name = db_image.name;
+      image.cam_from_world = mp.views[mp.view_of_image.at(id)].cam_from_world;
+      for (const Keypoint& kp : keypoints_.at(id)) {
+        Point2D point;
+        point.xy = Eigen::Vector2d(kp.x, kp.y);
+        image.points2D.push_back(point);
+      }
+      model.images[id] = std::move(image);
+    }
+    uint64_t next_id = 1;
+    for (size_t t = 0; t < mp.tracks.size(); ++t) {
+      if (!mp.points[t]) continue;
+      const TriangulatedTrack& tri = *mp.points[t];
+      Point3D point;
+      point.xyz = tri.point_in_world;
+      point.error = tri.mean_error_px;
+      for (size_t k : tri.inliers) {
+        const TrackElement& e = mp.tracks[t][k];
+        point.track.push_back(e);
+        model.images.at(e.image_id).points2D[e.point2D_idx].point3D_id = next_id;
+      }
+      const TrackElement& first = mp.tracks[t][tri.inliers.front()];
+      point.color = colors->At(model.images.at(first.image_id).name,
+                               model.images.at(first.image_id).points2D[first.point2D_idx].xy);
+      model.points3D[next_id++] = std::move(point);
+    }
+    model.CheckConsistency();
+    return model;
+  }
+
+  // The model against its own scans: stations it puts together whose scans
+  // disagree (one's surfaces in the other's free space).
+  void CheckModelAgainstScans(size_t c, WrittenModel* written) {
+    if (!validation_.grid_check || !rig_.lidar_from_rig) return;
+    const MapperPass& p = last();
+    const double range = validation_.grid.EffectiveMaxRange();
+    written->lidar_contradictions = FindModelScanContradictions(
+        p.models[c].stations, p.models[c].rig_from_world, grids_, p.lidar_from_rig[c], range,
+        options_.model_contradiction_ratio, options_.num_threads,
+        &written->num_scan_pairs_checked, options_.model_check_max_rotation_deg);
+    if (written->lidar_contradictions.empty()) return;
+    const PairValidation& first = written->lidar_contradictions.front();
+    err_ << "warning: model " << c << " contradicts its own LiDAR: "
+         << written->lidar_contradictions.size() << " of " << written->num_scan_pairs_checked
+         << " station pairs it puts within " << range << " m of each other, views within "
+         << options_.model_check_max_rotation_deg << " deg, have scans that disagree (r_c at most "
+         << std::to_string(options_.model_contradiction_ratio).substr(0, 4) << " one way, e.g. "
+         << StationName(first.station_i) << "-" << StationName(first.station_j)
+         << "); some of its stations may be placed wrong\n";
+  }
+
+  // And against its images: the image check at the model's relative poses,
+  // for the station pairs it puts within the grids' range (where the scans
+  // cannot tell a shift along a flat wall, the images can).
+  void CheckModelAgainstImages(size_t c, WrittenModel* written) {
+    if (!validation_.image_check || image_evidence_.stations.empty()) return;
+    const MapperPass& p = last();
+    const std::vector<PairValidation> contradictions = FindModelImageContradictions(
+        p.models[c].stations, p.models[c].rig_from_world, image_evidence_, validation_.image,
+        validation_.grid.EffectiveMaxRange(), options_.model_check_max_rotation_deg,
+        options_.num_threads, &written->num_image_pairs_checked);
+    written->num_image_contradicting = contradictions.size();
+    if (contradictions.empty() ||
+        static_cast<double>(contradictions.size()) <=
+            options_.model_image_contradiction_share *
+                static_cast<double>(written->num_image_pairs_checked)) {
+      return;
+    }
+    const PairValidation& first = contradictions.front();
+    err_ << "warning: model " << c << " contradicts its own images: " << contradictions.size()
+         << " of " << written->num_image_pairs_checked
+         << " station pairs it puts near each other fail the image check at the model's poses "
+            "(e.g. "
+         << StationName(first.station_i) << "-" << StationName(first.station_j) << " ("
+         << first.image.reason << ")); some of its stations may be placed wrong\n";
+  }
+
+  // report.json, from the stages' results.
+  void WriteReport() const {
+    Json report = {{"database_path", paths_.database_path},
+                   {"image_path", paths_.image_path},
+                   {"lidar_path", paths_.lidar_path},
+                   {"rig_config_path", paths_.rig_config_path},
+                   {"output_path", paths_.output_path},
+                   {"joint_bundle_adjustment", options_.joint_bundle_adjustment}};
+    Json& stages = report["stages"];
+    auto add = [&stages](const StageTime& time, Json counts) {
+      counts["seconds"] = time.seconds;
+      stages[time.name] = std::move(counts);
+    };
+    add(motions_time_, {{"num_stations", stations_.stations.size()},
+                        {"num_stations_with_scan", num_with_scan_},
+                        {"num_candidate_pairs", motions_.num_candidates},
+                        {"num_solved", motions_.solved.size()},
+                        {"num_failed", motions_.failed.size()}});
+    for (const MapperPass& p : passes_) {
+      add(p.validation_time, ValidationReport(p));
+      add(p.poses_time, PosesReport(p));
+      add(p.triangulation_time, {{"num_tracks", p.num_tracks}, {"num_points", p.num_points}});
+      Json models = Json::array();
+      for (const ModelAdjustment& a : p.adjustments) models.push_back(AdjustmentReport(a));
+      add(p.adjustment_time, {{"models", models}});
+    }
+    add(output_time_, {{"num_models", written_.size()}});
+    if (first_pass_change_m_ >= 0) {
+      report["lidar_from_rig_change_first_pass"] = {{"translation_m", first_pass_change_m_},
+                                                    {"rotation_deg", first_pass_change_deg_}};
+    }
+    Json models = Json::array();
+    for (size_t c = 0; c < written_.size(); ++c) models.push_back(ModelReport(c));
+    report["models"] = models;
+    report["total_seconds"] = SecondsSince(start_);
+    const std::string report_path = paths_.output_path + "/report.json";
+    WriteFileAtomically(report_path, "the report",
+                        [&](std::ostream& file) { file << report.dump(2) << "\n"; });
+    out_ << "report: " << report_path << "\n";
+  }
+
+  Json ValidationReport(const MapperPass& p) const {
+    const RejectionCounts counts = CountRejections(p.validations);
+    Json rejected = Json::array();
+    for (const PairValidation& v : p.validations) {
+      if (!v.valid) rejected.push_back(PairValidationToJson(v, stations_));
+    }
+    return {{"num_valid", counts.valid},
+            {"num_rejected_by_grid", counts.grid},
+            {"num_rejected_by_image", counts.image},
+            {"num_rejected_by_cycles", counts.cycle},
+            {"rejected_pairs", rejected}};
+  }
+
+  Json PosesReport(const MapperPass& p) const {
+    Json sizes = Json::array();
+    Json inconsistent = Json::array();
+    for (const PoseGraphComponent& c : p.models) {
+      sizes.push_back(c.stations.size());
+      for (size_t e : c.inconsistent_edges) {
+        inconsistent.push_back({{"station_i", StationName(p.graph_edges[e].station_i)},
+                                {"station_j", StationName(p.graph_edges[e].station_j)}});
+      }
+    }
+    return {{"num_models", p.models.size()},
+            {"stations_per_model", sizes},
+            {"stations_in_no_model", p.stations_in_no_model},
+            {"motions_inconsistent_with_tree", inconsistent}};
+  }
+
+  static Json AdjustmentReport(const ModelAdjustment& a) {
+    Json rounds = Json::array();
+    for (const JointRefinementRound& r : a.refinement.rounds) {
+      rounds.push_back({{"num_camera", r.num_camera},
+                        {"num_lidar", r.num_lidar},
+                        {"num_joint", r.num_joint},
+                        {"removed_camera", r.removed.camera},
+                        {"removed_lidar", r.removed.lidar},
+                        {"removed_joint", r.removed.joint},
+                        {"removed_points", r.removed.points},
+                        {"before", StatsJson(r.before)},
+                        {"after", StatsJson(r.after)},
+                        {"final_cost", r.final_cost},
+                        {"right_rotation_refined", r.right_rotation_refined},
+                        {"right_turn_deg", r.right_turn_deg},
+                        {"right_turn_px", r.right_turn_px}});
+    }
+    const Rigid3d change = a.lidar_from_rig_after * a.lidar_from_rig_before.Inverse();
+    return {{"num_stations", a.num_stations},
+            {"num_points", a.num_points},
+            {"residuals_before", StatsJson(a.refinement.initial)},
+            {"residuals_after", StatsJson(a.refinement.final)},
+            {"rounds", rounds},
+            {"lidar_from_rig_before", a.lidar_from_rig_before.ToParams()},
+            {"lidar_from_rig_after", a.lidar_from_rig_after.ToParams()},
+            {"lidar_from_rig_change_m", change.translation.norm()},
+            {"lidar_from_rig_change_deg", RotationAngleDeg(change.rotation)},
+            {"right_from_left_before", a.right_from_left_before.ToParams()},
+            {"right_from_left_after", a.right_from_left_after.ToParams()},
+            {"right_from_left_change_deg",
+             RotationDistanceDeg(a.right_from_left_before.rotation,
+                                 a.right_from_left_after.rotation)}};
+  }
+
+  Json ModelReport(size_t c) const {
+    const WrittenModel& w = written_[c];
+    const PoseGraphComponent& model = last().models[c];
+    Json contradictions = Json::array();
+    for (const PairValidation& v : w.lidar_contradictions) {
+      contradictions.push_back(PairValidationToJson(v, stations_));
+    }
+    return {{"path", w.path},
+            {"lidar_contradictions",
+             {{"num_station_pairs_checked", w.num_scan_pairs_checked},
+              {"num_contradicting", w.lidar_contradictions.size()},
+              {"pairs", contradictions}}},
+            {"image_contradictions",
+             {{"num_station_pairs_checked", w.num_image_pairs_checked},
+              {"num_contradicting", w.num_image_contradicting}}},
+            {"num_stations", model.stations.size()},
+            {"num_images", w.num_images},
+            {"num_points3D", w.num_points3D},
+            {"num_observations", w.num_observations},
+            {"mean_reprojection_error_px", w.mean_reprojection_error_px},
+            {"num_lidar_points", w.num_lidar_points},
+            {"pose_graph_initial_cost", model.initial_cost},
+            {"pose_graph_final_cost", model.final_cost}};
+  }
+
+  const LidarMapperPaths& paths_;
+  const LidarMapperOptions& options_;
+  std::ostream& out_;
+  std::ostream& err_;
+  Clock::time_point start_;
+  // The inputs (stage 1).
+  RigConfig rig_;
+  std::optional<Database> db_;
+  std::map<uint32_t, DatabaseImage> image_by_id_;
+  StationSet stations_;
+  size_t num_with_scan_ = 0;
+  StereoRig stereo_;
+  std::vector<TwoViewGeometryRow> rows_;
+  PairValidationOptions validation_;  // the options, less the checks the rig cannot support
+  // The motions (stage 1) and what the passes share.
+  RelativeMotionsResult motions_;
+  std::vector<MotionEdge> edges_;
+  StageTime motions_time_;
+  Rigid3d validation_extrinsic_;  // the rig's, then the largest model's refined one
+  StationGrids grids_;                  // of the first pass, reused in the second
+  StationImageEvidence image_evidence_;  // at the last pass's extrinsic
+  std::map<uint32_t, std::vector<Keypoint>> keypoints_;
+  std::unique_ptr<ScanPlanesCache> scan_planes_;
+  double first_pass_change_m_ = -1, first_pass_change_deg_ = -1;  // -1: one pass only
+  // The passes (stages 2 to 5) and the output (stage 6).
+  std::vector<MapperPass> passes_;
+  std::vector<WrittenModel> written_;
+  StageTime output_time_;
+};
 
 }  // namespace
 
+bool LidarMapperPaths::Check(std::string* error) const {
+  for (const auto& [what, path] : {std::pair<const char*, const std::string&>{
+                                       "the database path", database_path},
+                                   {"the rig config path", rig_config_path},
+                                   {"the output path", output_path}}) {
+    if (path.empty()) {
+      if (error) *error = std::string(what) + " is empty";
+      return false;
+    }
+  }
+  return true;
+}
+
 int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& options,
                    std::ostream& out, std::ostream& err) {
-  try {
-    std::string error;
-    if (!options.Check(&error)) {
-      err << "error: " << error << "\n";
-      return 2;
-    }
-    for (const auto& [flag, path] : {std::pair<const char*, const std::string&>{"--database_path", paths.database_path},
-                                     {"--rig_config", paths.rig_config_path},
-                                     {"--output_path", paths.output_path}}) {
-      if (path.empty()) {
-        err << "error: " << flag << " is required\n";
-        return 2;
-      }
-    }
-    if (fs::exists(paths.output_path + "/0")) {
-      err << "error: " << paths.output_path
-          << "/0 exists: the output folder already holds a model; choose another one\n";
-      return 1;
-    }
-    Json report = {{"database_path", paths.database_path},
-                   {"image_path", paths.image_path},
-                   {"lidar_path", paths.lidar_path},
-                   {"rig_config_path", paths.rig_config_path},
-                   {"output_path", paths.output_path},
-                   {"joint_bundle_adjustment", options.joint_bundle_adjustment}};
-    const auto total_start = Clock::now();
-
-    // 1. Stations and relative motions.
-    Stage stage1(out, 1, "stations and relative motions", &report);
-    const RigConfig rig = ReadRigConfig(paths.rig_config_path);
-    const Database db = Database::Open(paths.database_path, Database::Mode::kReadOnly);
-    const std::vector<DatabaseImage> images = db.ReadAllImages();
-    const StationSet stations = GroupImagesIntoStations(images, rig, paths.lidar_path);
-    LogStationWarnings(stations, paths.rig_config_path, err);
-    const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
-    RelativeMotionsOptions motion_options = options.motions;
-    motion_options.num_threads = options.num_threads;
-    const RelativeMotionsResult motions = SolveRelativeMotions(db, stations, stereo, motion_options, &err);
-    size_t num_with_scan = 0;
-    for (const Station& s : stations.stations) num_with_scan += s.has_scan() ? 1 : 0;
-    stage1.Done(std::to_string(stations.stations.size()) + " stations (" +
-                    std::to_string(num_with_scan) + " with a scan); " +
-                    std::to_string(motions.solved.size()) + " of " +
-                    std::to_string(motions.num_candidates) + " candidate pairs solved",
-                {{"num_stations", stations.stations.size()},
-                 {"num_stations_with_scan", num_with_scan},
-                 {"num_candidate_pairs", motions.num_candidates},
-                 {"num_solved", motions.solved.size()},
-                 {"num_failed", motions.failed.size()}});
-
-    // Stages 2 to 5; once more when the bundle adjustment moved lidar_from_rig
-    // noticeably, since the grid check depends on the extrinsic (a 2 degree
-    // error moves a cell 10 m away by 35 cm) and the first pass may have
-    // rejected correct motions with it.
-    PairValidationOptions validation = options.validation;
-    validation.num_threads = options.num_threads;
-    if (!rig.lidar_from_rig && validation.grid_check) {
-      err << "warning: " << paths.rig_config_path
-          << ": no \"lidar\" extrinsic; the grid check is skipped\n";
-      validation.grid_check = false;
-    }
-    if (!rig.lidar_from_rig) validation.image_check = false;  // no depth for the images
-    std::vector<MotionEdge> edges;
-    for (const StationPairMotion& m : motions.solved) {
-      edges.push_back({m.station_i, m.station_j, m.motion.left_j_from_left_i});
-    }
-    const std::vector<TwoViewGeometryRow> rows = db.ReadAllTwoViewGeometries();
-    std::map<uint32_t, DatabaseImage> image_by_id;
-    for (const DatabaseImage& image : images) image_by_id[image.image_id] = image;
-    std::map<uint32_t, std::vector<Keypoint>> keypoints;
-    std::vector<PoseGraphComponent> kept;
-    std::vector<ModelPoints> model_points;
-    std::vector<Rigid3d> lidar_from_rig_of;
-    std::vector<Rigid3d> right_from_left_of;
-    std::vector<std::string> left_out;  // stations in no model, of the last pass
-    StationGrids grids;                 // of the first pass, reused in the second
-    StationImageEvidence image_evidence;  // of the last pass's extrinsic
-    ScanPlanesCache scan_planes(stations, options.planes);
-    Rigid3d validation_extrinsic = rig.lidar_from_rig.value_or(Rigid3d());
-    const int num_passes = options.revalidate && validation.grid_check &&
-                                   options.joint_bundle_adjustment &&
-                                   options.refinement.bundle.refine_lidar_from_rig
-                               ? 2
-                               : 1;
-    for (int pass = 0; pass < num_passes; ++pass) {
-      if (pass == 1) {
-        // The extrinsic of the largest model.
-        const Rigid3d change = lidar_from_rig_of.front() * validation_extrinsic.Inverse();
-        const double change_deg = RotationAngleDeg(change.rotation);
-        const double change_m = change.translation.norm();
-        report["lidar_from_rig_change_first_pass"] = {{"translation_m", change_m},
-                                                      {"rotation_deg", change_deg}};
-        if (change_deg < options.revalidate_min_rotation_deg &&
-            change_m < options.revalidate_min_translation_m) {
-          break;
-        }
-        out << "      lidar_from_rig moved by " << change_m << " m and " << change_deg
-            << " deg: the stages again from the validation, with the refined extrinsic\n";
-        validation_extrinsic = lidar_from_rig_of.front();
-      }
-      // 2. Validation.
-      Stage stage2(out, 2,
-                   pass == 0 ? "validation (grid consistency, triplet cycles)"
-                             : "validation again, with the refined lidar_from_rig",
-                   &report);
-      // The grids do not depend on the extrinsic: built in the first pass only.
-      // The image check's depth images do: built again with the refined one.
-      std::vector<PairValidation> validations;
-      if (pass == 0) {
-        StationPairsValidation first = ValidateStationPairsWithScans(
-            stations, edges, validation_extrinsic, validation, &err, &db, &stereo);
-        grids = std::move(first.grids);
-        image_evidence = std::move(first.images);
-        validations = std::move(first.validations);
-      } else {
-        // The features of the first pass stay; only the depth images move.
-        if (validation.image_check) {
-          BuildDepthImages(stations, validation_extrinsic, validation.image,
-                           validation.num_threads, &err, &image_evidence);
-        }
-        validations = ValidateStationPairs(edges, grids, validation_extrinsic, validation, &err,
-                                           validation.image_check ? &image_evidence : nullptr);
-      }
-      size_t grid_rejected = 0, image_rejected = 0, cycle_rejected = 0;
-      Json rejected = Json::array();
-      for (const PairValidation& v : validations) {
-        const std::string by = v.RejectedBy();
-        grid_rejected += by == "grid" ? 1 : 0;
-        image_rejected += by == "image" ? 1 : 0;
-        cycle_rejected += by == "cycle" ? 1 : 0;
-        if (!v.valid) rejected.push_back(PairValidationToJson(v, stations));
-      }
-      const size_t num_valid = validations.size() - static_cast<size_t>(rejected.size());
-      stage2.Done(std::to_string(num_valid) + " valid; rejected by the grid check " +
-                      std::to_string(grid_rejected) + ", by the image check " +
-                      std::to_string(image_rejected) + ", by the cycle check " +
-                      std::to_string(cycle_rejected),
-                  {{"num_valid", num_valid},
-                   {"num_rejected_by_grid", grid_rejected},
-                   {"num_rejected_by_image", image_rejected},
-                   {"num_rejected_by_cycles", cycle_rejected},
-                   {"rejected_pairs", rejected}});
-
-      // 3. Global poses.
-      Stage stage3(out, 3,
-                   pass == 0 ? "global poses (spanning tree, pose graph)" : "global poses again",
-                   &report);
-      std::vector<PoseGraphEdge> graph_edges;
-      for (size_t m = 0; m < motions.solved.size(); ++m) {
-        if (!validations[m].valid) continue;
-        const StationPairMotion& motion = motions.solved[m];
-        graph_edges.push_back({motion.station_i, motion.station_j, motion.motion.left_j_from_left_i,
-                               static_cast<double>(std::max(1, motion.motion.num_correspondences))});
-      }
-      PoseGraphOptions pose_graph = options.pose_graph;
-      const int n = static_cast<int>(stations.stations.size());
-      std::vector<PoseGraphComponent> components = EstimateGlobalPoses(n, graph_edges, pose_graph);
-      kept.clear();
-      std::set<int> placed;
-      for (PoseGraphComponent& c : components) {
-        if (static_cast<int>(c.stations.size()) < options.min_component_stations) continue;
-        for (int s : c.stations) placed.insert(s);
-        kept.push_back(std::move(c));
-      }
-      if (kept.empty()) {
-        err << "error: no " << options.min_component_stations
-            << " stations are joined by valid relative motions: nothing to reconstruct ("
-            << motions.solved.size() << " motions solved, " << num_valid << " valid)\n";
-        return 1;
-      }
-      left_out.clear();
-      for (int s = 0; s < n; ++s) {
-        if (placed.count(s) == 0) left_out.push_back(stations.stations[static_cast<size_t>(s)].name);
-      }
-      Json sizes = Json::array();
-      for (const PoseGraphComponent& c : kept) sizes.push_back(c.stations.size());
-      Json inconsistent = Json::array();
-      for (const PoseGraphComponent& c : kept) {
-        for (size_t e : c.inconsistent_edges) {
-          inconsistent.push_back(
-              {{"station_i", stations.stations[static_cast<size_t>(graph_edges[e].station_i)].name},
-               {"station_j", stations.stations[static_cast<size_t>(graph_edges[e].station_j)].name}});
-        }
-      }
-      stage3.Done(std::to_string(kept.size()) + " model(s), stations " + sizes.dump() + ", " +
-                      std::to_string(left_out.size()) + " stations in none; " +
-                      std::to_string(inconsistent.size()) +
-                      " valid motions left out, far from the spanning tree's poses",
-                  {{"num_models", kept.size()}, {"stations_per_model", sizes},
-                   {"stations_in_no_model", left_out},
-                   {"motions_inconsistent_with_tree", inconsistent}});
-
-      // 4. RANSAC triangulation.
-      Stage stage4(out, 4, pass == 0 ? "RANSAC triangulation" : "RANSAC triangulation again",
-                   &report);
-      model_points.assign(kept.size(), ModelPoints());
-      size_t num_tracks = 0, num_points = 0;
-      for (size_t c = 0; c < kept.size(); ++c) {
-        ModelPoints& mp = model_points[c];
-        for (int s : kept[c].stations) {
-          const Station& station = stations.stations[static_cast<size_t>(s)];
-          const Rigid3d& rig_from_world = kept[c].rig_from_world[static_cast<size_t>(s)];
-          for (StationCamera side : {kLeftCamera, kRightCamera}) {
-            const auto id = station.image_id(side);
-            if (!id) continue;
-            mp.view_of_image[*id] = mp.views.size();
-            mp.image_ids.push_back(*id);
-            mp.views.push_back({side == kLeftCamera ? &stereo.left : &stereo.right,
-                                side == kLeftCamera ? rig_from_world
-                                                    : stereo.right_from_left * rig_from_world});
-            keypoints[*id] = db.ReadKeypoints(*id);
-          }
-        }
-        mp.tracks = BuildTracks(rows, mp.image_ids,
-                                static_cast<size_t>(options.triangulation.min_num_views));
-        mp.points.resize(mp.tracks.size());
-        ParallelFor(mp.tracks.size(), options.num_threads, [&](size_t t) {
-          std::vector<TrackObservation> observations;
-          for (const TrackElement& e : mp.tracks[t]) {
-            const std::vector<Keypoint>& kps = keypoints.at(e.image_id);
-            if (e.point2D_idx >= kps.size()) {
-              throw std::runtime_error(paths.database_path + ": a match refers to keypoint " +
-                                       std::to_string(e.point2D_idx) + " of image " +
-                                       std::to_string(e.image_id) + ", which has " +
-                                       std::to_string(kps.size()));
-            }
-            observations.push_back({mp.view_of_image.at(e.image_id),
-                                    Eigen::Vector2d(kps[e.point2D_idx].x, kps[e.point2D_idx].y)});
-          }
-          mp.points[t] = TriangulateTrack(mp.views, observations, options.triangulation, t);
-        });
-        num_tracks += mp.tracks.size();
-        for (const auto& p : mp.points) num_points += p ? 1 : 0;
-      }
-      stage4.Done(std::to_string(num_points) + " points from " + std::to_string(num_tracks) +
-                      " tracks of at least " + std::to_string(options.triangulation.min_num_views) +
-                      " views",
-                  {{"num_tracks", num_tracks}, {"num_points", num_points}});
-
-      // 5. Joint bundle adjustment.
-      Stage stage5(out, 5,
-                   pass == 0 ? "joint bundle adjustment (camera, LiDAR and joint residuals)"
-                             : "joint bundle adjustment again",
-                   &report);
-      lidar_from_rig_of.assign(kept.size(), validation_extrinsic);
-      right_from_left_of.assign(kept.size(), stereo.right_from_left);
-      Json adjusted = Json::array();
-      if (options.joint_bundle_adjustment) {
-        if (!rig.lidar_from_rig && pass == 0) {
-          err << "warning: " << paths.rig_config_path
-              << ": no \"lidar\" extrinsic; the bundle adjustment uses the cameras only\n";
-        }
-        for (size_t c = 0; c < kept.size(); ++c) {
-          adjusted.push_back(AdjustComponent(stations, stereo, rig, options, keypoints,
-                                             &scan_planes, &kept[c], &model_points[c],
-                                             &lidar_from_rig_of[c], &right_from_left_of[c],
-                                             out, err));
-        }
-      }
-      stage5.Done(options.joint_bundle_adjustment
-                      ? std::to_string(kept.size()) + " model(s) refined"
-                      : std::string("skipped (--BundleAdjustment.skip)"),
-                  {{"models", adjusted}});
-    }
-
-    // Warned once, for the pass that makes the models.
-    if (!left_out.empty()) {
-      err << "warning: " << left_out.size() << " stations are in no model (e.g. " << left_out.front()
-          << "): no valid motion joins them to the others\n";
-    }
-
-    // 6. Output.
-    Stage stage6(out, 6, "output", &report);
-    fs::create_directories(paths.output_path);
-    ImageColors colors(paths.image_path, err);
-    Json models = Json::array();
-    for (size_t c = 0; c < kept.size(); ++c) {
-      const ModelPoints& mp = model_points[c];
-      SparseModel model;
-      for (uint32_t id : mp.image_ids) {
-        const DatabaseImage& db_image = image_by_id.at(id);
-        const StationImage& where = stations.station_of_image.at(id);
-        Camera camera = where.camera == kLeftCamera ? stereo.left : stereo.right;
-        camera.camera_id = db_image.camera_id;
-        const auto existing = model.cameras.find(camera.camera_id);
-        if (existing != model.cameras.end() && (existing->second.params != camera.params ||
-                                                existing->second.model_id != camera.model_id)) {
-          throw std::runtime_error(paths.database_path + ": database camera " +
-                                   std::to_string(camera.camera_id) +
-                                   " is used by left and right images with different rig "
-                                   "intrinsics; give each side its own camera (apply_rig)");
-        }
-        model.cameras[camera.camera_id] = camera;
-        Image image;
-        image.image_id = id;
-        image.camera_id = db_image.camera_id;
-        image.name = db_image.name;
-        image.cam_from_world = mp.views[mp.view_of_image.at(id)].cam_from_world;
-        for (const Keypoint& kp : keypoints.at(id)) {
-          Point2D p;
-          p.xy = Eigen::Vector2d(kp.x, kp.y);
-          image.points2D.push_back(p);
-        }
-        model.images[id] = std::move(image);
-      }
-      uint64_t next_id = 1;
-      double error_sum = 0;
-      for (size_t t = 0; t < mp.tracks.size(); ++t) {
-        if (!mp.points[t]) continue;
-        const TriangulatedTrack& tri = *mp.points[t];
-        Point3D point;
-        point.xyz = tri.point_in_world;
-        point.error = tri.mean_error_px;
-        for (size_t k : tri.inliers) {
-          const TrackElement& e = mp.tracks[t][k];
-          point.track.push_back(e);
-          model.images.at(e.image_id).points2D[e.point2D_idx].point3D_id = next_id;
-        }
-        const TrackElement& first = mp.tracks[t][tri.inliers.front()];
-        point.color = colors.At(model.images.at(first.image_id).name,
-                                model.images.at(first.image_id).points2D[first.point2D_idx].xy);
-        error_sum += tri.mean_error_px;
-        model.points3D[next_id++] = std::move(point);
-      }
-      model.CheckConsistency();
-      const std::string final_path = paths.output_path + "/" + std::to_string(c);
-      const std::string temp_path = paths.output_path + "/." + std::to_string(c) + ".writing";
-      fs::remove_all(temp_path);
-      WriteSparseModel(model, temp_path, options.format);
-      const PointCloud cloud = MergeScans(kept[c].stations, stations, kept[c].rig_from_world,
-                                          lidar_from_rig_of[c], options.cloud_voxel_size, err);
-      if (!cloud.points.empty()) WritePly(temp_path + "/lidar_cloud.ply", cloud);
-      RigConfig model_rig = rig;
-      if (rig.lidar_from_rig) model_rig.lidar_from_rig = lidar_from_rig_of[c];
-      // The right camera as refined (the reference camera's cam_from_rig is
-      // the identity: the rig frame is the left camera's).
-      for (RigCameraConfig& camera : model_rig.cameras) {
-        if (!camera.ref_sensor) camera.cam_from_rig = right_from_left_of[c];
-      }
-      WriteRigConfig(model_rig, temp_path + "/rig.json");
-      fs::rename(temp_path, final_path);
-      // The model against its own scans: stations it puts together whose
-      // scans disagree (one's surfaces in the other's free space).
-      Json contradictions = Json::array();
-      size_t num_scan_pairs_checked = 0;
-      if (validation.grid_check && rig.lidar_from_rig) {
-        for (const PairValidation& v : FindModelScanContradictions(
-                 kept[c].stations, kept[c].rig_from_world, grids, lidar_from_rig_of[c],
-                 validation.grid.EffectiveMaxRange(), options.model_contradiction_ratio,
-                 options.num_threads, &num_scan_pairs_checked,
-                 options.model_check_max_rotation_deg)) {
-          contradictions.push_back(PairValidationToJson(v, stations));
-        }
-        if (!contradictions.empty()) {
-          err << "warning: model " << c << " contradicts its own LiDAR: " << contradictions.size()
-              << " of " << num_scan_pairs_checked << " station pairs it puts within "
-              << validation.grid.EffectiveMaxRange()
-              << " m of each other, views within " << options.model_check_max_rotation_deg
-              << " deg, have scans that disagree (r_c at most "
-              << std::to_string(options.model_contradiction_ratio).substr(0, 4) << " one way, e.g. "
-              << contradictions.front()["station_i"].get<std::string>() << "-"
-              << contradictions.front()["station_j"].get<std::string>()
-              << "); some of its stations may be placed wrong\n";
-        }
-      }
-      // And against its images: the image check at the model's relative
-      // poses, for the station pairs it puts within the grids' range (where
-      // the scans cannot tell a shift along a flat wall, the images can).
-      size_t num_image_pairs_checked = 0, num_image_contradicting = 0;
-      std::string image_example;
-      if (validation.image_check && !image_evidence.stations.empty()) {
-        const std::vector<PairValidation> image_contradictions = FindModelImageContradictions(
-            kept[c].stations, kept[c].rig_from_world, image_evidence, validation.image,
-            validation.grid.EffectiveMaxRange(), options.model_check_max_rotation_deg,
-            options.num_threads, &num_image_pairs_checked);
-        num_image_contradicting = image_contradictions.size();
-        if (!image_contradictions.empty()) {
-          const PairValidation& first = image_contradictions.front();
-          image_example = stations.stations[static_cast<size_t>(first.station_i)].name + "-" +
-                          stations.stations[static_cast<size_t>(first.station_j)].name + " (" +
-                          first.image.reason + ")";
-        }
-        if (num_image_contradicting > 0 &&
-            static_cast<double>(num_image_contradicting) >
-                options.model_image_contradiction_share *
-                    static_cast<double>(num_image_pairs_checked)) {
-          err << "warning: model " << c << " contradicts its own images: " << num_image_contradicting
-              << " of " << num_image_pairs_checked
-              << " station pairs it puts near each other fail the image check at the model's "
-                 "poses (e.g. "
-              << image_example << "); some of its stations may be placed wrong\n";
-        }
-      }
-      models.push_back({{"path", final_path},
-                        {"lidar_contradictions",
-                         {{"num_station_pairs_checked", num_scan_pairs_checked},
-                          {"num_contradicting", contradictions.size()},
-                          {"pairs", contradictions}}},
-                        {"image_contradictions",
-                         {{"num_station_pairs_checked", num_image_pairs_checked},
-                          {"num_contradicting", num_image_contradicting}}},
-                        {"num_stations", kept[c].stations.size()},
-                        {"num_images", model.images.size()},
-                        {"num_points3D", model.points3D.size()},
-                        {"num_observations", model.NumObservations()},
-                        {"mean_reprojection_error_px",
-                         model.points3D.empty() ? 0.0 : error_sum / model.points3D.size()},
-                        {"num_lidar_points", cloud.points.size()},
-                        {"pose_graph_initial_cost", kept[c].initial_cost},
-                        {"pose_graph_final_cost", kept[c].final_cost}});
-      out << "      " << final_path << ": " << model.images.size() << " images, "
-          << model.points3D.size() << " points, " << cloud.points.size() << " LiDAR points\n";
-    }
-    report["models"] = models;
-    report["total_seconds"] = std::chrono::duration<double>(Clock::now() - total_start).count();
-    stage6.Done(std::to_string(kept.size()) + " model(s) written", {{"num_models", kept.size()}});
-    const std::string report_path = paths.output_path + "/report.json";
-    WriteFileAtomically(report_path, "the report",
-                        [&](std::ostream& file) { file << report.dump(2) << "\n"; });
-    out << "report: " << report_path << "\n";
-    return 0;
-  } catch (const std::exception& e) {
-    err << "error: " << e.what() << "\n";
-    return 1;
-  }
+  return LidarMapper(paths, options, out, err).Run();
 }
 
 }  // namespace colmap_lidar

@@ -37,11 +37,13 @@ struct LidarMapperPaths {
   std::string lidar_path;
   std::string rig_config_path;
   std::string output_path;
+  // False, saying which, when the database, rig config or output path is empty.
+  bool Check(std::string* error) const;
 };
 
 struct LidarMapperOptions {
   RelativeMotionsOptions motions;
-  PairValidationOptions validation;  // cycle_check on by default here
+  PairValidationOptions validation = PairValidationOptions::WithCycleCheck();
   PoseGraphOptions pose_graph;
   TriangulationOptions triangulation;
   bool joint_bundle_adjustment = true;  // stage 5; off: poses of the pose graph
@@ -71,18 +73,14 @@ struct LidarMapperOptions {
   // 268 of 312). report.json counts them either way.
   double model_image_contradiction_share = 0.1;
   int min_component_stations = 2;  // smaller parts are not written
-  int num_threads = 0;             // 0 = all cores
-  LidarMapperOptions() {
-    validation.cycle_check = true;
-    // 20 scan points per plane: with 10, the range noise (1.5 cm in the
-    // generated scans) tilts the normals by degrees and biases the
-    // extrinsic by centimetres along a corridor.
-    planes.num_neighbours = 20;
-  }
+  // For every stage (each child's own num_threads is set from it); -1 = all
+  // cores.
+  int num_threads = -1;
   bool Check(std::string* error) const;
 };
 
-// Runs the pipeline. Returns 0 on success, 1 when an input cannot be used or
+// Runs the pipeline (a LidarMapper controller, one method per stage, in
+// lidar_mapper.cc). Returns 0 on success, 1 when an input cannot be used or
 // no model can be built (message naming the file or the reason on `err`), 2
 // for bad options. OUT must not already hold a model (OUT/0); models are
 // written through temporary folders renamed into place.

@@ -39,11 +39,19 @@ struct PairValidationOptions {
   // where the validation is given the stations' images (a database).
   bool image_check = true;
   ImageConsistencyOptions image;
+  // Off for a check on its own (filter_pairs, Table I); the pipeline's
+  // validation is WithCycleCheck(). Runs on the pairs that passed the grid
+  // and image checks (all pairs without them).
   bool cycle_check = false;
-  // Run on the pairs that passed the grid check (all pairs without it).
   CycleCheckOptions cycle;
-  int num_threads = 0;  // 0 = all cores
+  int num_threads = -1;  // -1 = all cores
   bool Check(std::string* error) const;
+  // The defaults with the triplet cycle check on: the mapper's validation.
+  static PairValidationOptions WithCycleCheck() {
+    PairValidationOptions options;
+    options.cycle_check = true;
+    return options;
+  }
 };
 
 // The occupancy grids of the stations' scans, by station index; null where a

@@ -73,10 +73,6 @@ bool RelativeMotionsOptions::Check(std::string* error) const {
     if (error) *error = "min_num_matches must be at least 1";
     return false;
   }
-  if (num_threads < 0) {
-    if (error) *error = "num_threads must not be negative";
-    return false;
-  }
   return true;
 }
 

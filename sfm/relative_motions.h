@@ -29,8 +29,7 @@ struct RelativeMotionsOptions {
   // Use 4-view correspondences only (the standard stereo treatment), for
   // comparison with the paper's relaxation to 3-view ones.
   bool four_view_only = false;
-  // Worker threads; 0 = all cores.
-  int num_threads = 0;
+  int num_threads = -1;  // worker threads; -1 = all cores
   bool Check(std::string* error) const;
 };
 

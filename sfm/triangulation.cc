@@ -10,6 +10,7 @@
 
 #include <Eigen/Dense>
 
+#include "base/rays.h"
 #include "base/union_find.h"
 
 namespace colmap_lidar {
@@ -74,20 +75,6 @@ bool TriangulationOptions::Check(std::string* error) const {
   }
   if (max_num_samples < 1) return fail("triangulation max_num_samples must be at least 1");
   return true;
-}
-
-Eigen::Vector3d TriangulateTwoViews(const Rigid3d& cam1_from_world, const Eigen::Vector2d& xy1,
-                                    const Rigid3d& cam2_from_world, const Eigen::Vector2d& xy2) {
-  const Matrix3x4d P1 = cam1_from_world.ToMatrix();
-  const Matrix3x4d P2 = cam2_from_world.ToMatrix();
-  Eigen::Matrix4d A;
-  A.row(0) = xy1.x() * P1.row(2) - P1.row(0);
-  A.row(1) = xy1.y() * P1.row(2) - P1.row(1);
-  A.row(2) = xy2.x() * P2.row(2) - P2.row(0);
-  A.row(3) = xy2.y() * P2.row(2) - P2.row(1);
-  const Eigen::JacobiSVD<Eigen::Matrix4d> svd(A, Eigen::ComputeFullV);
-  const Eigen::Vector4d X = svd.matrixV().col(3);
-  return X.head<3>() / X[3];
 }
 
 namespace {
@@ -195,10 +182,14 @@ std::optional<TriangulatedTrack> TriangulateTrack(const std::vector<Triangulatio
   Eigen::Vector3d best_point = Eigen::Vector3d::Zero();
   for (const auto& [a, b] : pairs) {
     if (ray_in_world[a].dot(ray_in_world[b]) > min_angle_cos) continue;
-    const Eigen::Vector3d point =
-        TriangulateTwoViews(views[track[a].view].cam_from_world, normalised[a],
-                            views[track[b].view].cam_from_world, normalised[b]);
-    if (!point.allFinite()) continue;
+    const std::optional<Eigen::Vector3d> hypothesis =
+        TriangulateRays({RayOf(views[track[a].view].cam_from_world,
+                               normalised[a].homogeneous().normalized()),
+                         RayOf(views[track[b].view].cam_from_world,
+                               normalised[b].homogeneous().normalized())},
+                        0.0);
+    if (!hypothesis) continue;
+    const Eigen::Vector3d& point = *hypothesis;
     Evaluation e = Evaluate(point, views, track, normalised, focal,
                             options.max_reprojection_error_px);
     if (!best || e.inliers.size() > best->inliers.size() ||

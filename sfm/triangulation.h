@@ -1,8 +1,9 @@
 // RANSAC triangulation of feature tracks (paper, "RANSAC Triangulation"):
 // tracks are chained from COLMAP's verified inlier matches over all images;
-// per track two views are sampled, the point is triangulated by DLT, the views
-// that see it within the reprojection threshold are counted, and the largest
-// such set (at least min_num_views views) is kept and refined.
+// per track two views are sampled, the point is triangulated from their rays
+// (base/rays.h), the views that see it within the reprojection threshold are
+// counted, and the largest such set (at least min_num_views views) is kept
+// and refined.
 //
 // Views are images with known cam_from_world and intrinsics. Errors are in
 // pixels: observations are undistorted once into normalised coordinates and
@@ -66,9 +67,5 @@ std::optional<TriangulatedTrack> TriangulateTrack(const std::vector<Triangulatio
                                                   const std::vector<TrackObservation>& track,
                                                   const TriangulationOptions& options,
                                                   uint64_t track_seed);
-
-// Two-view DLT in normalised coordinates (cam_from_world of both views).
-Eigen::Vector3d TriangulateTwoViews(const Rigid3d& cam1_from_world, const Eigen::Vector2d& xy1,
-                                    const Rigid3d& cam2_from_world, const Eigen::Vector2d& xy2);
 
 }  // namespace colmap_lidar

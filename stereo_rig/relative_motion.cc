@@ -17,6 +17,9 @@
 #include <opengv/sac/Ransac.hpp>
 #include <opengv/sac_problems/absolute_pose/AbsolutePoseSacProblem.hpp>
 
+#include "base/rays.h"
+#include "stereo_rig/residuals.h"
+
 namespace colmap_lidar {
 namespace {
 
@@ -70,53 +73,6 @@ double ReprojectionError(const Camera& camera, const Rigid3d& cam_from_frame,
   const double error =
       (camera.ImgFromCam(point_in_cam.hnormalized()) - pixel).norm();
   return std::isfinite(error) ? error : std::numeric_limits<double>::infinity();
-}
-
-double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / M_PI;
-}
-
-// A viewing ray in a common frame; `direction` is a unit vector.
-struct Ray {
-  Eigen::Vector3d center;
-  Eigen::Vector3d direction;
-};
-
-Ray RayOf(const Rigid3d& cam_from_frame, const Eigen::Vector3d& bearing) {
-  const Rigid3d frame_from_cam = cam_from_frame.Inverse();
-  return {frame_from_cam.translation, frame_from_cam.rotation * bearing};
-}
-
-// Least-squares intersection of the rays: argmin_X sum_r |(I - d d^T)(X - c)|^2
-// (for two rays the midpoint of their common perpendicular). Nullopt if the
-// point is not in front of every ray or the largest angle between two rays
-// at the point is below min_angle_deg (or zero).
-std::optional<Eigen::Vector3d> TriangulateRays(const std::vector<Ray>& rays,
-                                               double min_angle_deg) {
-  Eigen::Matrix3d lhs = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
-  for (const Ray& ray : rays) {
-    const Eigen::Matrix3d projector =
-        Eigen::Matrix3d::Identity() - ray.direction * ray.direction.transpose();
-    lhs += projector;
-    rhs += projector * ray.center;
-  }
-  const Eigen::Vector3d point = lhs.ldlt().solve(rhs);
-  if (!point.allFinite()) return std::nullopt;
-  double max_angle_deg = 0;
-  for (size_t a = 0; a < rays.size(); ++a) {
-    if (!((point - rays[a].center).dot(rays[a].direction) > 0)) {
-      return std::nullopt;
-    }
-    for (size_t b = a + 1; b < rays.size(); ++b) {
-      max_angle_deg = std::max(max_angle_deg, AngleDeg(point - rays[a].center,
-                                                       point - rays[b].center));
-    }
-  }
-  if (!(max_angle_deg > 0) || max_angle_deg < min_angle_deg) {
-    return std::nullopt;
-  }
-  return point;
 }
 
 // True if the points span (almost) no more than a line: the second singular
@@ -363,99 +319,6 @@ std::optional<Rigid3d> RansacRegistration(
   return best_motion;
 }
 
-// Reprojection error of a point of station i's frame in a view of station i
-// (a camera fixed relative to left_i):
-//   r = f * (pi(R_c * X + t_c) - x),  pi(p) = (p_x / p_z, p_y / p_z),
-// with X the point in frame left_i, (R_c, t_c) = cam_from_left_i, x the
-// undistorted normalised observation and f the mean focal length, so r is
-// in pixels of the undistorted image.
-class StationIReprojectionError {
- public:
-  StationIReprojectionError(const Rigid3d& cam_from_left_i,
-                            const Eigen::Vector2d& observation,
-                            double focal_length)
-      : rotation_(cam_from_left_i.rotation.normalized().toRotationMatrix()),
-        translation_(cam_from_left_i.translation),
-        observation_(observation),
-        focal_length_(focal_length) {}
-
-  static ceres::CostFunction* Create(const Rigid3d& cam_from_left_i,
-                                     const Eigen::Vector2d& observation,
-                                     double focal_length) {
-    return new ceres::AutoDiffCostFunction<StationIReprojectionError, 2, 3>(
-        new StationIReprojectionError(cam_from_left_i, observation,
-                                      focal_length));
-  }
-
-  template <typename T>
-  bool operator()(const T* point_in_left_i, T* residual) const {
-    const Eigen::Matrix<T, 3, 1> point_in_cam =
-        rotation_.cast<T>() *
-            Eigen::Map<const Eigen::Matrix<T, 3, 1>>(point_in_left_i) +
-        translation_.cast<T>();
-    residual[0] = T(focal_length_) *
-                  (point_in_cam.x() / point_in_cam.z() - T(observation_.x()));
-    residual[1] = T(focal_length_) *
-                  (point_in_cam.y() / point_in_cam.z() - T(observation_.y()));
-    return true;
-  }
-
- private:
-  Eigen::Matrix3d rotation_;
-  Eigen::Vector3d translation_;
-  Eigen::Vector2d observation_;
-  double focal_length_;
-};
-
-// Reprojection error of a point of station i's frame in a view of station j:
-//   r = f * (pi(R_c * (q * X + t) + t_c) - x),
-// with (q, t) = left_j_from_left_i (the estimated motion), (R_c, t_c) the
-// view's cam_from_left_j (identity or right_from_left), and X, x, f, pi as
-// in StationIReprojectionError.
-class StationJReprojectionError {
- public:
-  StationJReprojectionError(const Rigid3d& cam_from_left_j,
-                            const Eigen::Vector2d& observation,
-                            double focal_length)
-      : rotation_(cam_from_left_j.rotation.normalized().toRotationMatrix()),
-        translation_(cam_from_left_j.translation),
-        observation_(observation),
-        focal_length_(focal_length) {}
-
-  static ceres::CostFunction* Create(const Rigid3d& cam_from_left_j,
-                                     const Eigen::Vector2d& observation,
-                                     double focal_length) {
-    return new ceres::AutoDiffCostFunction<StationJReprojectionError, 2, 4, 3,
-                                           3>(
-        new StationJReprojectionError(cam_from_left_j, observation,
-                                      focal_length));
-  }
-
-  // `rotation` is an Eigen quaternion (x, y, z, w).
-  template <typename T>
-  bool operator()(const T* rotation, const T* translation,
-                  const T* point_in_left_i, T* residual) const {
-    const Eigen::Map<const Eigen::Quaternion<T>> left_j_from_left_i(rotation);
-    const Eigen::Matrix<T, 3, 1> point_in_left_j =
-        left_j_from_left_i *
-            Eigen::Map<const Eigen::Matrix<T, 3, 1>>(point_in_left_i) +
-        Eigen::Map<const Eigen::Matrix<T, 3, 1>>(translation);
-    const Eigen::Matrix<T, 3, 1> point_in_cam =
-        rotation_.cast<T>() * point_in_left_j + translation_.cast<T>();
-    residual[0] = T(focal_length_) *
-                  (point_in_cam.x() / point_in_cam.z() - T(observation_.x()));
-    residual[1] = T(focal_length_) *
-                  (point_in_cam.y() / point_in_cam.z() - T(observation_.y()));
-    return true;
-  }
-
- private:
-  Eigen::Matrix3d rotation_;
-  Eigen::Vector3d translation_;
-  Eigen::Vector2d observation_;
-  double focal_length_;
-};
-
 // Jointly refines left_j_from_left_i and the points (frame left_i) by
 // minimising the reprojection error in all observed views (Huber loss).
 // False if Ceres gives no usable solution.
@@ -464,6 +327,8 @@ bool Refine(const StereoRig& rig, const std::vector<Track>& tracks,
             std::vector<Eigen::Vector3d>* points_in_left_i) {
   Eigen::Quaterniond rotation = left_j_from_left_i->rotation.normalized();
   Eigen::Vector3d translation = left_j_from_left_i->translation;
+  Eigen::Quaterniond identity_rotation = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d zero_translation = Eigen::Vector3d::Zero();
   ceres::Problem problem;
   for (size_t n = 0; n < tracks.size(); ++n) {
     for (int view = 0; view < kNumViews; ++view) {
@@ -472,19 +337,18 @@ bool Refine(const StereoRig& rig, const std::vector<Track>& tracks,
       const double focal_length = CameraOfView(rig, view).MeanFocalLength();
       const Rigid3d cam_from_station_left =
           CamFromStationLeft(rig.right_from_left, view);
-      if (view < 2) {
-        problem.AddResidualBlock(
-            StationIReprojectionError::Create(cam_from_station_left,
-                                              observation, focal_length),
-            new ceres::HuberLoss(kHuberLossPx), (*points_in_left_i)[n].data());
-      } else {
-        problem.AddResidualBlock(
-            StationJReprojectionError::Create(cam_from_station_left,
-                                              observation, focal_length),
-            new ceres::HuberLoss(kHuberLossPx), rotation.coeffs().data(),
-            translation.data(), (*points_in_left_i)[n].data());
-      }
+      // Views of station i see the point from its own frame: the rig pose
+      // is the identity there, held constant.
+      double* rig_q = view < 2 ? identity_rotation.coeffs().data() : rotation.coeffs().data();
+      double* rig_t = view < 2 ? zero_translation.data() : translation.data();
+      problem.AddResidualBlock(
+          ReprojectionError::Create(cam_from_station_left, observation, focal_length, 1.0),
+          new ceres::HuberLoss(kHuberLossPx), rig_q, rig_t, (*points_in_left_i)[n].data());
     }
+  }
+  if (problem.HasParameterBlock(zero_translation.data())) {
+    problem.SetParameterBlockConstant(identity_rotation.coeffs().data());
+    problem.SetParameterBlockConstant(zero_translation.data());
   }
   problem.SetManifold(rotation.coeffs().data(),
                       new ceres::EigenQuaternionManifold());

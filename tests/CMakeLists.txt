@@ -27,7 +27,7 @@ target_link_libraries(test_support PUBLIC GTest::gtest GTest::gmock)
 # mapper_cli_test, tools_cli_test) and the whole pipeline end to end
 # (lidar_mapper_test).
 colmap_lidar_add_test(base_test
-  SOURCES rigid3_test.cc parallel_test.cc union_find_test.cc csv_test.cc
+  SOURCES rigid3_test.cc parallel_test.cc union_find_test.cc csv_test.cc rays_test.cc
   LIBS base)
 
 colmap_lidar_add_test(colmap_ext_test

@@ -246,7 +246,7 @@ TEST(LidarMapper, BadInputIsNamedAndNothingIsWritten) {
   paths = in.paths;
   paths.rig_config_path = "";
   EXPECT_EQ(RunLidarMapper(paths, LidarMapperOptions(), out, err), 2);
-  EXPECT_THAT(err.str(), HasSubstr("--rig_config is required"));
+  EXPECT_THAT(err.str(), HasSubstr("the rig config path is empty"));
   paths = in.paths;
   paths.lidar_path = dir.File("database.db");  // a file, not a folder
   EXPECT_EQ(RunLidarMapper(paths, LidarMapperOptions(), out, err), 1);

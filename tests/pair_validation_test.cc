@@ -424,7 +424,7 @@ TEST(WritePairValidationCsv, HeaderIsTheContractAndChecksNotRunAreNan) {
 // of the stations up to three apart except two wrong ones. 0-3 (1.5 m off) is
 // rejected by the grid check; 2-5 (turned by 20 degrees) cannot be grid-checked
 // (broken scan) and fails both its triplets; every other motion is kept with
-// --min_success_rate 0.5. The CSV, the summary and the database say so.
+// --Validation.min_success_rate 0.5. The CSV, the summary and the database say so.
 TEST(FilterPairs, RejectsWrongMotionsMarksTheDatabaseAndWarnsAboutABrokenScan) {
   TempDir dir;
   const int n = 6;
@@ -496,7 +496,7 @@ TEST(FilterPairs, RejectsWrongMotionsMarksTheDatabaseAndWarnsAboutABrokenScan) {
       std::string(COLMAP_LIDAR_MAPPER_EXE) + " filter_pairs --database_path " + db_path +
       " --rig_config " + dir.File("rig.json") + " --lidar_path " + lidar_dir +
       " --motions_path " + dir.File("motions.csv") + " --output_path " +
-      dir.File("validation.csv") + " --cycle_check --min_success_rate 0.5 --num_threads 2");
+      dir.File("validation.csv") + " --Validation.cycle_check 1 --Validation.min_success_rate 0.5 --num_threads 2");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(r.err, HasSubstr("000005.ply"));
   EXPECT_THAT(r.err, HasSubstr("takes no part in the LiDAR checks"));
@@ -549,14 +549,19 @@ TEST(FilterPairs, BadInputIsNamed) {
   EXPECT_THAT(r.err, HasSubstr("--lidar_path is required"));
   // Cycle check only: the table names a station the database does not have.
   r = test::RunCommand(base + " --rig_config " + dir.File("rig.json") +
-                       " --no_grid_check --cycle_check");
+                       " --Validation.grid_check 0 --Validation.cycle_check 1");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_THAT(r.err, HasSubstr("motions.csv: station 000007 is not a station of"));
-  // A threshold out of range.
+  // A threshold out of range, given in the old spellings: they still set
+  // their options, each with a deprecation warning.
   r = test::RunCommand(base + " --rig_config " + dir.File("rig.json") +
                        " --no_grid_check --cycle_check --min_success_rate 2");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_THAT(r.err, HasSubstr("min_success_rate"));
+  EXPECT_THAT(r.err, HasSubstr("min_success_rate must be in"));
+  EXPECT_THAT(r.err, HasSubstr("warning: --no_grid_check is deprecated; use --Validation.grid_check 0"));
+  EXPECT_THAT(r.err, HasSubstr("warning: --cycle_check is deprecated; use --Validation.cycle_check 1"));
+  EXPECT_THAT(r.err, HasSubstr("warning: --min_success_rate is deprecated; use "
+                               "--Validation.min_success_rate"));
   EXPECT_FALSE(std::filesystem::exists(dir.File("v.csv")));
   // Nothing was changed.
   const Database db = Database::Open(s.path, Database::Mode::kReadOnly);

@@ -82,7 +82,7 @@ TEST(ScanPlanes, NoiselessWallWithDefaultOptionsIsExact) {
   const std::optional<PlanePatch> patch =
       planes.NearestPlane(Eigen::Vector3d(5.2, -0.31, 0.47), /*max_distance=*/0.3);
   ASSERT_TRUE(patch.has_value());
-  EXPECT_EQ(patch->num_points, 10);
+  EXPECT_EQ(patch->num_points, 20);  // the declared default
   EXPECT_LT(AngleDeg(patch->normal, Eigen::Vector3d(-1, 0, 0)), 1e-6);
   EXPECT_NEAR(patch->center.x(), 5.0, 1e-12);
   EXPECT_LT(patch->rms, 1e-9);

@@ -143,16 +143,5 @@ TEST(TriangulateTrack, RefusesWhatCannotBeTriangulated) {
   EXPECT_THROW(TriangulateTrack(s.views, behind, options, 0), std::invalid_argument);
 }
 
-TEST(TriangulateTwoViews, IsExactWithoutNoise) {
-  const Scene s = MakeScene();
-  const Eigen::Vector3d point(0.7, 0.1, -0.4);
-  const Eigen::Vector3d p0 = s.views[0].cam_from_world * point;
-  const Eigen::Vector3d p6 = s.views[6].cam_from_world * point;
-  EXPECT_LT((TriangulateTwoViews(s.views[0].cam_from_world, p0.head<2>() / p0.z(),
-                                 s.views[6].cam_from_world, p6.head<2>() / p6.z()) -
-             point).norm(),
-            1e-9);
-}
-
 }  // namespace
 }  // namespace colmap_lidar

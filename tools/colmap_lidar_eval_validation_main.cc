@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
   app.add_option("--image_min_repeated_share", image.min_repeated_share,
                  "IC: only_repeated judged where repeated keypoints are at least this share "
                  "of the co-visible ones")->capture_default_str();
-  app.add_option("--num_threads", options.validation.num_threads, "threads, 0 = all cores")
+  app.add_option("--num_threads", options.validation.num_threads, "threads, -1 = all cores")
       ->capture_default_str();
   if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {
     return *exit_code;

@@ -74,7 +74,7 @@ int main(int argc, char** argv) {
   app.add_option("--lidar_perturbation_deg", options.lidar_perturbation_deg,
                  "rotation error of rig.json's lidar_from_rig, degrees")
       ->capture_default_str();
-  app.add_option("--num_threads", options.num_threads, "threads; 0 = all cores")
+  app.add_option("--num_threads", options.num_threads, "threads, -1 = all cores")
       ->capture_default_str();
   app.add_flag("--overwrite", options.overwrite, "replace an existing dataset folder");
   if (const auto exit_code = colmap_lidar::ParseCommandLine(app, argc, argv)) {

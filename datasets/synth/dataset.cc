@@ -233,7 +233,6 @@ bool SynthOptions::Check(std::string* error) const {
   if (!(lidar_perturbation_deg >= 0 && lidar_perturbation_deg <= 180)) {
     return fail("lidar_perturbation_deg must be in [0, 180]");
   }
-  if (num_threads < 0) return fail("num_threads must not be negative");
   return true;
 }
 

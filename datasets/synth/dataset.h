@@ -26,7 +26,7 @@ struct SynthOptions {
   LidarOptions lidar;
   double lidar_perturbation_m = 0.05;    // rig.json's extrinsic: translation error
   double lidar_perturbation_deg = 2.0;   // and rotation error against the truth
-  int num_threads = 0;                   // 0 = all cores
+  int num_threads = -1;                  // -1 = all cores
   bool overwrite = false;                // replace an existing dataset folder
   bool Check(std::string* error) const;
 };
