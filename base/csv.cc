@@ -1,9 +1,12 @@
 #include "base/csv.h"
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+
+#include "base/atomic_file.h"
 
 namespace colmap_lidar {
 
@@ -59,6 +62,37 @@ double CsvNumber(const std::string& path, const CsvRow& row, size_t k) {
                              std::to_string(k + 1) + " '" + text + "' is not a finite number");
   }
   return value;
+}
+
+void WriteCsvTable(const std::string& path, const std::string& what, const std::string& header,
+                   const std::vector<std::vector<std::string>>& rows) {
+  const size_t num_fields = SplitFields(header).size();
+  for (size_t r = 0; r < rows.size(); ++r) {
+    const std::string where = "the " + what + ": row " + std::to_string(r + 1) + ": ";
+    if (rows[r].size() != num_fields) {
+      throw std::invalid_argument(where + std::to_string(rows[r].size()) + " fields, expected " +
+                                  std::to_string(num_fields));
+    }
+    for (const std::string& field : rows[r]) {
+      if (field.find_first_of(",\"\r\n") != std::string::npos) {
+        throw std::invalid_argument(where + "field '" + field +
+                                    "' holds a comma, a quote or a line break");
+      }
+    }
+  }
+  WriteFileAtomically(path, "the " + what, [&](std::ostream& out) {
+    out << header << "\n";
+    for (const std::vector<std::string>& row : rows) {
+      for (size_t k = 0; k < row.size(); ++k) out << (k > 0 ? "," : "") << row[k];
+      out << "\n";
+    }
+  });
+}
+
+std::string CsvField(const char* format, double value) {
+  char text[64];
+  std::snprintf(text, sizeof(text), format, value);
+  return text;
 }
 
 }  // namespace colmap_lidar

@@ -1,6 +1,7 @@
-// The one CSV reader of the project's tables (motions.csv, validation.csv,
-// overlap.csv): a fixed header line, then rows of comma-separated fields
-// (no quoting; names hold no commas), CRLF or LF, blank lines skipped.
+// The one CSV reader and writer of the project's tables (motions.csv,
+// validation.csv, overlap.csv): a fixed header line, then rows of
+// comma-separated fields (no quoting: a field holds no comma, quote or line
+// break), CRLF or LF, blank lines skipped.
 #pragma once
 
 #include <string>
@@ -23,5 +24,16 @@ std::vector<CsvRow> ReadCsvTable(const std::string& path, const std::string& hea
 // Field k (0-based) of `row` as a finite number; throws std::runtime_error
 // "PATH:LINE: field K+1 'TEXT' is not a finite number".
 double CsvNumber(const std::string& path, const CsvRow& row, size_t k);
+
+// Writes `header` and then each row, its fields joined by commas, through
+// WriteFileAtomically(path, "the " + what). Every row must have as many
+// fields as the header and no field a comma, a double quote or a line break
+// (the reader does not unquote); else std::invalid_argument "the WHAT: row
+// N: ..." and nothing is written.
+void WriteCsvTable(const std::string& path, const std::string& what, const std::string& header,
+                   const std::vector<std::vector<std::string>>& rows);
+
+// `value` formatted by printf's `format` ("%.17g", "%.6f"), as a CSV field.
+std::string CsvField(const char* format, double value);
 
 }  // namespace colmap_lidar

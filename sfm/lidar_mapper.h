@@ -3,7 +3,8 @@
 // sparse models, stage by stage, each timed and logged with its counts:
 //   1. stations (left + right image + scan) and the relative motion of every
 //      candidate station pair (sfm/relative_motions.h);
-//   2. validation: grid consistency and triplet cycles (sfm/pair_validation.h);
+//   2. validation: grid consistency, the image check and triplet cycles
+//      (sfm/pair_validation.h);
 //   3. global poses: maximum spanning tree + SE(3) pose graph per connected
 //      part, motions far from the tree's poses left out (sfm/global_poses.h);
 //   4. RANSAC triangulation of the tracks of COLMAP's verified matches

@@ -11,7 +11,7 @@
 #include <ostream>
 #include <stdexcept>
 
-#include "base/atomic_file.h"
+#include "base/csv.h"
 #include "base/parallel.h"
 #include "lidar/scan_io.h"
 
@@ -361,27 +361,25 @@ RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSe
 
 void WritePairValidationCsv(const std::string& path, const StationSet& stations,
                             const std::vector<PairValidation>& validations) {
-  WriteFileAtomically(path, "the validation table", [&](std::ostream& out) {
-    out << "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
-           "image_distinct_rate,image_conflict_rate,image_valid,rejected_by\n";
-    auto number = [](bool computed, double value) {
-      if (!computed) return std::string("nan");
-      char text[32];
-      std::snprintf(text, sizeof(text), "%.6f", value);
-      return std::string(text);
-    };
-    for (const PairValidation& v : validations) {
-      out << stations.stations.at(static_cast<size_t>(v.station_i)).name << ","
-          << stations.stations.at(static_cast<size_t>(v.station_j)).name << ","
-          << number(v.grid_checked, v.rc_ij.ratio) << "," << number(v.grid_checked, v.rc_ji.ratio)
-          << "," << (v.grid_valid ? 1 : 0) << ","
-          << number(v.cycle_checked, v.cycle.success_rate) << "," << (v.cycle_valid ? 1 : 0)
-          << "," << (v.valid ? 1 : 0) << ","
-          << number(v.image.checked, v.image.distinct_rate) << ","
-          << number(v.image.checked, v.image.conflict_rate) << ","
-          << (v.image_valid ? 1 : 0) << "," << v.RejectedBy() << "\n";
-    }
-  });
+  auto number = [](bool computed, double value) {
+    return computed ? CsvField("%.6f", value) : std::string("nan");
+  };
+  auto flag = [](bool value) { return std::string(value ? "1" : "0"); };
+  std::vector<std::vector<std::string>> rows;
+  for (const PairValidation& v : validations) {
+    rows.push_back({stations.stations.at(static_cast<size_t>(v.station_i)).name,
+                    stations.stations.at(static_cast<size_t>(v.station_j)).name,
+                    number(v.grid_checked, v.rc_ij.ratio), number(v.grid_checked, v.rc_ji.ratio),
+                    flag(v.grid_valid), number(v.cycle_checked, v.cycle.success_rate),
+                    flag(v.cycle_valid), flag(v.valid),
+                    number(v.image.checked, v.image.distinct_rate),
+                    number(v.image.checked, v.image.conflict_rate), flag(v.image_valid),
+                    v.RejectedBy()});
+  }
+  WriteCsvTable(path, "validation table",
+                "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
+                "image_distinct_rate,image_conflict_rate,image_valid,rejected_by",
+                rows);
 }
 
 }  // namespace colmap_lidar

@@ -14,7 +14,6 @@
 #include <ostream>
 #include <stdexcept>
 
-#include "base/atomic_file.h"
 #include "base/csv.h"
 #include "base/parallel.h"
 #include "stereo_rig/station_tracks.h"
@@ -180,29 +179,31 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
   return out;
 }
 
+namespace {
+const char* const kRelativeMotionsHeader =
+    "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz";
+}  // namespace
+
 void WriteRelativeMotionsCsv(const std::string& path, const StationSet& stations,
                              const std::vector<StationPairMotion>& motions) {
-  WriteFileAtomically(path, "the relative-motion table", [&](std::ostream& out) {
-    out << "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz\n";
-    char line[512];
-    for (const StationPairMotion& m : motions) {
-      const Vector7d p = m.motion.left_j_from_left_i.ToParams();
-      std::snprintf(line, sizeof(line), "%s,%s,%s,%d,%d,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
-                    stations.stations[static_cast<size_t>(m.station_i)].name.c_str(),
-                    stations.stations[static_cast<size_t>(m.station_j)].name.c_str(),
-                    ViewTypeName(m.motion.view_type).c_str(), m.motion.num_correspondences,
-                    m.motion.num_inliers, p[0], p[1], p[2], p[3], p[4], p[5], p[6]);
-      out << line;
-    }
-  });
+  std::vector<std::vector<std::string>> rows;
+  for (const StationPairMotion& m : motions) {
+    std::vector<std::string> row = {stations.stations[static_cast<size_t>(m.station_i)].name,
+                                    stations.stations[static_cast<size_t>(m.station_j)].name,
+                                    ViewTypeName(m.motion.view_type),
+                                    std::to_string(m.motion.num_correspondences),
+                                    std::to_string(m.motion.num_inliers)};
+    const Vector7d p = m.motion.left_j_from_left_i.ToParams();
+    for (int k = 0; k < 7; ++k) row.push_back(CsvField("%.17g", p[k]));
+    rows.push_back(std::move(row));
+  }
+  WriteCsvTable(path, "relative-motion table", kRelativeMotionsHeader, rows);
 }
 
 std::vector<RelativeMotionRecord> ReadRelativeMotionsCsv(const std::string& path) {
-  static const char* const kHeader =
-      "station_i,station_j,view_type,num_correspondences,num_inliers,qw,qx,qy,qz,tx,ty,tz";
   std::vector<RelativeMotionRecord> records;
   std::set<std::pair<std::string, std::string>> seen;
-  for (const CsvRow& row : ReadCsvTable(path, kHeader, "relative-motion table")) {
+  for (const CsvRow& row : ReadCsvTable(path, kRelativeMotionsHeader, "relative-motion table")) {
     const std::string where = path + ":" + std::to_string(row.line_number) + ": ";
     const std::vector<std::string>& fields = row.fields;
     auto number = [&](size_t k) { return CsvNumber(path, row, k); };

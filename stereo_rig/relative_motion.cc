@@ -384,6 +384,154 @@ RelativeMotion Failure(RelativeMotion result, const std::string& reason) {
   return result;
 }
 
+// The tracks of the selected correspondences with their unit bearings;
+// the error when a pixel is not finite.
+std::optional<std::string> TracksOf(const StereoRig& unit_rig, ViewType type,
+                                    const std::vector<const StationCorrespondence*>& selected,
+                                    std::vector<Track>* tracks) {
+  for (size_t n = 0; n < selected.size(); ++n) {
+    Track track;
+    track.pixels = selected[n]->pixels;
+    for (int view = 0; view < kNumViews; ++view) {
+      if (!track.pixels[view]) continue;
+      if (!track.pixels[view]->allFinite()) {
+        return "non-finite pixel in correspondence " + std::to_string(n) + " of type " +
+               ViewTypeName(type) + ", view " + std::to_string(view);
+      }
+      track.bearings[view] = CameraOfView(unit_rig, view)
+                                 .CamFromImg(*track.pixels[view])
+                                 .homogeneous()
+                                 .normalized();
+    }
+    tracks->push_back(track);
+  }
+  return std::nullopt;
+}
+
+// Step 1: the tracks whose points triangulate in the station(s) holding both
+// views, each point in that station's left frame.
+struct StereoPoints {
+  std::vector<Track> usable_tracks;
+  std::vector<Eigen::Vector3d> points_in_i, points_in_j;
+};
+
+StereoPoints TriangulateInStations(const StereoRig& unit_rig, const std::array<bool, 4>& views,
+                                   const std::vector<Track>& tracks, double min_angle_deg) {
+  const bool station_i_stereo = views[0] && views[1];
+  const bool station_j_stereo = views[2] && views[3];
+  const auto triangulate_in_station = [&](const Track& track, int left_view) {
+    return TriangulateRays(
+        {RayOf(Rigid3d(), track.bearings[left_view]),
+         RayOf(unit_rig.right_from_left, track.bearings[left_view + 1])},
+        min_angle_deg);
+  };
+  StereoPoints stereo;
+  for (const Track& track : tracks) {
+    std::optional<Eigen::Vector3d> point_in_i;
+    std::optional<Eigen::Vector3d> point_in_j;
+    if (station_i_stereo) {
+      point_in_i = triangulate_in_station(track, 0);
+      if (!point_in_i) continue;
+    }
+    if (station_j_stereo) {
+      point_in_j = triangulate_in_station(track, 2);
+      if (!point_in_j) continue;
+    }
+    stereo.usable_tracks.push_back(track);
+    if (point_in_i) stereo.points_in_i.push_back(*point_in_i);
+    if (point_in_j) stereo.points_in_j.push_back(*point_in_j);
+  }
+  return stereo;
+}
+
+// Step 2: RANSAC for the motion, 3D-3D registration for 4-view tracks, P3P
+// of the other station's single view for 3-view ones.
+std::optional<Rigid3d> RansacMotion(const StereoRig& unit_rig, ViewType type,
+                                    const std::array<bool, 4>& views, const StereoPoints& stereo,
+                                    const RelativeMotionOptions& options) {
+  if (type == ViewType::kFourView) {
+    return RansacRegistration(unit_rig, stereo.usable_tracks, stereo.points_in_i,
+                              stereo.points_in_j, options);
+  }
+  const bool station_i_stereo = views[0] && views[1];
+  // The single view of the other station.
+  int single_view = 0;
+  while (!views[single_view] || (station_i_stereo ? single_view < 2 : single_view >= 2)) {
+    ++single_view;
+  }
+  std::vector<Eigen::Vector3d> bearings;
+  for (const Track& track : stereo.usable_tracks) bearings.push_back(track.bearings[single_view]);
+  const Camera& single_camera = CameraOfView(unit_rig, single_view);
+  const std::optional<Rigid3d> cam_from_station =
+      RansacP3P(station_i_stereo ? stereo.points_in_i : stereo.points_in_j, bearings,
+                single_camera.MeanFocalLength(), options);
+  if (!cam_from_station) return std::nullopt;
+  // cam_from_station = cam_from_left_of_its_station * (left_j_from_left_i
+  // or its inverse); see the view table in relative_motion.h.
+  const Rigid3d station_left_from_cam_station =
+      CamFromStationLeft(unit_rig.right_from_left, single_view).Inverse() * *cam_from_station;
+  return station_i_stereo ? station_left_from_cam_station
+                          : station_left_from_cam_station.Inverse();
+}
+
+// Steps 3 and 4: every usable track triangulated from all its rays at the
+// motion, its inliers, then the joint refinement of the motion and the inlier
+// points; before each further round the inliers are selected again among all
+// usable tracks, triangulated with the refined motion. The failure's reason,
+// or nullopt with the refined motion, the final evaluation and its points.
+std::optional<std::string> RefineWithInliers(const StereoRig& unit_rig,
+                                             const std::vector<Track>& usable_tracks,
+                                             const RelativeMotionOptions& options,
+                                             Rigid3d* left_j_from_left_i, Evaluation* evaluation,
+                                             std::vector<Eigen::Vector3d>* inlier_points) {
+  std::vector<std::optional<Eigen::Vector3d>> points = TriangulateTracks(
+      unit_rig, *left_j_from_left_i, usable_tracks, options.min_triangulation_angle_deg);
+  *evaluation = Evaluate(unit_rig, *left_j_from_left_i, usable_tracks, points,
+                         options.max_reprojection_error_px);
+  if (static_cast<int>(evaluation->inliers.size()) < options.min_num_inliers) {
+    return "RANSAC found too few inliers: " + std::to_string(evaluation->inliers.size()) + " < " +
+           std::to_string(options.min_num_inliers);
+  }
+  std::vector<Track> inlier_tracks;
+  const auto take_inliers = [&]() {
+    inlier_tracks.clear();
+    inlier_points->clear();
+    for (int n : evaluation->inliers) {
+      inlier_tracks.push_back(usable_tracks[n]);
+      inlier_points->push_back(*points[n]);
+    }
+  };
+  take_inliers();
+  if (!options.refine) return std::nullopt;
+  for (int round = 0; round < kNumRefinementRounds; ++round) {
+    if (round > 0) {
+      points = TriangulateTracks(unit_rig, *left_j_from_left_i, usable_tracks,
+                                 options.min_triangulation_angle_deg);
+      *evaluation = Evaluate(unit_rig, *left_j_from_left_i, usable_tracks, points,
+                             options.max_reprojection_error_px);
+      if (static_cast<int>(evaluation->inliers.size()) < options.min_num_inliers) {
+        break;  // keep the previous round's refined inliers
+      }
+      take_inliers();
+    }
+    if (!Refine(unit_rig, inlier_tracks, left_j_from_left_i, inlier_points)) {
+      return std::string("refinement failed");
+    }
+  }
+  *evaluation = Evaluate(
+      unit_rig, *left_j_from_left_i, inlier_tracks,
+      std::vector<std::optional<Eigen::Vector3d>>(inlier_points->begin(), inlier_points->end()),
+      options.max_reprojection_error_px);
+  if (static_cast<int>(evaluation->inliers.size()) < options.min_num_inliers) {
+    return "too few inliers after refinement: " + std::to_string(evaluation->inliers.size()) +
+           " < " + std::to_string(options.min_num_inliers);
+  }
+  std::vector<Eigen::Vector3d> final_points;
+  for (int n : evaluation->inliers) final_points.push_back((*inlier_points)[n]);
+  *inlier_points = std::move(final_points);
+  return std::nullopt;
+}
+
 }  // namespace
 
 std::array<bool, 4> ViewsOf(ViewType type) {
@@ -478,57 +626,16 @@ RelativeMotion EstimateRelativeMotion(
   }
   StereoRig unit_rig = rig;
   unit_rig.right_from_left.rotation.normalize();
-
   std::vector<Track> tracks;
-  for (size_t n = 0; n < selected.size(); ++n) {
-    Track track;
-    track.pixels = selected[n]->pixels;
-    for (int view = 0; view < kNumViews; ++view) {
-      if (!track.pixels[view]) continue;
-      if (!track.pixels[view]->allFinite()) {
-        return Failure(result, "non-finite pixel in correspondence " +
-                                   std::to_string(n) + " of type " +
-                                   ViewTypeName(type) + ", view " +
-                                   std::to_string(view));
-      }
-      track.bearings[view] = CameraOfView(unit_rig, view)
-                                 .CamFromImg(*track.pixels[view])
-                                 .homogeneous()
-                                 .normalized();
-    }
-    tracks.push_back(track);
+  if (const std::optional<std::string> error = TracksOf(unit_rig, type, selected, &tracks)) {
+    return Failure(result, *error);
   }
 
-  // 1. Stereo triangulation in the station(s) holding both views, each in
-  // that station's left frame.
+  // 1. Stereo triangulation in the station(s) holding both views.
   const std::array<bool, 4> views = ViewsOf(type);
-  const bool station_i_stereo = views[0] && views[1];
-  const bool station_j_stereo = views[2] && views[3];
-  const auto triangulate_in_station = [&](const Track& track, int left_view) {
-    return TriangulateRays(
-        {RayOf(Rigid3d(), track.bearings[left_view]),
-         RayOf(unit_rig.right_from_left, track.bearings[left_view + 1])},
-        options.min_triangulation_angle_deg);
-  };
-  std::vector<Track> usable_tracks;
-  std::vector<Eigen::Vector3d> points_in_i;
-  std::vector<Eigen::Vector3d> points_in_j;
-  for (const Track& track : tracks) {
-    std::optional<Eigen::Vector3d> point_in_i;
-    std::optional<Eigen::Vector3d> point_in_j;
-    if (station_i_stereo) {
-      point_in_i = triangulate_in_station(track, 0);
-      if (!point_in_i) continue;
-    }
-    if (station_j_stereo) {
-      point_in_j = triangulate_in_station(track, 2);
-      if (!point_in_j) continue;
-    }
-    usable_tracks.push_back(track);
-    if (point_in_i) points_in_i.push_back(*point_in_i);
-    if (point_in_j) points_in_j.push_back(*point_in_j);
-  }
-  const int num_usable = static_cast<int>(usable_tracks.size());
+  const StereoPoints stereo =
+      TriangulateInStations(unit_rig, views, tracks, options.min_triangulation_angle_deg);
+  const int num_usable = static_cast<int>(stereo.usable_tracks.size());
   if (num_usable < min_num_correspondences) {
     return Failure(result, "too few triangulated correspondences: " +
                                std::to_string(num_usable) + " < " +
@@ -536,106 +643,25 @@ RelativeMotion EstimateRelativeMotion(
                                " (points behind a camera or with a small "
                                "triangulation angle)");
   }
-  if ((station_i_stereo && AreCollinear(points_in_i)) ||
-      (station_j_stereo && AreCollinear(points_in_j))) {
+  if ((views[0] && views[1] && AreCollinear(stereo.points_in_i)) ||
+      (views[2] && views[3] && AreCollinear(stereo.points_in_j))) {
     return Failure(result,
                    "degenerate geometry: the triangulated points are collinear");
   }
 
   // 2. RANSAC for the motion.
-  std::optional<Rigid3d> left_j_from_left_i;
-  if (type == ViewType::kFourView) {
-    left_j_from_left_i = RansacRegistration(unit_rig, usable_tracks,
-                                            points_in_i, points_in_j, options);
-  } else {
-    // The single view of the other station.
-    int single_view = 0;
-    while (!views[single_view] ||
-           (station_i_stereo ? single_view < 2 : single_view >= 2)) {
-      ++single_view;
-    }
-    std::vector<Eigen::Vector3d> bearings;
-    for (const Track& track : usable_tracks) {
-      bearings.push_back(track.bearings[single_view]);
-    }
-    const Camera& single_camera = CameraOfView(unit_rig, single_view);
-    const std::optional<Rigid3d> cam_from_station =
-        RansacP3P(station_i_stereo ? points_in_i : points_in_j, bearings,
-                  single_camera.MeanFocalLength(), options);
-    if (cam_from_station) {
-      // cam_from_station = cam_from_left_of_its_station * (left_j_from_left_i
-      // or its inverse); see the view table in relative_motion.h.
-      const Rigid3d station_left_from_cam_station =
-          CamFromStationLeft(unit_rig.right_from_left, single_view).Inverse() *
-          *cam_from_station;
-      left_j_from_left_i = station_i_stereo
-                               ? station_left_from_cam_station
-                               : station_left_from_cam_station.Inverse();
-    }
-  }
+  std::optional<Rigid3d> left_j_from_left_i = RansacMotion(unit_rig, type, views, stereo, options);
   if (!left_j_from_left_i) {
     return Failure(result, "RANSAC found no motion model");
   }
 
-  // 3. Triangulate every usable correspondence from all its rays.
-  std::vector<std::optional<Eigen::Vector3d>> points =
-      TriangulateTracks(unit_rig, *left_j_from_left_i, usable_tracks,
-                        options.min_triangulation_angle_deg);
-  Evaluation evaluation =
-      Evaluate(unit_rig, *left_j_from_left_i, usable_tracks, points,
-               options.max_reprojection_error_px);
-  if (static_cast<int>(evaluation.inliers.size()) < options.min_num_inliers) {
-    return Failure(result, "RANSAC found too few inliers: " +
-                               std::to_string(evaluation.inliers.size()) +
-                               " < " + std::to_string(options.min_num_inliers));
-  }
-
-  // 4. Joint refinement of the motion and the inlier points. Before each
-  // further round the inliers are selected again among all usable
-  // correspondences, triangulated with the refined motion.
-  std::vector<Track> inlier_tracks;
+  // 3, 4. Inliers and the joint refinement of the motion and their points.
+  Evaluation evaluation;
   std::vector<Eigen::Vector3d> inlier_points;
-  const auto take_inliers = [&]() {
-    inlier_tracks.clear();
-    inlier_points.clear();
-    for (int n : evaluation.inliers) {
-      inlier_tracks.push_back(usable_tracks[n]);
-      inlier_points.push_back(*points[n]);
-    }
-  };
-  take_inliers();
-  if (options.refine) {
-    for (int round = 0; round < kNumRefinementRounds; ++round) {
-      if (round > 0) {
-        points = TriangulateTracks(unit_rig, *left_j_from_left_i, usable_tracks,
-                                   options.min_triangulation_angle_deg);
-        evaluation = Evaluate(unit_rig, *left_j_from_left_i, usable_tracks,
-                              points, options.max_reprojection_error_px);
-        if (static_cast<int>(evaluation.inliers.size()) <
-            options.min_num_inliers) {
-          break;  // keep the previous round's refined inliers
-        }
-        take_inliers();
-      }
-      if (!Refine(unit_rig, inlier_tracks, &*left_j_from_left_i,
-                  &inlier_points)) {
-        return Failure(result, "refinement failed");
-      }
-    }
-    evaluation = Evaluate(
-        unit_rig, *left_j_from_left_i, inlier_tracks,
-        std::vector<std::optional<Eigen::Vector3d>>(inlier_points.begin(),
-                                                    inlier_points.end()),
-        options.max_reprojection_error_px);
-    if (static_cast<int>(evaluation.inliers.size()) < options.min_num_inliers) {
-      return Failure(result, "too few inliers after refinement: " +
-                                 std::to_string(evaluation.inliers.size()) +
-                                 " < " +
-                                 std::to_string(options.min_num_inliers));
-    }
-    std::vector<Eigen::Vector3d> final_points;
-    for (int n : evaluation.inliers) final_points.push_back(inlier_points[n]);
-    inlier_points = std::move(final_points);
+  if (const std::optional<std::string> error =
+          RefineWithInliers(unit_rig, stereo.usable_tracks, options, &*left_j_from_left_i,
+                            &evaluation, &inlier_points)) {
+    return Failure(result, *error);
   }
   if (AreCollinear(inlier_points)) {
     return Failure(result, "degenerate geometry: the inlier points are collinear");

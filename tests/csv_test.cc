@@ -52,5 +52,27 @@ TEST(Csv, BadTablesAreNamedWithTheFileAndTheLine) {
               HasSubstr(path + ":3: field 2 'nan' is not a finite number"));
 }
 
+TEST(Csv, AWrittenTableReadsBackFieldForFieldAndBadRowsWriteNothing) {
+  test::TempDir dir;
+  const std::string path = dir.File("t.csv");
+  const double third = 1.0 / 3;
+  WriteCsvTable(path, "test table", "name,x,y",
+                {{"000001", CsvField("%.17g", third), CsvField("%.6f", 2.5)},
+                 {"000002", CsvField("%.17g", -1e-300), "nan"}});
+  EXPECT_EQ(test::ReadFileToString(path),
+            "name,x,y\n000001,0.33333333333333331,2.500000\n000002,-1e-300,nan\n");
+  const std::vector<CsvRow> rows = ReadCsvTable(path, "name,x,y", "test table");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(CsvNumber(path, rows[0], 1), third);  // %.17g round-trips a double exactly
+  EXPECT_EQ(CsvNumber(path, rows[1], 1), -1e-300);
+  // A name with a comma would shift every later field: refused, the table
+  // left as it was; likewise a row of the wrong length.
+  EXPECT_THAT(ErrorOf([&] { WriteCsvTable(path, "test table", "name,x,y", {{"a,b", "1", "2"}}); }),
+              HasSubstr("the test table: row 1: field 'a,b' holds a comma"));
+  EXPECT_THAT(ErrorOf([&] { WriteCsvTable(path, "test table", "name,x,y", {{"a", "1", "2"}, {"b", "1"}}); }),
+              HasSubstr("the test table: row 2: 2 fields, expected 3"));
+  EXPECT_EQ(ReadCsvTable(path, "name,x,y", "test table").size(), 2u);
+}
+
 }  // namespace
 }  // namespace colmap_lidar

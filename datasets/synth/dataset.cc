@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 #include <stb_image_write.h>
 
+#include "base/csv.h"
 #include "base/parallel.h"
 #include "colmap_ext/sparse_model.h"
 #include "lidar/scan_io.h"
@@ -313,14 +314,14 @@ SynthSummary WriteSynthDataset(const SynthOptions& options, const std::string& o
     std::vector<std::set<uint32_t>> signs_seen;
     const std::vector<Overlap> overlaps =
         ComputeOverlaps(world, options.render.max_depth, &signs_seen);
-    std::ostringstream csv;
-    csv << "station_i,station_j,fraction_i_in_j,fraction_j_in_i\n" << std::setprecision(4);
+    std::vector<std::vector<std::string>> rows;
     for (const Overlap& o : overlaps) {
-      csv << world.stations[static_cast<size_t>(o.i)].name << ","
-          << world.stations[static_cast<size_t>(o.j)].name << "," << o.i_in_j << ","
-          << o.j_in_i << "\n";
+      rows.push_back({world.stations[static_cast<size_t>(o.i)].name,
+                      world.stations[static_cast<size_t>(o.j)].name, CsvField("%.4g", o.i_in_j),
+                      CsvField("%.4g", o.j_in_i)});
     }
-    WriteTextFile((temp / "ground_truth" / "overlap.csv").string(), csv.str());
+    WriteCsvTable((temp / "ground_truth" / "overlap.csv").string(), "overlap table",
+                  "station_i,station_j,fraction_i_in_j,fraction_j_in_i", rows);
 
     nlohmann::ordered_json info = {
         {"generator", "colmap_lidar_synth"},
