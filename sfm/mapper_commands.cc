@@ -3,6 +3,7 @@
 #include <exception>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <ostream>
 
 #include "base/atomic_file.h"
@@ -140,6 +141,97 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
   }
 }
 
+namespace {
+
+// The motion table as edges between the stations' indices; nullopt (with the
+// error on `err`) when it names a station the database does not have.
+std::optional<std::vector<MotionEdge>> ReadMotionEdges(const FilterPairsPaths& paths,
+                                                       const StationSet& stations,
+                                                       std::ostream& err) {
+  std::map<std::string, int> station_index;
+  for (size_t s = 0; s < stations.stations.size(); ++s) {
+    station_index[stations.stations[s].name] = static_cast<int>(s);
+  }
+  std::vector<MotionEdge> motions;
+  for (const RelativeMotionRecord& r : ReadRelativeMotionsCsv(paths.motions_path)) {
+    for (const std::string& name : {r.station_i, r.station_j}) {
+      if (station_index.count(name) == 0) {
+        err << "error: " << paths.motions_path << ": station " << name
+            << " is not a station of " << paths.database_path
+            << " (no image named by the prefixes of " << paths.rig_config_path
+            << "); was the table made from another database?\n";
+        return std::nullopt;
+      }
+    }
+    motions.push_back({station_index[r.station_i], station_index[r.station_j],
+                       r.left_j_from_left_i});
+  }
+  return motions;
+}
+
+// filter_pairs' summary: each check's counts, the verdicts, the marks.
+void LogFilterPairsSummary(const FilterPairsPaths& paths, const FilterPairsOptions& filter_options,
+                           const StationSet& stations, const StationPairsValidation& checked,
+                           bool image_check_ran, const RejectionSummary& marked,
+                           std::ostream& out) {
+  const PairValidationOptions& options = filter_options.validation;
+  const StationGrids& grids = checked.grids;
+  const std::vector<PairValidation>& validations = checked.validations;
+  size_t grid_checked = 0, grid_rejected = 0, image_checked = 0, image_rejected = 0,
+         cycle_checked = 0, cycle_rejected = 0, no_triplet = 0, valid = 0;
+  for (const PairValidation& v : validations) {
+    grid_checked += v.grid_checked ? 1 : 0;
+    grid_rejected += v.grid_valid ? 0 : 1;
+    image_checked += v.image.checked ? 1 : 0;
+    image_rejected += v.image_valid ? 0 : 1;
+    cycle_checked += v.cycle_checked ? 1 : 0;
+    cycle_rejected += v.cycle_valid ? 0 : 1;
+    no_triplet += v.cycle_checked && v.cycle.num_checks == 0 ? 1 : 0;
+    valid += v.valid ? 1 : 0;
+  }
+  out << "station pairs: " << validations.size() << " in " << paths.motions_path << "\n";
+  if (options.grid_check) {
+    out << "grid check (r_c > " << options.min_consistency_ratio << " both ways, "
+        << options.grid.resolution << " m cells to " << options.grid.EffectiveMaxRange()
+        << " m, " << (options.grid.grazing_margin ? "grazing margin" : "one-cell margin")
+        << ", " << grids.NumUsable() << " of "
+        << stations.stations.size() << " scans usable): " << grid_checked << " checked, "
+        << grid_rejected << " rejected, " << validations.size() - grid_checked
+        << " not checked (a scan missing or unusable)\n";
+  }
+  if (image_check_ran) {
+    out << "image check (keypoints carried through the scans' depth, "
+        << checked.images.NumUsableStations() << " of " << stations.stations.size()
+        << " stations usable): " << image_checked << " checked, " << image_rejected
+        << " rejected, " << validations.size() - image_checked
+        << " not checked (too little co-visible with depth, or a station unusable)\n";
+  }
+  if (options.cycle_check) {
+    out << "cycle check ("
+        << (options.cycle.mode == CycleCheckOptions::Mode::kTransform ? "rotation < " +
+                std::to_string(options.cycle.max_rotation_deg) + " deg, translation < " +
+                std::to_string(options.cycle.max_translation_m) + " m"
+            : "rotation < " + std::to_string(options.cycle.max_rotation_deg) + " deg")
+        << ", r_s >= " << options.cycle.min_success_rate << "): " << cycle_checked
+        << " checked, " << cycle_rejected << " rejected, " << no_triplet
+        << " in no triplet (kept)\n";
+  }
+  out << "valid: " << valid << ", rejected: " << validations.size() - valid << "\n";
+  if (filter_options.reject_unvalidated) {
+    out << "station pairs with verified matches but no motion in the table (rejected too): "
+        << marked.station_pairs_unvalidated << "\n";
+  }
+  out << paths.database_path << ": " << marked.image_pairs_marked
+      << " image pairs of the rejected station pairs marked DEGENERATE";
+  if (marked.image_pairs_already_marked > 0) {
+    out << " (" << marked.image_pairs_already_marked << " were already)";
+  }
+  out << "; originals kept, restore_two_view_geometries undoes it\n";
+  out << "table: " << paths.output_path << "\n";
+}
+
+}  // namespace
+
 int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filter_options,
                    std::ostream& out, std::ostream& err) {
   const PairValidationOptions& options = filter_options.validation;
@@ -172,24 +264,8 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
     }
     const StationSet stations = ReadStations(db, rig, paths.rig_config_path,
                                              options.grid_check ? paths.lidar_path : "", err);
-    std::map<std::string, int> station_index;
-    for (size_t s = 0; s < stations.stations.size(); ++s) {
-      station_index[stations.stations[s].name] = static_cast<int>(s);
-    }
-    std::vector<MotionEdge> motions;
-    for (const RelativeMotionRecord& r : ReadRelativeMotionsCsv(paths.motions_path)) {
-      for (const std::string& name : {r.station_i, r.station_j}) {
-        if (station_index.count(name) == 0) {
-          err << "error: " << paths.motions_path << ": station " << name
-              << " is not a station of " << paths.database_path
-              << " (no image named by the prefixes of " << paths.rig_config_path
-              << "); was the table made from another database?\n";
-          return 1;
-        }
-      }
-      motions.push_back({station_index[r.station_i], station_index[r.station_j],
-                         r.left_j_from_left_i});
-    }
+    const std::optional<std::vector<MotionEdge>> motions = ReadMotionEdges(paths, stations, err);
+    if (!motions) return 1;
     // The image check reads the stations' keypoints and descriptors; it needs
     // the rig's two cameras and the extrinsic for the scans' depth.
     std::optional<StereoRig> stereo;
@@ -202,64 +278,13 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
       }
     }
     const StationPairsValidation checked = ValidateStationPairsWithScans(
-        stations, motions, rig.lidar_from_rig.value_or(Rigid3d()), options, &err,
+        stations, *motions, rig.lidar_from_rig.value_or(Rigid3d()), options, &err,
         stereo ? &db : nullptr, stereo ? &*stereo : nullptr);
-    const StationGrids& grids = checked.grids;
-    const std::vector<PairValidation>& validations = checked.validations;
-    WritePairValidationCsv(paths.output_path, stations, validations);
-    size_t grid_checked = 0, grid_rejected = 0, image_checked = 0, image_rejected = 0,
-           cycle_checked = 0, cycle_rejected = 0, no_triplet = 0, valid = 0;
-    for (const PairValidation& v : validations) {
-      grid_checked += v.grid_checked ? 1 : 0;
-      grid_rejected += v.grid_valid ? 0 : 1;
-      image_checked += v.image.checked ? 1 : 0;
-      image_rejected += v.image_valid ? 0 : 1;
-      cycle_checked += v.cycle_checked ? 1 : 0;
-      cycle_rejected += v.cycle_valid ? 0 : 1;
-      no_triplet += v.cycle_checked && v.cycle.num_checks == 0 ? 1 : 0;
-      valid += v.valid ? 1 : 0;
-    }
+    WritePairValidationCsv(paths.output_path, stations, checked.validations);
     const RejectionSummary marked = MarkRejectedPairsDegenerate(
-        &db, stations, validations, filter_options.reject_unvalidated);
-    out << "station pairs: " << validations.size() << " in " << paths.motions_path << "\n";
-    if (options.grid_check) {
-      out << "grid check (r_c > " << options.min_consistency_ratio << " both ways, "
-          << options.grid.resolution << " m cells to " << options.grid.EffectiveMaxRange()
-          << " m, " << (options.grid.grazing_margin ? "grazing margin" : "one-cell margin")
-          << ", " << grids.NumUsable() << " of "
-          << stations.stations.size() << " scans usable): " << grid_checked << " checked, "
-          << grid_rejected << " rejected, " << validations.size() - grid_checked
-          << " not checked (a scan missing or unusable)\n";
-    }
-    if (stereo) {
-      out << "image check (keypoints carried through the scans' depth, "
-          << checked.images.NumUsableStations() << " of " << stations.stations.size()
-          << " stations usable): " << image_checked << " checked, " << image_rejected
-          << " rejected, " << validations.size() - image_checked
-          << " not checked (too little co-visible with depth, or a station unusable)\n";
-    }
-    if (options.cycle_check) {
-      out << "cycle check ("
-          << (options.cycle.mode == CycleCheckOptions::Mode::kTransform ? "rotation < " +
-                  std::to_string(options.cycle.max_rotation_deg) + " deg, translation < " +
-                  std::to_string(options.cycle.max_translation_m) + " m"
-              : "rotation < " + std::to_string(options.cycle.max_rotation_deg) + " deg")
-          << ", r_s >= " << options.cycle.min_success_rate << "): " << cycle_checked
-          << " checked, " << cycle_rejected << " rejected, " << no_triplet
-          << " in no triplet (kept)\n";
-    }
-    out << "valid: " << valid << ", rejected: " << validations.size() - valid << "\n";
-    if (filter_options.reject_unvalidated) {
-      out << "station pairs with verified matches but no motion in the table (rejected too): "
-          << marked.station_pairs_unvalidated << "\n";
-    }
-    out << paths.database_path << ": " << marked.image_pairs_marked
-        << " image pairs of the rejected station pairs marked DEGENERATE";
-    if (marked.image_pairs_already_marked > 0) {
-      out << " (" << marked.image_pairs_already_marked << " were already)";
-    }
-    out << "; originals kept, restore_two_view_geometries undoes it\n";
-    out << "table: " << paths.output_path << "\n";
+        &db, stations, checked.validations, filter_options.reject_unvalidated);
+    LogFilterPairsSummary(paths, filter_options, stations, checked, stereo.has_value(), marked,
+                          out);
     return 0;
   } catch (const std::exception& e) {
     err << "error: " << e.what() << "\n";

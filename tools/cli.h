@@ -20,13 +20,22 @@ using FlagTarget = std::variant<int*, double*, bool*, uint64_t*, std::string*>;
 
 // One row of a flag table. An option takes a value (booleans as 0 or 1, as
 // COLMAP's do); a switch (`is_switch`) takes none and sets its bool to true.
+// A required option (a path the command cannot go without) shows no default.
 struct Flag {
   std::string name;  // "--Section.option"
   FlagTarget target;
   std::string help;
   bool is_switch = false;
   std::vector<std::string> choices = {};  // allowed values of a string option
+  bool required = false;
 };
+
+// A required path option: Flag{name, target, help} with `required` set.
+inline Flag Required(std::string name, std::string* target, std::string help) {
+  Flag flag{std::move(name), target, std::move(help)};
+  flag.required = true;
+  return flag;
+}
 using FlagTable = std::vector<Flag>;
 
 // An old spelling, still accepted for now: it sets what `replacement` sets
@@ -53,7 +62,11 @@ inline void AddFlags(CLI::App* app, const FlagTable& table) {
             }
           }
           CLI::Option* option = app->add_option(flag.name, *target, flag.help);
-          option->capture_default_str();
+          if (flag.required) {
+            option->required();
+          } else {
+            option->capture_default_str();
+          }
           if (!flag.choices.empty()) option->check(CLI::IsMember(flag.choices));
         },
         flag.target);
