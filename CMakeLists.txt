@@ -26,7 +26,7 @@ find_package(Flann QUIET CONFIG)
 # PCL on Debian 12 pulls in VTK, whose CMake config fails ("VTK::mpi ...
 # MPI::MPI_C not found"). We need no VTK.
 set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
-find_package(PCL 1.12 REQUIRED COMPONENTS common io kdtree search)
+find_package(PCL 1.12 REQUIRED COMPONENTS common io kdtree search registration)
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
 
 # The `colmap` program is found at run time (tests skip where it is absent);

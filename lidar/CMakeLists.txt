@@ -7,6 +7,7 @@ add_library(lidar
   point_cloud.cc
   scan_io.cc
   scan_planes.cc
+  scan_registration.cc
 )
 target_include_directories(lidar PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lidar PUBLIC base PRIVATE ${OCTOMAP_LIBRARIES})
@@ -15,4 +16,12 @@ target_link_libraries(lidar PUBLIC base PRIVATE ${OCTOMAP_LIBRARIES})
 # pcl_common and FLANN. Not ${PCL_LIBRARIES}: that adds pcl_io's OpenNI, libusb
 # and Boost to every program linking this (static) library.
 target_link_libraries(lidar PRIVATE ${PCL_KDTREE_LIBRARIES})
+# PCL's Generalized ICP (scan_registration.cc): the imported target
+# pcl_registration (with pcl_search, pcl_kdtree and pcl_common behind it).
+target_link_libraries(lidar PRIVATE ${PCL_REGISTRATION_LIBRARIES})
+# GCC 12 reports a false -Warray-bounds in Eigen's float Umeyama and PCL's SVD
+# estimation, which GICP instantiates (an unaligned 4-float load of a 3-float
+# vector, inlined); a pragma cannot reach it, since Eigen/Geometry comes in
+# through base/rigid3.h first.
+set_source_files_properties(scan_registration.cc PROPERTIES COMPILE_OPTIONS -Wno-array-bounds)
 target_include_directories(lidar PRIVATE ${OCTOMAP_INCLUDE_DIRS})

@@ -11,6 +11,7 @@ add_library(sfm
   joint_refinement.cc
   lidar_mapper.cc
   mapper_commands.cc
+  pair_selection.cc
   pair_validation.cc
   relative_motions.cc
   triangulation.cc

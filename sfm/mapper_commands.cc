@@ -20,6 +20,16 @@ StationSet ReadStations(const Database& db, const RigConfig& rig, const std::str
   return stations;
 }
 
+// Every command's first check: its options pass Check(), else the message on
+// `err` (the command then exits with 2).
+template <typename Options>
+bool OptionsPass(const Options& options, std::ostream& err) {
+  std::string error;
+  if (options.Check(&error)) return true;
+  err << "error: " << error << "\n";
+  return false;
+}
+
 }  // namespace
 
 nlohmann::ordered_json DatabaseSummaryToJson(const DatabaseSummary& s) {
@@ -107,15 +117,46 @@ int RunExtractAndMatch(const std::string& dataset_path, const std::string& datab
   }
 }
 
+int RunSelectPairs(const std::string& database_path, const std::string& lidar_path,
+                   const std::string& rig_config_path, const std::string& output_path,
+                   const PairSelectionOptions& options, std::ostream& out, std::ostream& err) {
+  try {
+    if (!OptionsPass(options, err)) return 2;
+    // Before any work: the list must not replace what it is made from.
+    CheckNotAnInput(output_path, {database_path, rig_config_path});
+    const RigConfig rig = ReadRigConfig(rig_config_path);
+    if (!rig.lidar_from_rig) {
+      err << "error: " << rig_config_path
+          << ": the rig has no \"lidar\" object (lidar_from_rig); the cameras' views of the "
+             "scans need it\n";
+      return 1;
+    }
+    const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
+    const std::vector<DatabaseImage> images = db.ReadAllImages();
+    StationSet stations = GroupImagesIntoStations(images, rig, lidar_path);
+    LogStationWarnings(stations, rig_config_path, err);
+    const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
+    const PairSelection selection =
+        SelectStationPairs(stations, stereo, *rig.lidar_from_rig, options, &out);
+    std::map<uint32_t, std::string> names;
+    for (const DatabaseImage& image : images) names[image.image_id] = image.name;
+    const size_t num_lines = WriteImagePairs(output_path, stations, names, selection);
+    out << "match list: " << num_lines << " image pairs (" << selection.station_pairs.size()
+        << " station pairs and each station's own two images): " << output_path
+        << "\nmatch them with: colmap matches_importer --database_path " << database_path
+        << " --match_list_path " << output_path << " --match_type pairs\n";
+    return 0;
+  } catch (const std::exception& e) {
+    err << "error: " << e.what() << "\n";
+    return 1;
+  }
+}
+
 int RunRelativeMotions(const std::string& database_path, const std::string& rig_config_path,
                        const std::string& output_path, const RelativeMotionsOptions& options,
                        std::ostream& out, std::ostream& err) {
   try {
-    std::string error;
-    if (!options.Check(&error)) {
-      err << "error: " << error << "\n";
-      return 2;
-    }
+    if (!OptionsPass(options, err)) return 2;
     // Before any work: the table must not replace what it is made from.
     CheckNotAnInput(output_path, {database_path, rig_config_path});
     const RigConfig rig = ReadRigConfig(rig_config_path);
@@ -236,11 +277,7 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
                    std::ostream& out, std::ostream& err) {
   const PairValidationOptions& options = filter_options.validation;
   try {
-    std::string error;
-    if (!options.Check(&error)) {
-      err << "error: " << error << "\n";
-      return 2;
-    }
+    if (!OptionsPass(options, err)) return 2;
     if (!options.grid_check && !options.cycle_check) {
       err << "error: both the grid check and the cycle check are off; nothing to do\n";
       return 2;

@@ -10,6 +10,7 @@
 
 #include "colmap_ext/database.h"
 #include "colmap_ext/sparse_model.h"
+#include "sfm/pair_selection.h"
 #include "sfm/pair_validation.h"
 #include "sfm/lidar_mapper.h"
 #include "sfm/relative_motions.h"
@@ -35,6 +36,14 @@ int RunModelInfo(const std::string& model_path, std::ostream& out, std::ostream&
 int RunExtractAndMatch(const std::string& dataset_path, const std::string& database_path,
                        const ColmapMatchingOptions& options, std::ostream& out,
                        std::ostream& err);
+
+// select_pairs --database_path DB --lidar_path SCANS --rig_config rig.json
+// --output_path pairs.txt: the image pairs worth matching, chosen from the
+// scans (sfm/pair_selection.h), as COLMAP's match list for `colmap
+// matches_importer --match_type pairs`. Needs the rig's "lidar" extrinsic.
+int RunSelectPairs(const std::string& database_path, const std::string& lidar_path,
+                   const std::string& rig_config_path, const std::string& output_path,
+                   const PairSelectionOptions& options, std::ostream& out, std::ostream& err);
 
 // relative_motions --database_path DB --rig_config rig.json --output_path
 // motions.csv: the metric relative motion of every candidate station pair

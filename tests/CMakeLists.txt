@@ -36,7 +36,7 @@ colmap_lidar_add_test(colmap_ext_test
 
 colmap_lidar_add_test(lidar_test
   SOURCES point_cloud_test.cc occupancy_grid_test.cc scan_io_test.cc scan_planes_test.cc
-          cell_key_test.cc
+          cell_key_test.cc scan_registration_test.cc
   LIBS lidar)
 
 colmap_lidar_add_test(stereo_rig_test
@@ -46,7 +46,7 @@ colmap_lidar_add_test(stereo_rig_test
 colmap_lidar_add_test(sfm_test
   SOURCES relative_motions_csv_test.cc pair_validation_test.cc image_consistency_test.cc
           cycle_check_test.cc global_poses_test.cc triangulation_test.cc
-          joint_bundle_adjustment_test.cc joint_refinement_test.cc
+          joint_bundle_adjustment_test.cc joint_refinement_test.cc pair_selection_test.cc
   LIBS sfm datasets)
 
 colmap_lidar_add_test(eval_test

@@ -1,7 +1,11 @@
 // The colmap_lidar_mapper program, run as a user runs it.
 #include <sqlite3.h>
 
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -280,6 +284,65 @@ TEST(MapperCli, RestoreUndoesAnUpdate) {
   EXPECT_EQ(db.Summary().num_inlier_matches, 40u);
   EXPECT_EQ(db.ReadTwoViewGeometry(1, 2)->config, 2);
   EXPECT_FALSE(db.HasTable(Database::kTwoViewGeometriesBackupTable));
+}
+
+// select_pairs on a generated loop after COLMAP's feature extraction: the
+// match list has each station's own two images and four image pairs per
+// selected station pair, and COLMAP's matches_importer reads it: every
+// station's stereo pair comes back verified, and nothing beyond the list is
+// matched.
+TEST(MapperCli, SelectPairsWritesAMatchListThatColmapImports) {
+  const std::string colmap = test::ColmapExecutable();
+  if (colmap.empty()) GTEST_SKIP() << "the colmap program is not installed; skipping";
+  TempDir dir;
+  const std::string dataset = dir.File("d"), db = dir.File("database.db");
+  const int n = 8;
+  ASSERT_EQ(RunCommand(std::string(COLMAP_LIDAR_TOOLS_DIR) + "/colmap_lidar_synth --output_path " +
+                       dataset + " --num_stations " + std::to_string(n) +
+                       " --trajectory loop --seed 2 --width 320 --height 240 --num_threads 2")
+                .exit_code,
+            0);
+  ASSERT_EQ(RunCommand(test::kColmapEnv + colmap + " feature_extractor --database_path " + db +
+                       " --image_path " + dataset + "/images --ImageReader.single_camera_per_folder 1"
+                       " --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads 2")
+                .exit_code,
+            0);
+  const std::string pairs = dir.File("pairs.txt");
+  auto result = RunCommand(kMapper + " select_pairs --database_path " + db + " --lidar_path " +
+                           dataset + "/lidar --rig_config " + dataset + "/rig.json --output_path " +
+                           pairs + " --num_threads 2");
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.out.find("matches_importer --database_path " + db), std::string::npos);
+  std::ifstream list(pairs);
+  std::set<std::pair<std::string, std::string>> listed;
+  size_t num_lines = 0;
+  for (std::string a, b; list >> a >> b; ++num_lines) listed.insert({a, b});
+  EXPECT_EQ(listed.size(), num_lines);
+  EXPECT_GE(num_lines, static_cast<size_t>(n));
+  EXPECT_EQ((num_lines - n) % 4, 0u);
+  for (int k = 0; k < n; ++k) {
+    char name[16];
+    std::snprintf(name, sizeof(name), "%06d", k);
+    EXPECT_EQ(listed.count({"left/" + std::string(name) + ".png", "right/" + std::string(name) + ".png"}),
+              1u) << name;
+  }
+  ASSERT_EQ(RunCommand(test::kColmapEnv + colmap + " matches_importer --database_path " + db +
+                       " --match_list_path " + pairs +
+                       " --match_type pairs --SiftMatching.use_gpu 0 --SiftMatching.num_threads 2")
+                .exit_code,
+            0);
+  const Database database = Database::Open(db);
+  std::map<uint32_t, std::string> names;
+  for (const DatabaseImage& image : database.ReadAllImages()) names[image.image_id] = image.name;
+  size_t num_stereo_verified = 0;
+  for (const TwoViewGeometryRow& row : database.ReadAllTwoViewGeometries()) {
+    const std::string a = names.at(row.image_id1), b = names.at(row.image_id2);
+    EXPECT_TRUE(listed.count({a, b}) + listed.count({b, a}) == 1) << a << " " << b << " not listed";
+    if (row.geometry.inlier_matches.size() >= 15 && a.substr(a.find('/')) == b.substr(b.find('/'))) {
+      ++num_stereo_verified;
+    }
+  }
+  EXPECT_EQ(num_stereo_verified, static_cast<size_t>(n));
 }
 
 }  // namespace

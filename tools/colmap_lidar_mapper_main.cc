@@ -120,6 +120,31 @@ Command ExtractAndMatchCommand(CLI::App* parent) {
           }};
 }
 
+Command SelectPairsCommand(CLI::App* parent) {
+  CLI::App* app = parent->add_subcommand(
+      "select_pairs",
+      "Choose the image pairs worth matching from the scans (registered in a chain, each "
+      "camera's view of them, pairs whose views overlap) and write COLMAP's match list for "
+      "colmap matches_importer --match_type pairs");
+  struct State {
+    std::string database_path, lidar_path, rig_config_path, output_path;
+    cl::PairSelectionOptions options;
+  };
+  auto s = std::make_shared<State>();
+  cl::AddFlags(app, {
+      cl::Required("--database_path", &s->database_path, "COLMAP database after feature extraction"),
+      cl::Required("--lidar_path", &s->lidar_path, "folder of the scans, <station>.pcd|.ply|.bin"),
+      cl::Required("--rig_config", &s->rig_config_path, "rig.json with the \"lidar\" extrinsic"),
+      cl::Required("--output_path", &s->output_path, "match list to write (NAME1 NAME2 per line)"),
+      {"--num_threads", &s->options.num_threads, "threads, -1 = all cores"},
+  });
+  cl::AddFlags(app, cl::PairSelectionFlags(s->options));
+  return {app, [s] {
+            return cl::RunSelectPairs(s->database_path, s->lidar_path, s->rig_config_path,
+                                      s->output_path, s->options, std::cout, std::cerr);
+          }};
+}
+
 Command RelativeMotionsCommand(CLI::App* parent) {
   CLI::App* app = parent->add_subcommand(
       "relative_motions",
@@ -253,6 +278,7 @@ int main(int argc, char** argv) {
       DatabaseInfoCommand(&app),
       ModelInfoCommand(&app),
       ExtractAndMatchCommand(&app),
+      SelectPairsCommand(&app),
       RelativeMotionsCommand(&app),
       FilterPairsCommand(&app),
       AutomaticCommand(&app, mapper),

@@ -39,6 +39,27 @@ inline FlagTable RelativeMotionExtraFlags(RelativeMotionsOptions& o) {
   };
 }
 
+// select_pairs.
+inline FlagTable PairSelectionFlags(PairSelectionOptions& o) {
+  return {
+      {"--PairSelection.max_view_depth_m", &o.max_view_depth_m,
+       "a camera sees its scan's surface up to this depth, m"},
+      {"--PairSelection.voxel_size", &o.voxel_size, "voxel of the cameras' views, m"},
+      {"--PairSelection.min_overlap", &o.min_overlap,
+       "two stations are a pair when a camera of one sees this share of a view of the other"},
+      {"--PairSelection.margin_deg", &o.margin_deg, "each view widened by this, degrees"},
+      {"--PairSelection.drift_fraction", &o.drift_fraction,
+       "and by this share of the scans' chain between the stations (its drift)"},
+      {"--PairSelection.fallback_neighbours", &o.fallback_neighbours,
+       "a station the scans cannot place is paired with this many name-order neighbours each "
+       "side"},
+      {"--PairSelection.registration_voxel_size", &o.registration.voxel_size,
+       "scans thinned to one point per voxel of this side for the registration, m"},
+      {"--PairSelection.min_inlier_fraction", &o.registration.min_inlier_fraction,
+       "a scan registers onto the previous one when this share of its points lands on it"},
+  };
+}
+
 // The validation's options, for the mapper and filter_pairs alike.
 inline FlagTable ValidationFlags(PairValidationOptions& v, MapperFlagValues& values) {
   return {

@@ -1,0 +1,220 @@
+#include "lidar/scan_registration.h"
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include <pcl/kdtree/kdtree_flann.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/registration/gicp.h>
+
+#include "lidar/cell_key.h"
+
+namespace colmap_lidar {
+namespace {
+
+using Cloud = pcl::PointCloud<pcl::PointXYZ>;
+
+// Fewer thinned points than this in either scan: no registration. GICP fits
+// each point's covariance to its 20 nearest neighbours (PCL's default) and
+// refuses a cloud with fewer; 30 leaves some margin over that.
+constexpr int kMinPoints = 30;
+
+// PCL's GICP, with its count of outer iterations (protected in PCL) exposed.
+class Gicp : public pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> {
+ public:
+  int NumIterations() const { return nr_iterations_; }
+};
+
+// A number for a message: 0.123, 40, 1e+30.
+std::string Num(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%.3g", value);
+  return buffer;
+}
+
+// The finite points within max_range of the sensor (the frame's origin),
+// thinned to the centroid of each voxel's points: the centroid averages the
+// range noise, and on a surface it lies on the surface. Voxels in the order
+// they are first met, so the output depends on the input order only.
+std::vector<Eigen::Vector3d> ThinnedPoints(const std::vector<Eigen::Vector3d>& points,
+                                           const ScanRegistrationOptions& options) {
+  std::unordered_map<CellKey, size_t, CellKeyHash> voxel_of_key;
+  std::vector<Eigen::Vector3d> sums;
+  std::vector<int> counts;
+  for (const Eigen::Vector3d& point : points) {
+    // A non-finite point has a non-finite norm and fails the comparison.
+    if (!(point.norm() <= options.max_range)) continue;
+    const std::optional<CellKey> key = CellKeyOf(point, options.voxel_size);
+    if (!key) continue;  // a voxel index beyond int32 (a tiny voxel_size)
+    const auto [it, inserted] = voxel_of_key.emplace(*key, sums.size());
+    if (inserted) {
+      sums.push_back(Eigen::Vector3d::Zero());
+      counts.push_back(0);
+    }
+    sums[it->second] += point;
+    ++counts[it->second];
+  }
+  for (size_t i = 0; i < sums.size(); ++i) sums[i] /= counts[i];
+  return sums;
+}
+
+// PCL's float points. Within max_range of the sensor float keeps a position
+// to a few micrometres at 40 m.
+Cloud::Ptr ToCloud(const std::vector<Eigen::Vector3d>& points) {
+  auto cloud = std::make_shared<Cloud>();
+  cloud->reserve(points.size());
+  for (const Eigen::Vector3d& p : points) {
+    cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                                   static_cast<float>(p.z())));
+  }
+  return cloud;
+}
+
+// Sets result->inlier_fraction and rmse_m for result->target_from_source:
+// each thinned source point, moved into the target frame, against its
+// nearest thinned target point (found in float, measured in double).
+void MeasureInliers(const std::vector<Eigen::Vector3d>& target,
+                    const std::vector<Eigen::Vector3d>& source, const Cloud::Ptr& target_cloud,
+                    double inlier_distance, ScanRegistration* result) {
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(target_cloud);
+  pcl::Indices nearest(1);
+  std::vector<float> squared_distance(1);
+  size_t inliers = 0;
+  double sum_sq = 0;
+  for (const Eigen::Vector3d& point : source) {
+    const Eigen::Vector3d moved = result->target_from_source * point;
+    // A point moved far beyond the target's extent has no inlier (and might
+    // not fit in a float).
+    if (!(moved.norm() < 1e6)) continue;
+    const pcl::PointXYZ query(static_cast<float>(moved.x()), static_cast<float>(moved.y()),
+                              static_cast<float>(moved.z()));
+    if (tree.nearestKSearch(query, 1, nearest, squared_distance) != 1) continue;
+    const double distance_sq = (target[static_cast<size_t>(nearest[0])] - moved).squaredNorm();
+    if (distance_sq <= inlier_distance * inlier_distance) {
+      ++inliers;
+      sum_sq += distance_sq;
+    }
+  }
+  result->inlier_fraction = static_cast<double>(inliers) / static_cast<double>(source.size());
+  result->rmse_m = inliers > 0 ? std::sqrt(sum_sq / static_cast<double>(inliers)) : 0;
+}
+
+}  // namespace
+
+bool ScanRegistrationOptions::Check(std::string* error) const {
+  auto fail = [error](const std::string& message) {
+    if (error) *error = "scan registration " + message;
+    return false;
+  };
+  auto positive = [](double value) { return value > 0 && std::isfinite(value); };
+  const std::pair<const char*, double> distances[] = {
+      {"voxel_size", voxel_size},
+      {"max_range", max_range},
+      {"max_correspondence_distance", max_correspondence_distance},
+      {"inlier_distance", inlier_distance}};
+  for (const auto& [name, value] : distances) {
+    if (!positive(value)) return fail(std::string(name) + " must be positive and finite, got " + Num(value));
+  }
+  if (!(coarse_correspondence_distance == 0 ||
+        (std::isfinite(coarse_correspondence_distance) &&
+         coarse_correspondence_distance >= max_correspondence_distance))) {
+    return fail("coarse_correspondence_distance must be 0 or at least "
+                "max_correspondence_distance (" + Num(max_correspondence_distance) + "), got " +
+                Num(coarse_correspondence_distance));
+  }
+  if (max_iterations < 1) {
+    return fail("max_iterations must be at least 1, got " + std::to_string(max_iterations));
+  }
+  if (!(min_inlier_fraction > 0 && min_inlier_fraction <= 1)) {
+    return fail("min_inlier_fraction must be in (0, 1], got " + Num(min_inlier_fraction));
+  }
+  return true;
+}
+
+ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points,
+                               const std::vector<Eigen::Vector3d>& source_points,
+                               const Rigid3d& initial_target_from_source,
+                               const ScanRegistrationOptions& options) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+
+  ScanRegistration result;
+  result.target_from_source = initial_target_from_source;
+  const std::vector<Eigen::Vector3d> target = ThinnedPoints(target_points, options);
+  const std::vector<Eigen::Vector3d> source = ThinnedPoints(source_points, options);
+  result.num_target_points = static_cast<int>(target.size());
+  result.num_source_points = static_cast<int>(source.size());
+  if (result.num_target_points < kMinPoints || result.num_source_points < kMinPoints) {
+    result.failure = "too few points: " + std::to_string(target.size()) + " in the target and " +
+                     std::to_string(source.size()) + " in the source after thinning to " +
+                     Num(options.voxel_size) + " m voxels within " + Num(options.max_range) +
+                     " m (at least " + std::to_string(kMinPoints) + " each)";
+    return result;
+  }
+  if (!initial_target_from_source.rotation.coeffs().allFinite() ||
+      !initial_target_from_source.translation.allFinite() ||
+      initial_target_from_source.rotation.norm() == 0) {
+    result.failure = "the initial target_from_source is not finite";
+    return result;
+  }
+
+  // GICP in float, as PCL instantiates it. Its stopping rule is PCL's: the
+  // transform changed by less than 5e-4 m / 2e-3 (rotation matrix entries)
+  // in the last iteration, or max_iterations were done. Coarse to fine: each
+  // pass starts from the last one's result; the second reuses the first's
+  // KD-trees and covariances.
+  const Cloud::Ptr target_cloud = ToCloud(target);
+  Gicp gicp;
+  gicp.setInputTarget(target_cloud);
+  gicp.setInputSource(ToCloud(source));
+  gicp.setMaximumIterations(options.max_iterations);
+  std::vector<double> radii = {options.max_correspondence_distance};
+  if (options.coarse_correspondence_distance > 0) {
+    radii.insert(radii.begin(), options.coarse_correspondence_distance);
+  }
+  const Rigid3d initial(initial_target_from_source.rotation.normalized(),
+                        initial_target_from_source.translation);
+  Eigen::Matrix4f solved = initial.ToMatrix4().cast<float>();
+  Cloud aligned;
+  for (const double radius : radii) {
+    gicp.setMaxCorrespondenceDistance(radius);
+    gicp.align(aligned, solved);
+    result.num_iterations += gicp.NumIterations();
+    // PCL gives up without converging when fewer than 4 source points have
+    // a target point within the radius (a guess far off, or scans that do
+    // not overlap): the initial transform stays.
+    if (!gicp.hasConverged()) {
+      result.failure = "GICP did not converge within " + Num(radius) +
+                       " m (too few correspondences: a guess far off, or no overlap?)";
+      break;
+    }
+    solved = gicp.getFinalTransformation();
+    if (!solved.allFinite()) {
+      result.failure = "GICP returned a non-finite transform";
+      break;
+    }
+  }
+  if (result.failure.empty()) {
+    result.target_from_source = Rigid3d::FromMatrix(solved.cast<double>().topRows<3>());
+  }
+  MeasureInliers(target, source, target_cloud, options.inlier_distance, &result);
+  if (result.failure.empty() && result.inlier_fraction < options.min_inlier_fraction) {
+    result.failure = "inlier fraction " + Num(result.inlier_fraction) +
+                     " below min_inlier_fraction " + Num(options.min_inlier_fraction) +
+                     " (source points within " + Num(options.inlier_distance) +
+                     " m of a target point)";
+  }
+  result.success = result.failure.empty();
+  return result;
+}
+
+}  // namespace colmap_lidar

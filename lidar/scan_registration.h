@@ -1,0 +1,85 @@
+// Pairwise registration of two LiDAR scans: the transform that lays a source
+// scan onto a target scan, refined by PCL's Generalized ICP (Segal et al.,
+// plane-to-plane ICP) from an initial guess. For chaining station scans into
+// a rough common frame (the later select_pairs stage); not a global
+// registration: the initial guess must be within reach of the coarse pass
+// (below). Each scan is in its own sensor's frame (sensor at the origin),
+// metres. PCL stays inside the .cc.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "base/rigid3.h"
+
+namespace colmap_lidar {
+
+struct ScanRegistrationOptions {
+  // m: both scans are thinned to one point per voxel (the centroid of the
+  // voxel's points, voxel floor(p / voxel_size) of lidar/cell_key.h) before
+  // anything else: GICP's cost grows with the points, and the near field of
+  // a spinning LiDAR, far denser than the rest, would otherwise outweigh it.
+  double voxel_size = 0.2;
+  double max_range = 40;  // m: points farther from the sensor are left out
+  // m: GICP pairs a source point with its nearest target point only within
+  // this radius (the final pass's).
+  double max_correspondence_distance = 1.0;
+  // m: a first GICP pass with this wider radius pulls in an initial guess
+  // farther off, then max_correspondence_distance refines from its result.
+  // Measured from identity in the test's rooms: stations 3 m and 20-25
+  // degrees apart fail with 1 m alone (inlier fraction 0.27-0.29) and are
+  // found to 1 mm with this pass; 45 degrees (1.6 m apart) still are, 60 no
+  // longer. 0: no coarse pass.
+  double coarse_correspondence_distance = 3.0;
+  int max_iterations = 60;  // GICP's outer iterations (correspondences + solve), per pass
+  double inlier_distance = 0.25;  // m, for the result's inlier fraction
+  // Below it the registration failed. A weak check indoors: in the test's
+  // rooms correct registrations give 0.74-0.87, but wrong ones that lay floor,
+  // ceiling and walls on each other (slid 5-10 m along the room, turned by
+  // 60-180 degrees) give 0.32-0.53, and another room up to 0.28.
+  double min_inlier_fraction = 0.3;
+  // Positive finite distances (coarse_correspondence_distance 0 or at least
+  // max_correspondence_distance), max_iterations >= 1, min_inlier_fraction
+  // in (0, 1]. The message names the option and its value.
+  bool Check(std::string* error) const;
+};
+
+struct ScanRegistration {
+  // GICP converged and inlier_fraction >= min_inlier_fraction. PCL counts
+  // stopping at max_iterations as converged (num_iterations tells); the
+  // inlier fraction is the check that matters.
+  bool success = false;
+  // The refined transform; the initial one when the registration failed
+  // before solving (too few points, a non-finite initial transform) or GICP
+  // gave up (no convergence, a non-finite result).
+  Rigid3d target_from_source;
+  // Share of the source's thinned points within inlier_distance of a thinned
+  // target point once moved by target_from_source (as reported, so also for
+  // a failure after thinning).
+  double inlier_fraction = 0;
+  // RMS distance of those inliers to their nearest target point; point to
+  // point, so it holds the voxels' sampling too (about 0.1 m at 0.2 m voxels
+  // for a perfect alignment), not the alignment error alone.
+  double rmse_m = 0;
+  int num_source_points = 0, num_target_points = 0;  // after thinning
+  int num_iterations = 0;  // GICP's outer iterations, both passes
+  std::string failure;     // why not success, in words; empty on success
+};
+
+// Registers `source_points` (in the source sensor's frame) onto
+// `target_points` (target frame), GICP from initial_target_from_source.
+// Non-finite points and points beyond max_range are ignored. Fewer than 30
+// points left in either scan after thinning: failure "too few points ...";
+// a non-finite initial transform: failure "the initial target_from_source is
+// not finite" (its quaternion need not be unit; it is normalised).
+// A failure is a result with a reason, never an exception; throws
+// std::invalid_argument for bad options only. Deterministic: the same input
+// gives the same result.
+ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points,
+                               const std::vector<Eigen::Vector3d>& source_points,
+                               const Rigid3d& initial_target_from_source,
+                               const ScanRegistrationOptions& options);
+
+}  // namespace colmap_lidar

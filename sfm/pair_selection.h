@@ -1,0 +1,80 @@
+// Pair selection from the scans (issue 13): the image pairs worth matching,
+// chosen before COLMAP's matching, so that a survey of hundreds of stations
+// need not match every pair.
+//
+//   1. The scans are chained in station-name order: each is registered onto
+//      the previous placed one with GICP (lidar/scan_registration.h), from
+//      the previous step's motion; a scan that does not
+//      register (or cannot be read) leaves its station unplaced, and the
+//      chain goes on from the next one in a new frame.
+//   2. Each camera's view of the surface: its own station's scan points that
+//      project into its image within max_view_depth_m, as voxels in the
+//      chain's frame.
+//   3. Two stations of one frame are a pair when a camera of one sees at
+//      least min_overlap of the other's voxels on its own scan's surface,
+//      from a similar direction and distance (features could match), the
+//      views widened by margin_deg and by drift_fraction of the path between
+//      them for the chain's drift.
+//   4. A station that is unplaced, or the first or last of its frame, is
+//      paired with its fallback_neighbours nearest stations in name order
+//      as well (said in the log).
+// The image pairs: both images of a station with each other, and the four
+// image pairs of every selected station pair.
+#pragma once
+
+#include <iosfwd>
+#include <map>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "base/rigid3.h"
+#include "lidar/scan_registration.h"
+#include "stereo_rig/relative_motion.h"
+#include "stereo_rig/stations.h"
+
+namespace colmap_lidar {
+
+struct PairSelectionOptions {
+  ScanRegistrationOptions registration;  // the chain's (coarse, then fine GICP)
+  double max_view_depth_m = 30;   // a camera sees its scan's surface up to this depth
+  double voxel_size = 0.5;        // the views' voxels, m
+  double min_overlap = 0.02;      // share of a view's voxels the other camera sees
+  double margin_deg = 5;          // each view widened by this, degrees
+  double drift_fraction = 0.02;   // and by this share of the chain's path between them
+  // A voxel counts where features could match: the two cameras see it from
+  // directions at most this far apart and from distances at most this ratio
+  // apart (as the generator's ground-truth overlap does).
+  double max_view_angle_deg = 60;
+  double max_scale_ratio = 2;
+  int fallback_neighbours = 2;    // name-order neighbours of an unplaced station, each side
+  int num_threads = -1;           // -1 = all cores
+  bool Check(std::string* error) const;
+};
+
+struct PairSelection {
+  // By station index: the station's rig in its frame's world, nullopt when
+  // unplaced; the frame (chain segment) it belongs to, -1 when unplaced.
+  std::vector<std::optional<Rigid3d>> rig_from_world;
+  std::vector<int> frame;
+  // Selected station pairs (i < j), sorted; each also says why.
+  std::vector<std::pair<int, int>> station_pairs;
+  size_t num_by_overlap = 0, num_by_fallback = 0;
+  std::vector<std::string> warnings;  // one line per unplaced station or broken chain
+};
+
+// Selects the station pairs of `stations` (scans from Station::lidar_path)
+// with the rig's cameras and lidar_from_rig. Progress to `log` if not null.
+PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& stereo,
+                                 const Rigid3d& lidar_from_rig, const PairSelectionOptions& options,
+                                 std::ostream* log);
+
+// COLMAP's match list for `matches_importer --match_type pairs`: one
+// "NAME1 NAME2" line per image pair, names as in the database (`image_names`
+// by image id), through the atomic writer. Returns the number of lines.
+size_t WriteImagePairs(const std::string& path, const StationSet& stations,
+                       const std::map<uint32_t, std::string>& image_names,
+                       const PairSelection& selection);
+
+}  // namespace colmap_lidar

@@ -1,0 +1,356 @@
+#include "lidar/scan_registration.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+namespace colmap_lidar {
+namespace {
+
+// An axis-aligned box, world frame, metres.
+struct Box {
+  Eigen::Vector3d lo, hi;
+};
+
+// A room (the inside of `room`: floor, ceiling, four walls) with solid
+// boxes in it (pillars, crates). The walls constrain x, y and yaw, floor and
+// ceiling z, roll and pitch; the solids break the room's symmetries.
+struct Scene {
+  Box room;
+  std::vector<Box> solids;
+};
+
+// The ray o + t d (d unit) against the box's slabs: the interval [near, far]
+// of t inside it, or false if it misses.
+bool RayThroughBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Box& box,
+                   double* near, double* far) {
+  *near = -std::numeric_limits<double>::infinity();
+  *far = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12) {
+      if (o[a] < box.lo[a] || o[a] > box.hi[a]) return false;
+      continue;
+    }
+    double t1 = (box.lo[a] - o[a]) / d[a], t2 = (box.hi[a] - o[a]) / d[a];
+    if (t1 > t2) std::swap(t1, t2);
+    *near = std::max(*near, t1);
+    *far = std::min(*far, t2);
+  }
+  return *near <= *far;
+}
+
+// Distance in the floor plane from the point (0, 0) to the box's footprint.
+double FootprintDistance(const Box& box) {
+  const Eigen::Vector2d nearest = Eigen::Vector2d::Zero().cwiseMax(box.lo.head<2>()).cwiseMin(
+      box.hi.head<2>());
+  return nearest.norm();
+}
+
+// A random room of 24-34 m x 12-18 m x 3-4.5 m, off-centre around the
+// vertical axis through the world origin, with 5 pillars (0.6 m square,
+// floor to ceiling) and 8 crates (0.6-2 m wide, 0.5-1.8 m high) on the floor;
+// none within 4 m of that axis, where the sensors stand.
+Scene RandomRoom(unsigned seed) {
+  std::mt19937 rng(seed);
+  auto uniform = [&rng](double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(rng);
+  };
+  const double length = uniform(24, 34), width = uniform(12, 18), height = uniform(3, 4.5);
+  const Eigen::Vector3d lo(-length / 2 + uniform(-4, 4), -width / 2 + uniform(-2, 2), 0);
+  Scene scene{{lo, lo + Eigen::Vector3d(length, width, height)}, {}};
+  while (scene.solids.size() < 13) {
+    const bool pillar = scene.solids.size() < 5;
+    const Eigen::Vector3d size = pillar ? Eigen::Vector3d(0.6, 0.6, height)
+                                        : Eigen::Vector3d(uniform(0.6, 2), uniform(0.6, 2),
+                                                          uniform(0.5, 1.8));
+    const Eigen::Vector3d corner(uniform(scene.room.lo.x() + 0.5, scene.room.hi.x() - 0.5 - size.x()),
+                                 uniform(scene.room.lo.y() + 0.5, scene.room.hi.y() - 0.5 - size.y()),
+                                 0);
+    const Box box{corner, corner + size};
+    if (FootprintDistance(box) > 4) scene.solids.push_back(box);
+  }
+  return scene;
+}
+
+// A spinning multi-beam LiDAR at world_from_sensor: `rings` beams evenly from
+// -15 to +15 degrees of elevation, `azimuths` shots per turn, returns within
+// max_range only, Gaussian range noise of `noise` metres. Points in the
+// sensor's frame.
+std::vector<Eigen::Vector3d> ScanOf(const Scene& scene, const Rigid3d& world_from_sensor,
+                                    int rings, int azimuths, double max_range, double noise,
+                                    unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0, noise);
+  const Eigen::Vector3d origin = world_from_sensor.translation;
+  std::vector<Eigen::Vector3d> points;
+  for (int r = 0; r < rings; ++r) {
+    const double elevation = (-15 + 30.0 * r / (rings - 1)) * M_PI / 180;
+    for (int a = 0; a < azimuths; ++a) {
+      const double azimuth = 2 * M_PI * a / azimuths;
+      const Eigen::Vector3d in_sensor(std::cos(elevation) * std::cos(azimuth),
+                                      std::cos(elevation) * std::sin(azimuth),
+                                      std::sin(elevation));
+      const Eigen::Vector3d d = world_from_sensor.rotation * in_sensor;
+      double near = 0, range = 0;
+      if (!RayThroughBox(origin, d, scene.room, &near, &range)) continue;  // leaves the room
+      for (const Box& solid : scene.solids) {
+        double enter = 0, leave = 0;
+        if (RayThroughBox(origin, d, solid, &enter, &leave) && enter > 0) {
+          range = std::min(range, enter);
+        }
+      }
+      if (range <= max_range) points.push_back((range + gauss(rng)) * in_sensor);
+    }
+  }
+  return points;
+}
+
+Rigid3d Pose(double yaw_deg, double roll_deg, double pitch_deg, const Eigen::Vector3d& t) {
+  const double deg = M_PI / 180;
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(yaw_deg * deg, Eigen::Vector3d::UnitZ()) *
+                                    Eigen::AngleAxisd(pitch_deg * deg, Eigen::Vector3d::UnitY()) *
+                                    Eigen::AngleAxisd(roll_deg * deg, Eigen::Vector3d::UnitX())),
+                 t);
+}
+
+// Two stations in one room: the target sensor 1.6 m above the floor at the
+// world origin (heading `heading_deg`), the source at
+// world_from_target * target_from_source.
+struct StationPair {
+  std::vector<Eigen::Vector3d> target, source;
+  Rigid3d target_from_source;  // the truth
+};
+
+StationPair TwoStations(const Scene& scene, double heading_deg, const Rigid3d& target_from_source,
+                        unsigned seed, int rings = 32, int azimuths = 900) {
+  const Rigid3d world_from_target = Pose(heading_deg, 0, 0, Eigen::Vector3d(0, 0, 1.6));
+  const Rigid3d world_from_source = world_from_target * target_from_source;
+  // 25 m of range, 1.5 cm of range noise.
+  return {ScanOf(scene, world_from_target, rings, azimuths, 25, 0.015, seed),
+          ScanOf(scene, world_from_source, rings, azimuths, 25, 0.015, seed + 1000),
+          target_from_source};
+}
+
+double TranslationError(const Rigid3d& a, const Rigid3d& b) {
+  return (a.translation - b.translation).norm();
+}
+
+TEST(ScanRegistration, TwoStationsInARoomAreRegisteredFromIdentity) {
+  struct Case {
+    unsigned seed;
+    double heading_deg;
+    Rigid3d target_from_source;
+  };
+  // 1.5-3 m and 10-25 degrees of yaw apart, with a little roll, pitch and
+  // height so that all six degrees of freedom are tested.
+  const Case cases[] = {
+      {1, 0, Pose(10, 0, 0, Eigen::Vector3d(1.5, 0.2, 0))},
+      {2, 70, Pose(-18, 1.5, -1, Eigen::Vector3d(-1.2, 1.8, 0.1))},
+      {3, -120, Pose(25, -1, 2, Eigen::Vector3d(2.4, -1.6, -0.05))},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE("seed " + std::to_string(c.seed));
+    const StationPair pair = TwoStations(RandomRoom(c.seed), c.heading_deg, c.target_from_source,
+                                         c.seed);
+    const ScanRegistration result =
+        RegisterScans(pair.target, pair.source, Rigid3d(), ScanRegistrationOptions());
+    EXPECT_TRUE(result.success) << result.failure;
+    EXPECT_EQ(result.failure, "");
+    EXPECT_LT(TranslationError(result.target_from_source, pair.target_from_source), 0.05);
+    EXPECT_LT(RotationDistanceDeg(result.target_from_source.rotation,
+                                  pair.target_from_source.rotation),
+              1.0);
+    EXPECT_GT(result.inlier_fraction, 0.5);
+    // The noise (1.5 cm, less after averaging in a voxel) and the voxels'
+    // sampling (centroids 0.2 m apart on a surface) bound the inliers' distance.
+    EXPECT_GT(result.rmse_m, 0);
+    EXPECT_LT(result.rmse_m, 0.15);
+    EXPECT_GT(result.num_source_points, 1000);
+    EXPECT_GT(result.num_target_points, 1000);
+    EXPECT_GE(result.num_iterations, 1);
+  }
+}
+
+TEST(ScanRegistration, AScanRegisteredOntoItselfIsTheIdentityWithEveryPointAnInlier) {
+  const StationPair pair = TwoStations(RandomRoom(4), 0, Rigid3d(), 4);
+  const ScanRegistration result =
+      RegisterScans(pair.target, pair.target, Rigid3d(), ScanRegistrationOptions());
+  EXPECT_TRUE(result.success) << result.failure;
+  EXPECT_LT(result.target_from_source.translation.norm(), 1e-3);
+  EXPECT_LT(RotationAngleDeg(result.target_from_source.rotation), 0.01);
+  EXPECT_EQ(result.inlier_fraction, 1.0);
+  EXPECT_LT(result.rmse_m, 1e-3);
+  EXPECT_EQ(result.num_source_points, result.num_target_points);
+}
+
+TEST(ScanRegistration, AMotionOutOfReachFromIdentityIsFoundFromAGuessNearIt) {
+  // 60 degrees and 4 m: beyond the coarse pass's reach. From identity GICP
+  // ends 90 degrees off, with an inlier fraction of 0.39 that passes the
+  // default check (see ScanRegistrationOptions::min_inlier_fraction).
+  const Rigid3d truth = Pose(60, 0, 0, Eigen::Vector3d(3, -2.6, 0));
+  const StationPair pair = TwoStations(RandomRoom(5), 20, truth, 5);
+  // A guess 0.5 m and 5 degrees off.
+  const Rigid3d guess = truth * Pose(5, 0, 0, Eigen::Vector3d(0.3, 0.4, 0));
+  const ScanRegistration result =
+      RegisterScans(pair.target, pair.source, guess, ScanRegistrationOptions());
+  EXPECT_TRUE(result.success) << result.failure;
+  EXPECT_LT(TranslationError(result.target_from_source, truth), 0.05);
+  EXPECT_LT(RotationDistanceDeg(result.target_from_source.rotation, truth.rotation), 1.0);
+  EXPECT_GT(result.inlier_fraction, 0.5);
+}
+
+TEST(ScanRegistration, ScansOfTwoDifferentRoomsFailOnTheirInlierFraction) {
+  // Floor, ceiling and walls of one room laid on another's still give
+  // inliers: 0.10-0.13 for these seeds, 0.28 for seed 6 (not used: too near
+  // the threshold to assert). Correct registrations here give 0.74-0.84.
+  for (const unsigned seed : {7u, 8u, 12u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const StationPair one = TwoStations(RandomRoom(seed), 0, Rigid3d(), seed);
+    const StationPair other = TwoStations(RandomRoom(seed + 100), 40, Rigid3d(), seed + 100);
+    const ScanRegistration result =
+        RegisterScans(one.target, other.source, Rigid3d(), ScanRegistrationOptions());
+    EXPECT_FALSE(result.success);
+    EXPECT_LT(result.inlier_fraction, 0.2);
+    EXPECT_EQ(result.failure.rfind("inlier fraction", 0), 0u) << result.failure;
+  }
+}
+
+TEST(ScanRegistration, AGuessTwentyMetresOffFails) {
+  const Rigid3d truth = Pose(10, 0, 0, Eigen::Vector3d(1.5, 0.5, 0));
+  const StationPair pair = TwoStations(RandomRoom(9), 0, truth, 9);
+  auto shifted = [&truth](const Eigen::Vector3d& offset) {
+    return Rigid3d(Eigen::Quaterniond::Identity(), offset) * truth;
+  };
+  // Along the room (x, 28 m long): the source's walls, floor and ceiling
+  // still meet the target's, GICP slides to a wrong place, and few points
+  // agree there (0.16).
+  const ScanRegistration along =
+      RegisterScans(pair.target, pair.source, shifted(Eigen::Vector3d(20, 0, 0)),
+                    ScanRegistrationOptions());
+  EXPECT_FALSE(along.success);
+  EXPECT_LT(along.inlier_fraction, 0.2);
+  EXPECT_EQ(along.failure.rfind("inlier fraction", 0), 0u) << along.failure;
+  // Across it (y, 15 m wide): no source point comes within 3 m of a target
+  // point, GICP does not start, and the guess is returned as it was.
+  const Rigid3d across_guess = shifted(Eigen::Vector3d(0, 20, 0));
+  const ScanRegistration across =
+      RegisterScans(pair.target, pair.source, across_guess, ScanRegistrationOptions());
+  EXPECT_FALSE(across.success);
+  EXPECT_EQ(across.failure.rfind("GICP did not converge", 0), 0u) << across.failure;
+  EXPECT_EQ(across.target_from_source.translation, across_guess.translation);
+  EXPECT_EQ(across.target_from_source.rotation.coeffs(), across_guess.rotation.coeffs());
+  EXPECT_EQ(across.inlier_fraction, 0);
+}
+
+// `n` points (0.4 i + 0.1, 1.1, 1.1): each in the middle of its own 0.2 m
+// voxel, [0.4 i, 0.4 i + 0.2) x [1, 1.2)^2.
+std::vector<Eigen::Vector3d> PointsInSeparateVoxels(int n) {
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < n; ++i) points.emplace_back(0.4 * i + 0.1, 1.1, 1.1);
+  return points;
+}
+
+TEST(ScanRegistration, ThinningKeepsOneCentroidPerVoxelWithinRange) {
+  // 50 voxels of 8 points each, the corners of a 2 cm cube around each point
+  // of PointsInSeparateVoxels, plus points beyond max_range and non-finite
+  // ones.
+  std::vector<Eigen::Vector3d> points;
+  for (const Eigen::Vector3d& center : PointsInSeparateVoxels(50)) {
+    for (int corner = 0; corner < 8; ++corner) {
+      points.push_back(center + 0.01 * Eigen::Vector3d(corner & 1 ? 1 : -1, corner & 2 ? 1 : -1,
+                                                       corner & 4 ? 1 : -1));
+    }
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  points.emplace_back(41, 0, 0);  // beyond the default 40 m
+  points.emplace_back(nan, 0, 0);
+  points.emplace_back(0, inf, 0);
+  const ScanRegistration result =
+      RegisterScans(points, points, Rigid3d(), ScanRegistrationOptions());
+  EXPECT_EQ(result.num_target_points, 50);
+  EXPECT_EQ(result.num_source_points, 50);
+}
+
+TEST(ScanRegistration, EmptyNanOnlyAndTinyScansFailWithTooFewPoints) {
+  const std::vector<Eigen::Vector3d> room = TwoStations(RandomRoom(10), 0, Rigid3d(), 10).target;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::vector<Eigen::Vector3d> nans(1000, Eigen::Vector3d(nan, nan, nan));
+  const std::vector<std::vector<Eigen::Vector3d>> too_few = {
+      {}, nans, PointsInSeparateVoxels(10), PointsInSeparateVoxels(29)};
+  for (const std::vector<Eigen::Vector3d>& scan : too_few) {
+    SCOPED_TRACE(std::to_string(scan.size()) + " points");
+    for (const bool scan_is_target : {true, false}) {
+      const ScanRegistration result =
+          scan_is_target ? RegisterScans(scan, room, Rigid3d(), ScanRegistrationOptions())
+                         : RegisterScans(room, scan, Rigid3d(), ScanRegistrationOptions());
+      EXPECT_FALSE(result.success);
+      EXPECT_EQ(result.failure.rfind("too few points", 0), 0u) << result.failure;
+      EXPECT_EQ(result.inlier_fraction, 0);
+      EXPECT_LT(RotationAngleDeg(result.target_from_source.rotation), 1e-12);  // the guess
+      EXPECT_EQ(result.target_from_source.translation, Eigen::Vector3d::Zero());
+    }
+  }
+  // 30 voxels are enough to try (whatever the outcome on a line of points).
+  const ScanRegistration thirty = RegisterScans(
+      PointsInSeparateVoxels(30), PointsInSeparateVoxels(30), Rigid3d(), ScanRegistrationOptions());
+  EXPECT_EQ(thirty.num_target_points, 30);
+  EXPECT_EQ(thirty.failure.find("too few points"), std::string::npos) << thirty.failure;
+}
+
+TEST(ScanRegistration, ANonFiniteGuessFailsAndIsReturnedAsItWas) {
+  const std::vector<Eigen::Vector3d> room = TwoStations(RandomRoom(10), 0, Rigid3d(), 10).target;
+  const Rigid3d guess(Eigen::Quaterniond::Identity(),
+                      Eigen::Vector3d(std::numeric_limits<double>::quiet_NaN(), 0, 0));
+  const ScanRegistration result = RegisterScans(room, room, guess, ScanRegistrationOptions());
+  EXPECT_FALSE(result.success);
+  EXPECT_EQ(result.failure, "the initial target_from_source is not finite");
+  EXPECT_TRUE(std::isnan(result.target_from_source.translation.x()));
+}
+
+TEST(ScanRegistration, BadOptionsThrowNamingTheOption) {
+  const std::vector<Eigen::Vector3d> points = PointsInSeparateVoxels(40);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::vector<std::pair<std::string, ScanRegistrationOptions>> bad = [&] {
+    std::vector<std::pair<std::string, ScanRegistrationOptions>> cases;
+    auto with = [&cases](const std::string& name, auto change) {
+      ScanRegistrationOptions options;
+      change(options);
+      cases.emplace_back(name, options);
+    };
+    with("voxel_size", [](auto& o) { o.voxel_size = 0; });
+    with("voxel_size", [nan](auto& o) { o.voxel_size = nan; });
+    with("max_range", [](auto& o) { o.max_range = -1; });
+    with("max_correspondence_distance", [](auto& o) { o.max_correspondence_distance = 0; });
+    with("coarse_correspondence_distance", [](auto& o) { o.coarse_correspondence_distance = 0.5; });
+    with("max_iterations", [](auto& o) { o.max_iterations = 0; });
+    with("inlier_distance", [](auto& o) {
+      o.inlier_distance = std::numeric_limits<double>::infinity();
+    });
+    with("min_inlier_fraction", [](auto& o) { o.min_inlier_fraction = 0; });
+    with("min_inlier_fraction", [](auto& o) { o.min_inlier_fraction = 1.01; });
+    return cases;
+  }();
+  for (const auto& [name, options] : bad) {
+    SCOPED_TRACE(name);
+    std::string error;
+    EXPECT_FALSE(options.Check(&error));
+    EXPECT_NE(error.find(name), std::string::npos) << error;
+    EXPECT_THROW(RegisterScans(points, points, Rigid3d(), options), std::invalid_argument);
+  }
+  ScanRegistrationOptions no_coarse_pass;
+  no_coarse_pass.coarse_correspondence_distance = 0;
+  EXPECT_TRUE(no_coarse_pass.Check(nullptr));
+  EXPECT_TRUE(ScanRegistrationOptions().Check(nullptr));
+}
+
+}  // namespace
+}  // namespace colmap_lidar
