@@ -50,6 +50,11 @@ inline FlagTable PairSelectionFlags(PairSelectionOptions& o) {
       {"--PairSelection.margin_deg", &o.margin_deg, "each view widened by this, degrees"},
       {"--PairSelection.drift_fraction", &o.drift_fraction,
        "and by this share of the scans' chain between the stations (its drift)"},
+      {"--PairSelection.max_view_angle_deg", &o.max_view_angle_deg,
+       "a voxel counts when the two cameras see it from directions at most this far apart, "
+       "degrees"},
+      {"--PairSelection.max_scale_ratio", &o.max_scale_ratio,
+       "and from distances at most this ratio apart"},
       {"--PairSelection.fallback_neighbours", &o.fallback_neighbours,
        "a station the scans cannot place is paired with this many name-order neighbours each "
        "side"},
