@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <mutex>
 #include <ostream>
 #include <set>
 #include <unordered_set>
@@ -155,18 +154,22 @@ PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& st
   result.frame.assign(n, -1);
 
   // The scans, thinned as the registration thins them; empty where unusable.
+  // A scan that cannot be read says why in its own slot, so the warnings
+  // come in station order whatever the threads.
   std::vector<std::vector<Eigen::Vector3d>> scans(n);
-  std::mutex warn_mutex;
+  std::vector<std::string> read_errors(n);
   ParallelFor(n, options.num_threads, [&](size_t s) {
     const Station& station = stations.stations[s];
     if (!station.has_scan()) return;
     try {
       scans[s] = Thinned(ReadScan(station.lidar_path).points, options.registration.voxel_size);
     } catch (const std::exception& e) {
-      std::lock_guard<std::mutex> lock(warn_mutex);
-      result.warnings.push_back("station " + station.name + ": " + e.what());
+      read_errors[s] = "station " + station.name + ": " + e.what();
     }
   });
+  for (const std::string& read_error : read_errors) {
+    if (!read_error.empty()) result.warnings.push_back(read_error);
+  }
 
   // 1. The chain, in name order.
   std::vector<std::optional<Rigid3d>> lidar_from_world(n);
