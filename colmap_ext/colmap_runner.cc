@@ -37,6 +37,23 @@ std::string JoinParams(const std::vector<double>& params) {
   return ss.str();
 }
 
+void CheckOptions(const ColmapMatchingOptions& options) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+}
+
+void CheckDatabaseExists(const std::string& database_path) {
+  if (!fs::is_regular_file(database_path)) {
+    throw std::runtime_error(database_path + ": no such database (extract features first)");
+  }
+}
+
+// CPU matching with the options' threads.
+std::string SiftMatchingArguments(const ColmapMatchingOptions& options) {
+  return " --SiftMatching.use_gpu 0 --SiftMatching.num_threads " +
+         std::to_string(options.num_threads);
+}
+
 }  // namespace
 
 bool ColmapMatchingOptions::Check(std::string* error) const {
@@ -55,10 +72,10 @@ bool ColmapMatchingOptions::Check(std::string* error) const {
   return true;
 }
 
-void RunColmapMatching(const std::string& dataset_path, const std::string& database_path,
-                       const ColmapMatchingOptions& options, std::ostream* log) {
-  std::string error;
-  if (!options.Check(&error)) throw std::invalid_argument(error);
+void RunColmapFeatureExtraction(const std::string& dataset_path,
+                                const std::string& database_path,
+                                const ColmapMatchingOptions& options, std::ostream* log) {
+  CheckOptions(options);
   const fs::path dataset(dataset_path);
   const RigConfig rig = ReadRigConfig((dataset / "rig.json").string());
   const fs::path images = dataset / "images";
@@ -111,11 +128,31 @@ void RunColmapMatching(const std::string& dataset_path, const std::string& datab
     }
   }
 
+}
+
+void RunColmapExhaustiveMatching(const std::string& database_path,
+                                 const ColmapMatchingOptions& options, std::ostream* log) {
+  CheckOptions(options);
+  CheckDatabaseExists(database_path);
   if (log) *log << "[colmap] exhaustive_matcher\n";
   Run(Quote(options.colmap_path) + " exhaustive_matcher --database_path " +
-          Quote(database_path) + " --SiftMatching.use_gpu 0 --SiftMatching.num_threads " +
-          threads,
+          Quote(database_path) + SiftMatchingArguments(options),
       database_path + ".exhaustive_matcher.log", "exhaustive_matcher");
+}
+
+void RunColmapMatchesImporter(const std::string& database_path,
+                              const std::string& match_list_path,
+                              const ColmapMatchingOptions& options, std::ostream* log) {
+  CheckOptions(options);
+  CheckDatabaseExists(database_path);
+  if (!fs::is_regular_file(match_list_path)) {
+    throw std::runtime_error(match_list_path + ": no such match list");
+  }
+  if (log) *log << "[colmap] matches_importer on the pairs of " << match_list_path << "\n";
+  Run(Quote(options.colmap_path) + " matches_importer --database_path " + Quote(database_path) +
+          " --match_list_path " + Quote(match_list_path) + " --match_type pairs" +
+          SiftMatchingArguments(options),
+      database_path + ".matches_importer.log", "matches_importer");
 }
 
 }  // namespace colmap_lidar

@@ -1,6 +1,8 @@
-// Runs COLMAP's own feature extraction and exhaustive matching on a dataset
-// in the project's layout (docs/DATASET_FORMAT.md), with the intrinsics of
-// its rig.json: the first stage of the pipeline, done by COLMAP unchanged.
+// Runs COLMAP's own feature extraction and matching on a dataset in the
+// project's layout (docs/DATASET_FORMAT.md), with the intrinsics of its
+// rig.json: the first stage of the pipeline, done by COLMAP unchanged.
+// Matching is either exhaustive or of a given list of image pairs (COLMAP's
+// matches_importer), for example the one sfm/pair_selection.h chooses.
 #pragma once
 
 #include <iosfwd>
@@ -16,12 +18,25 @@ struct ColmapMatchingOptions {
 };
 
 // Creates `database_path` (which must not exist) from DATASET/images with one
-// camera per folder (left/, right/), sets each camera's model and parameters
-// from DATASET/rig.json where it gives them, and matches all pairs. COLMAP's
-// output goes to <database>.feature_extractor.log and
-// <database>.exhaustive_matcher.log beside the database. Throws
+// camera per folder (left/, right/) and sets each camera's model and
+// parameters from DATASET/rig.json where it gives them. COLMAP's output goes
+// to <database>.feature_extractor.log beside the database. Throws
 // std::runtime_error naming the file or the failing COLMAP command.
-void RunColmapMatching(const std::string& dataset_path, const std::string& database_path,
-                       const ColmapMatchingOptions& options, std::ostream* log);
+void RunColmapFeatureExtraction(const std::string& dataset_path,
+                                const std::string& database_path,
+                                const ColmapMatchingOptions& options, std::ostream* log);
+
+// Matches every image pair of the database (colmap exhaustive_matcher), with
+// COLMAP's geometric verification; its output goes to
+// <database>.exhaustive_matcher.log.
+void RunColmapExhaustiveMatching(const std::string& database_path,
+                                 const ColmapMatchingOptions& options, std::ostream* log);
+
+// Matches the image pairs of `match_list_path` (one "NAME1 NAME2" a line;
+// colmap matches_importer --match_type pairs), with COLMAP's geometric
+// verification; its output goes to <database>.matches_importer.log.
+void RunColmapMatchesImporter(const std::string& database_path,
+                              const std::string& match_list_path,
+                              const ColmapMatchingOptions& options, std::ostream* log);
 
 }  // namespace colmap_lidar

@@ -103,11 +103,110 @@ int RunDatabaseInfo(const std::string& database_path, std::ostream& out,
   }
 }
 
+const char* PairSelectionModeName(PairSelectionMode mode) {
+  switch (mode) {
+    case PairSelectionMode::kScans: return "scans";
+    case PairSelectionMode::kExhaustive: return "exhaustive";
+    case PairSelectionMode::kNone: return "none";
+  }
+  return "?";
+}
+
+std::optional<PairSelectionMode> PairSelectionModeFromName(const std::string& name) {
+  for (PairSelectionMode mode :
+       {PairSelectionMode::kScans, PairSelectionMode::kExhaustive, PairSelectionMode::kNone}) {
+    if (name == PairSelectionModeName(mode)) return mode;
+  }
+  return std::nullopt;
+}
+
+bool ExtractAndMatchOptions::Check(std::string* error) const {
+  if (!colmap.Check(error)) return false;
+  return pair_selection != PairSelectionMode::kScans || selection.Check(error);
+}
+
+namespace {
+
+// select_pairs' work, throwing: the match list of the pairs the scans choose
+// written to `output_path`; its number of image pairs.
+size_t SelectPairsIntoFile(const std::string& database_path, const std::string& lidar_path,
+                           const std::string& rig_config_path, const std::string& output_path,
+                           const PairSelectionOptions& options, std::ostream& out,
+                           std::ostream& err) {
+  // Before any work: the list must not replace what it is made from.
+  CheckNotAnInput(output_path, {database_path, rig_config_path});
+  const RigConfig rig = ReadRigConfig(rig_config_path);
+  if (!rig.lidar_from_rig) {
+    throw std::runtime_error(rig_config_path +
+                             ": the rig has no \"lidar\" object (lidar_from_rig); the cameras' "
+                             "views of the scans need it");
+  }
+  const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
+  const std::vector<DatabaseImage> images = db.ReadAllImages();
+  StationSet stations = GroupImagesIntoStations(images, rig, lidar_path);
+  LogStationWarnings(stations, rig_config_path, err);
+  const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
+  const PairSelection selection =
+      SelectStationPairs(stations, stereo, *rig.lidar_from_rig, options, &out);
+  std::map<uint32_t, std::string> names;
+  for (const DatabaseImage& image : images) names[image.image_id] = image.name;
+  const size_t num_lines = WriteImagePairs(output_path, stations, names, selection);
+  out << "match list: " << num_lines << " image pairs (" << selection.station_pairs.size()
+      << " station pairs and each station's own two images): " << output_path << "\n";
+  return num_lines;
+}
+
+// What kScans needs of the dataset, checked before COLMAP runs for minutes.
+void CheckScansForPairSelection(const std::string& lidar_path,
+                                const std::string& rig_config_path) {
+  const char* instead = "; or match every pair with --pair_selection exhaustive";
+  if (!std::filesystem::is_directory(lidar_path)) {
+    throw std::runtime_error(lidar_path + ": no scan folder; the pair selection chooses the pairs "
+                             "to match from the scans" + std::string(instead));
+  }
+  if (!ReadRigConfig(rig_config_path).lidar_from_rig) {
+    throw std::runtime_error(rig_config_path + ": the rig has no \"lidar\" object "
+                             "(lidar_from_rig); the pair selection needs it" +
+                             std::string(instead));
+  }
+}
+
+// extract_and_match's work, throwing: features, then the mode's matching.
+void ExtractAndMatch(const std::string& dataset_path, const std::string& database_path,
+                     const ExtractAndMatchOptions& options, std::ostream& out,
+                     std::ostream& err) {
+  const std::string lidar_path = dataset_path + "/lidar";
+  const std::string rig_config_path = dataset_path + "/rig.json";
+  const std::string match_list_path = database_path + ".pairs.txt";
+  if (options.pair_selection == PairSelectionMode::kScans) {
+    CheckScansForPairSelection(lidar_path, rig_config_path);
+    CheckNotAnInput(match_list_path, {database_path, rig_config_path});
+  }
+  RunColmapFeatureExtraction(dataset_path, database_path, options.colmap, &err);
+  switch (options.pair_selection) {
+    case PairSelectionMode::kScans:
+      out << "pair selection from the scans of " << lidar_path << "\n" << std::flush;
+      SelectPairsIntoFile(database_path, lidar_path, rig_config_path, match_list_path,
+                          options.selection, out, err);
+      RunColmapMatchesImporter(database_path, match_list_path, options.colmap, &err);
+      break;
+    case PairSelectionMode::kExhaustive:
+      RunColmapExhaustiveMatching(database_path, options.colmap, &err);
+      break;
+    case PairSelectionMode::kNone:
+      out << "no matching (--pair_selection none)\n";
+      break;
+  }
+}
+
+}  // namespace
+
 int RunExtractAndMatch(const std::string& dataset_path, const std::string& database_path,
-                       const ColmapMatchingOptions& options, std::ostream& out,
+                       const ExtractAndMatchOptions& options, std::ostream& out,
                        std::ostream& err) {
   try {
-    RunColmapMatching(dataset_path, database_path, options, &err);
+    if (!OptionsPass(options, err)) return 2;
+    ExtractAndMatch(dataset_path, database_path, options, out, err);
     const Database database = Database::Open(database_path, Database::Mode::kReadOnly);
     out << DatabaseSummaryToJson(database.Summary()).dump(2) << "\n";
     return 0;
@@ -122,28 +221,9 @@ int RunSelectPairs(const std::string& database_path, const std::string& lidar_pa
                    const PairSelectionOptions& options, std::ostream& out, std::ostream& err) {
   try {
     if (!OptionsPass(options, err)) return 2;
-    // Before any work: the list must not replace what it is made from.
-    CheckNotAnInput(output_path, {database_path, rig_config_path});
-    const RigConfig rig = ReadRigConfig(rig_config_path);
-    if (!rig.lidar_from_rig) {
-      err << "error: " << rig_config_path
-          << ": the rig has no \"lidar\" object (lidar_from_rig); the cameras' views of the "
-             "scans need it\n";
-      return 1;
-    }
-    const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
-    const std::vector<DatabaseImage> images = db.ReadAllImages();
-    StationSet stations = GroupImagesIntoStations(images, rig, lidar_path);
-    LogStationWarnings(stations, rig_config_path, err);
-    const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
-    const PairSelection selection =
-        SelectStationPairs(stations, stereo, *rig.lidar_from_rig, options, &out);
-    std::map<uint32_t, std::string> names;
-    for (const DatabaseImage& image : images) names[image.image_id] = image.name;
-    const size_t num_lines = WriteImagePairs(output_path, stations, names, selection);
-    out << "match list: " << num_lines << " image pairs (" << selection.station_pairs.size()
-        << " station pairs and each station's own two images): " << output_path
-        << "\nmatch them with: colmap matches_importer --database_path " << database_path
+    SelectPairsIntoFile(database_path, lidar_path, rig_config_path, output_path, options, out,
+                        err);
+    out << "match them with: colmap matches_importer --database_path " << database_path
         << " --match_list_path " << output_path << " --match_type pairs\n";
     return 0;
   } catch (const std::exception& e) {
@@ -330,8 +410,14 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
 }
 
 int RunAutomatic(const std::string& dataset_path, const std::string& output_path,
-                 const ColmapMatchingOptions& matching, const LidarMapperOptions& mapper,
+                 const ExtractAndMatchOptions& matching, const LidarMapperOptions& mapper,
                  std::ostream& out, std::ostream& err) {
+  if (!OptionsPass(matching, err)) return 2;
+  if (matching.pair_selection == PairSelectionMode::kNone) {
+    err << "error: --pair_selection none extracts features only; the pipeline needs matches "
+           "(use extract_and_match --pair_selection none to extract alone)\n";
+    return 2;
+  }
   LidarMapperPaths paths;
   paths.database_path = dataset_path + "/database.db";
   paths.image_path = dataset_path + "/images";
@@ -350,9 +436,10 @@ int RunAutomatic(const std::string& dataset_path, const std::string& output_path
       out << "using the existing " << paths.database_path
           << " (delete it to extract and match again)\n";
     } else {
-      out << "COLMAP feature extraction and matching into " << paths.database_path << "\n"
-          << std::flush;
-      RunColmapMatching(dataset_path, paths.database_path, matching, &err);
+      out << "COLMAP feature extraction and matching (pairs: "
+          << PairSelectionModeName(matching.pair_selection) << ") into " << paths.database_path
+          << "\n" << std::flush;
+      ExtractAndMatch(dataset_path, paths.database_path, matching, out, err);
     }
   } catch (const std::exception& e) {
     err << "error: " << e.what() << "\n";

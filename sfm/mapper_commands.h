@@ -4,6 +4,7 @@
 #pragma once
 
 #include <iosfwd>
+#include <optional>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -30,11 +31,32 @@ int RunDatabaseInfo(const std::string& database_path, std::ostream& out,
 nlohmann::ordered_json SparseModelSummaryToJson(const SparseModel& model);
 int RunModelInfo(const std::string& model_path, std::ostream& out, std::ostream& err);
 
-// extract_and_match --dataset_path DATASET [--database_path DB]: COLMAP's
-// feature extraction and exhaustive matching with the rig's intrinsics
+// How extract_and_match and automatic choose the image pairs COLMAP matches:
+//   kScans       the pairs select_pairs chooses from DATASET/lidar (written to
+//                <database>.pairs.txt), matched by colmap matches_importer;
+//   kExhaustive  every image pair (colmap exhaustive_matcher);
+//   kNone        no matching: features only (match later, for example with
+//                select_pairs and matches_importer by hand).
+enum class PairSelectionMode { kScans, kExhaustive, kNone };
+// "scans", "exhaustive", "none".
+const char* PairSelectionModeName(PairSelectionMode mode);
+std::optional<PairSelectionMode> PairSelectionModeFromName(const std::string& name);
+
+struct ExtractAndMatchOptions {
+  ColmapMatchingOptions colmap;
+  PairSelectionMode pair_selection = PairSelectionMode::kExhaustive;
+  PairSelectionOptions selection;  // kScans only
+  bool Check(std::string* error) const;
+};
+
+// extract_and_match --dataset_path DATASET [--database_path DB]
+// [--pair_selection scans|exhaustive|none]: COLMAP's feature extraction with
+// the rig's intrinsics, then COLMAP's matching of the pairs the mode gives
 // (colmap_runner.h), then the database's counts as database_info prints.
+// kScans needs DATASET/lidar and the rig's "lidar" extrinsic; both are
+// checked before COLMAP starts.
 int RunExtractAndMatch(const std::string& dataset_path, const std::string& database_path,
-                       const ColmapMatchingOptions& options, std::ostream& out,
+                       const ExtractAndMatchOptions& options, std::ostream& out,
                        std::ostream& err);
 
 // select_pairs --database_path DB --lidar_path SCANS --rig_config rig.json
@@ -76,11 +98,12 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
                    std::ostream& out, std::ostream& err);
 
 // automatic --dataset_path DATASET [--output_path OUT]: COLMAP's extraction
-// and matching into DATASET/database.db (reused when it exists), then the
-// pipeline (lidar_mapper.h) with DATASET/images, DATASET/lidar and
-// DATASET/rig.json into OUT (default DATASET/sparse).
+// and matching into DATASET/database.db as extract_and_match does (reused
+// when it exists; the CLI's default mode is kScans), then the pipeline
+// (lidar_mapper.h) with DATASET/images, DATASET/lidar and DATASET/rig.json
+// into OUT (default DATASET/sparse).
 int RunAutomatic(const std::string& dataset_path, const std::string& output_path,
-                 const ColmapMatchingOptions& matching, const LidarMapperOptions& mapper,
+                 const ExtractAndMatchOptions& matching, const LidarMapperOptions& mapper,
                  std::ostream& out, std::ostream& err);
 
 // apply_rig --database_path DB --rig_config rig.json: writes the rig's

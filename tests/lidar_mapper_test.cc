@@ -6,7 +6,10 @@
 #include "sfm/lidar_mapper.h"
 
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <map>
+#include <set>
 #include <tuple>
 #include <random>
 #include <sstream>
@@ -16,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "lidar/scan_io.h"
+#include "colmap_ext/database.h"
 #include "colmap_ext/rig_config.h"
 #include "tests/test_support.h"
 #include "eval/evaluation.h"
@@ -330,7 +334,8 @@ TEST(LidarMapper, ProgramRunsAndColmapReadsTheModel) {
 }
 
 // `automatic` on a generated dataset, through COLMAP's real extraction and
-// matching: every image registered, metric, at the true poses.
+// the matching of the pairs chosen from the scans (the default): only the
+// listed pairs matched, every image registered, metric, at the true poses.
 TEST(Automatic, ColmapMatchingThenThePipelineOnAGeneratedDataset) {
   const std::string colmap = test::ColmapExecutable();
   if (colmap.empty()) GTEST_SKIP() << "colmap is not installed";
@@ -345,8 +350,25 @@ TEST(Automatic, ColmapMatchingThenThePipelineOnAGeneratedDataset) {
                               " --max_num_features 1500 --num_threads 2";
   const test::CommandResult r = test::RunCommand(command);
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
-  EXPECT_THAT(r.out, HasSubstr("COLMAP feature extraction and matching"));
+  EXPECT_THAT(r.out, HasSubstr("COLMAP feature extraction and matching (pairs: scans)"));
   EXPECT_THAT(r.out, HasSubstr(dataset + "/sparse/0: 12 images"));
+  const std::string list_path = dataset + "/database.db.pairs.txt";
+  EXPECT_THAT(r.out, HasSubstr("match list: "));
+  std::ifstream list(list_path);
+  std::set<std::pair<std::string, std::string>> listed;
+  for (std::string a, b; list >> a >> b;) listed.insert({a, b});
+  EXPECT_GE(listed.size(), 6u + 4u * 5u) << "each stereo pair and the five consecutive pairs";
+  {
+    const Database db = Database::Open(dataset + "/database.db");
+    std::map<uint32_t, std::string> names;
+    for (const DatabaseImage& image : db.ReadAllImages()) names[image.image_id] = image.name;
+    const std::vector<TwoViewGeometryRow> rows = db.ReadAllTwoViewGeometries();
+    EXPECT_GE(rows.size(), 6u);
+    for (const TwoViewGeometryRow& row : rows) {
+      const std::string a = names.at(row.image_id1), b = names.at(row.image_id2);
+      EXPECT_EQ(listed.count({a, b}) + listed.count({b, a}), 1u) << a << " " << b;
+    }
+  }
   const ModelEvaluation e = EvaluateModel(ReadSparseModel(dataset + "/sparse/0"),
                                           ReadSparseModel(dataset + "/ground_truth"),
                                           std::nullopt, std::nullopt);
@@ -374,6 +396,43 @@ TEST(Automatic, ColmapMatchingThenThePipelineOnAGeneratedDataset) {
       test::RunCommand(std::string(COLMAP_LIDAR_MAPPER_EXE) + " automatic --dataset_path " + dir.File("nothing"));
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_THAT(bad.err, HasSubstr("nothing/images does not exist"));
+}
+
+// The pair selection needs the scans: without DATASET/lidar, `automatic`
+// stops before COLMAP runs (no database made) and says how to go on
+// without; `--pair_selection none` is extraction alone, which
+// extract_and_match does and automatic refuses.
+TEST(Automatic, PairSelectionFromScansNeedsTheScansAndSaysHowToDoWithout) {
+  const std::string colmap = test::ColmapExecutable();
+  if (colmap.empty()) GTEST_SKIP() << "colmap is not installed";
+  TempDir dir;
+  const std::string dataset = dir.File("dataset");
+  const std::string tools = COLMAP_LIDAR_TOOLS_DIR;
+  ASSERT_EQ(test::RunCommand(tools + "/colmap_lidar_synth --output_path " + dataset +
+                             " --num_stations 3 --trajectory corridor --seed 4 --width 256"
+                             " --height 192 --lidar_motor_steps 2 --num_threads 2").exit_code, 0);
+  std::filesystem::rename(dataset + "/lidar", dir.File("scans"));
+  const std::string mapper = std::string(test::kColmapEnv) + COLMAP_LIDAR_MAPPER_EXE;
+  test::CommandResult r =
+      test::RunCommand(mapper + " automatic --dataset_path " + dataset + " --num_threads 2");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_THAT(r.err, HasSubstr(dataset + "/lidar: no scan folder"));
+  EXPECT_THAT(r.err, HasSubstr("--pair_selection exhaustive"));
+  EXPECT_FALSE(std::filesystem::exists(dataset + "/database.db"));
+  r = test::RunCommand(mapper + " automatic --pair_selection none --dataset_path " + dataset);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("extracts features only"));
+  r = test::RunCommand(mapper + " automatic --pair_selection all --dataset_path " + dataset);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--pair_selection"));
+  r = test::RunCommand(mapper + " extract_and_match --pair_selection none --max_num_features 500"
+                       " --num_threads 2 --dataset_path " + dataset);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto counts = nlohmann::json::parse(r.out.substr(r.out.find('{')));
+  EXPECT_EQ(counts["num_images"], 6);
+  EXPECT_GT(counts["num_keypoints"].get<int>(), 6 * 100);
+  EXPECT_EQ(counts["num_matched_pairs"], 0);
+  EXPECT_FALSE(std::filesystem::exists(dataset + "/database.db.pairs.txt"));
 }
 
 // lidar_from_rig starts 5 cm / 2 degrees off (rig.json) and comes back

@@ -95,27 +95,43 @@ Command ModelInfoCommand(CLI::App* parent) {
   return {app, [model_path] { return cl::RunModelInfo(*model_path, std::cout, std::cerr); }};
 }
 
+// extract_and_match's and automatic's options, the mode given by name.
+struct ExtractAndMatchState {
+  cl::ExtractAndMatchOptions matching;
+  std::string pair_selection;
+  explicit ExtractAndMatchState(cl::PairSelectionMode mode)
+      : pair_selection(cl::PairSelectionModeName(mode)) {}
+  // After parsing (the flag's choices were checked by CLI11).
+  const cl::ExtractAndMatchOptions& Options() {
+    matching.pair_selection = *cl::PairSelectionModeFromName(pair_selection);
+    return matching;
+  }
+};
+
 Command ExtractAndMatchCommand(CLI::App* parent) {
   CLI::App* app = parent->add_subcommand(
       "extract_and_match",
-      "Run COLMAP's feature_extractor (one camera per folder, intrinsics from rig.json) and "
-      "exhaustive_matcher on DATASET/images, then print the database's counts");
-  struct State {
+      "Run COLMAP's feature_extractor (one camera per folder, intrinsics from rig.json) on "
+      "DATASET/images and match every image pair (exhaustive_matcher) or the pairs chosen from "
+      "the scans (--pair_selection scans: select_pairs, then matches_importer); print the "
+      "database's counts");
+  struct State : ExtractAndMatchState {
+    State() : ExtractAndMatchState(cl::PairSelectionMode::kExhaustive) {}
     std::string dataset_path, database_path;
-    cl::ColmapMatchingOptions matching;
   };
   auto s = std::make_shared<State>();
   cl::AddFlags(app, {
       cl::Required("--dataset_path", &s->dataset_path, "dataset folder (images/, rig.json)"),
       {"--database_path", &s->database_path, "database to create (default DATASET/database.db)"},
-      {"--max_num_features", &s->matching.max_num_features, "SIFT features per image"},
-      {"--num_threads", &s->matching.num_threads, "COLMAP threads, -1 = all cores"},
-      {"--colmap_path", &s->matching.colmap_path, "the COLMAP program"},
+      {"--num_threads", &s->matching.colmap.num_threads, "threads, -1 = all cores"},
   });
+  cl::AddFlags(app, cl::ExtractAndMatchFlags(s->matching.colmap, s->pair_selection));
+  cl::AddFlags(app, cl::PairSelectionFlags(s->matching.selection));
   return {app, [s] {
             const std::string database =
                 s->database_path.empty() ? s->dataset_path + "/database.db" : s->database_path;
-            return cl::RunExtractAndMatch(s->dataset_path, database, s->matching, std::cout,
+            s->matching.selection.num_threads = s->matching.colmap.num_threads;
+            return cl::RunExtractAndMatch(s->dataset_path, database, s->Options(), std::cout,
                                           std::cerr);
           }};
 }
@@ -222,23 +238,25 @@ Command FilterPairsCommand(CLI::App* parent) {
 Command AutomaticCommand(CLI::App* parent, std::shared_ptr<MapperState> m) {
   CLI::App* app = parent->add_subcommand(
       "automatic",
-      "COLMAP's feature extraction and matching on DATASET (skipped when "
-      "DATASET/database.db exists), then the whole pipeline into OUT (default "
-      "DATASET/sparse)");
-  struct State {
+      "COLMAP's feature extraction and matching on DATASET of the pairs chosen from the scans "
+      "(or every pair: --pair_selection exhaustive; skipped when DATASET/database.db exists), "
+      "then the whole pipeline into OUT (default DATASET/sparse)");
+  struct State : ExtractAndMatchState {
+    State() : ExtractAndMatchState(cl::PairSelectionMode::kScans) {}
     std::string dataset_path, output_path;
-    cl::ColmapMatchingOptions matching;
   };
   auto s = std::make_shared<State>();
   cl::AddFlags(app, {
       cl::Required("--dataset_path", &s->dataset_path, "dataset folder (images/, lidar/, rig.json)"),
       {"--output_path", &s->output_path, "model folder; default DATASET/sparse"},
-      {"--max_num_features", &s->matching.max_num_features, "SIFT features per image"},
       {"--num_threads", &m->options.num_threads, "threads, -1 = all cores"},
-      {"--colmap_path", &s->matching.colmap_path, "the COLMAP program"},
   });
+  cl::AddFlags(app, cl::ExtractAndMatchFlags(s->matching.colmap, s->pair_selection));
+  cl::AddFlags(app, cl::PairSelectionFlags(s->matching.selection));
   return {app, [s, m] {
-            return cl::RunAutomatic(s->dataset_path, s->output_path, s->matching, m->options,
+            s->matching.colmap.num_threads = m->options.num_threads;
+            s->matching.selection.num_threads = m->options.num_threads;
+            return cl::RunAutomatic(s->dataset_path, s->output_path, s->Options(), m->options,
                                     std::cout, std::cerr);
           }};
 }

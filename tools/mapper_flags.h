@@ -65,6 +65,19 @@ inline FlagTable PairSelectionFlags(PairSelectionOptions& o) {
   };
 }
 
+// extract_and_match and automatic: COLMAP's extraction and which pairs it
+// matches (`pair_selection` is mapped onto the mode after parsing).
+inline FlagTable ExtractAndMatchFlags(ColmapMatchingOptions& o, std::string& pair_selection) {
+  return {
+      {"--pair_selection", &pair_selection,
+       "the image pairs COLMAP matches: scans (chosen from DATASET/lidar as select_pairs does, "
+       "matched by colmap matches_importer), exhaustive (every pair) or none (features only)",
+       false, {"scans", "exhaustive", "none"}},
+      {"--max_num_features", &o.max_num_features, "SIFT features per image"},
+      {"--colmap_path", &o.colmap_path, "the COLMAP program"},
+  };
+}
+
 // The validation's options, for the mapper and filter_pairs alike.
 inline FlagTable ValidationFlags(PairValidationOptions& v, MapperFlagValues& values) {
   return {
