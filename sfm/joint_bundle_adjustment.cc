@@ -145,6 +145,9 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem ceres_problem(problem_options);
+  // The residual blocks take the analytic cost functions of
+  // stereo_rig/residuals.h (the same residuals as the functors' automatic
+  // differentiation, at a fraction of its cost); the problem owns them.
   // Huber on the whitened residual: the scale in sigmas.
   auto huber = [](double scale, double sigma) { return new ceres::HuberLoss(scale / sigma); };
   std::set<int> stations;
@@ -169,15 +172,15 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
     Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
     if (o.right && refine_right) {
       ceres_problem.AddResidualBlock(
-          RightCameraReprojectionError::Create(right_center_in_rig, o.xy, o.focal_px,
-                                               options.camera_sigma_px),
+          new RightCameraReprojectionCost(right_center_in_rig, o.xy, o.focal_px,
+                                          options.camera_sigma_px),
           huber(options.camera_huber_px, options.camera_sigma_px), pose.rotation.coeffs().data(),
           pose.translation.data(), problem->points_in_world[o.point].data(),
           right_rotation.coeffs().data());
     } else {
       ceres_problem.AddResidualBlock(
-          ReprojectionError::Create(CamFromRig(*problem, o.right), o.xy, o.focal_px,
-                                       options.camera_sigma_px),
+          new ReprojectionCost(CamFromRig(*problem, o.right), o.xy, o.focal_px,
+                               options.camera_sigma_px),
           huber(options.camera_huber_px, options.camera_sigma_px), pose.rotation.coeffs().data(),
           pose.translation.data(), problem->points_in_world[o.point].data());
     }
@@ -188,8 +191,8 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       Rigid3d& a = problem->rig_from_world[static_cast<size_t>(o.station_a)];
       Rigid3d& b = problem->rig_from_world[static_cast<size_t>(o.station_b)];
       ceres_problem.AddResidualBlock(
-          LidarPointToPlaneError::Create(o.point_in_lidar_a, o.plane_center_in_lidar_b,
-                                         o.plane_normal_in_lidar_b, options.lidar_sigma_m),
+          new LidarPointToPlaneCost(o.point_in_lidar_a, o.plane_center_in_lidar_b,
+                                    o.plane_normal_in_lidar_b, options.lidar_sigma_m),
           huber(options.lidar_huber_m, options.lidar_sigma_m), a.rotation.coeffs().data(),
           a.translation.data(), b.rotation.coeffs().data(), b.translation.data(),
           lidar.rotation.coeffs().data(), lidar.translation.data());
@@ -203,8 +206,8 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       if (points.count(o.point) == 0) continue;
       Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
       ceres_problem.AddResidualBlock(
-          JointPointToPlaneError::Create(o.plane_center_in_lidar, o.plane_normal_in_lidar,
-                                         options.joint_sigma_m),
+          new JointPointToPlaneCost(o.plane_center_in_lidar, o.plane_normal_in_lidar,
+                                    options.joint_sigma_m),
           huber(options.joint_huber_m, options.joint_sigma_m),
           problem->points_in_world[o.point].data(), pose.rotation.coeffs().data(),
           pose.translation.data(), lidar.rotation.coeffs().data(), lidar.translation.data());

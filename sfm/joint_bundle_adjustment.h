@@ -3,11 +3,13 @@
 // (rig_from_world), the visual points and lidar_from_rig together, with a
 // Huber loss on three kinds of residual:
 //   - camera: reprojection of a point through the rig into the left or the
-//     right image, pixels (RigReprojectionError);
+//     right image, pixels (ReprojectionError, RightCameraReprojectionError);
 //   - LiDAR: a key point of scan a, mapped into scan b, against the local
 //     plane of scan b there, metres (LidarPointToPlaneError);
 //   - joint: a visual point, mapped into scan b, against the local plane of
-//     scan b there, metres (JointPointToPlaneError).
+//     scan b there, metres (JointPointToPlaneError);
+// each solved with its analytic Jacobian (the ...Cost classes of
+// stereo_rig/residuals.h, checked against automatic differentiation).
 // Which key point meets which plane is decided outside (sfm/joint_refinement.h
 // finds the planes and re-associates each round); this file only solves and
 // removes outliers. Observations of the camera are given undistorted, as

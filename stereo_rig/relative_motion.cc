@@ -342,7 +342,7 @@ bool Refine(const StereoRig& rig, const std::vector<Track>& tracks,
       double* rig_q = view < 2 ? identity_rotation.coeffs().data() : rotation.coeffs().data();
       double* rig_t = view < 2 ? zero_translation.data() : translation.data();
       problem.AddResidualBlock(
-          ReprojectionError::Create(cam_from_station_left, observation, focal_length, 1.0),
+          new ReprojectionCost(cam_from_station_left, observation, focal_length, 1.0),
           new ceres::HuberLoss(kHuberLossPx), rig_q, rig_t, (*points_in_left_i)[n].data());
     }
   }

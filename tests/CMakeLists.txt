@@ -40,7 +40,7 @@ colmap_lidar_add_test(lidar_test
   LIBS lidar)
 
 colmap_lidar_add_test(stereo_rig_test
-  SOURCES stations_test.cc relative_motion_test.cc
+  SOURCES stations_test.cc relative_motion_test.cc residual_jacobians_test.cc
   LIBS stereo_rig)
 
 colmap_lidar_add_test(sfm_test
