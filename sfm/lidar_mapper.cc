@@ -315,6 +315,7 @@ class LidarMapper {
         if (pass == 1 && !ExtrinsicMovedEnough()) break;
         passes_.emplace_back();
         ValidateMotions(pass);                     // 2
+        if (pass == 1 && KeptFirstPassOnSameVerdicts()) break;
         if (!ComputeGlobalPoses(pass)) return 1;   // 3
         TriangulateTracks(pass);                   // 4
         AdjustJointly(pass);                       // 5
@@ -396,6 +397,34 @@ class LidarMapper {
          << first_pass_change_deg_
          << " deg: the stages again from the validation, with the refined extrinsic\n";
     validation_extrinsic_ = passes_.front().lidar_from_rig.front();
+    return true;
+  }
+
+  // After the second validation: when it keeps exactly the motions the
+  // first kept, stages 3 to 5 would start from the same pose graph and end
+  // at the same adjustment (the first one already refined the extrinsic);
+  // the first pass's results are kept for the second instead.
+  bool KeptFirstPassOnSameVerdicts() {
+    const MapperPass& first = passes_.front();
+    MapperPass& second = last();
+    for (size_t m = 0; m < second.validations.size(); ++m) {
+      if (second.validations[m].valid != first.validations[m].valid) return false;
+    }
+    second.graph_edges = first.graph_edges;
+    second.models = first.models;
+    second.stations_in_no_model = first.stations_in_no_model;
+    second.points = first.points;
+    second.num_tracks = first.num_tracks;
+    second.num_points = first.num_points;
+    second.adjustments = first.adjustments;
+    second.lidar_from_rig = first.lidar_from_rig;
+    second.right_from_left = first.right_from_left;
+    const std::string kept = " (kept from the first pass: the same motions are valid)";
+    second.poses_time = {"global poses again" + kept, 0};
+    second.triangulation_time = {"RANSAC triangulation again" + kept, 0};
+    second.adjustment_time = {"joint bundle adjustment again" + kept, 0};
+    out_ << "      the same " << CountRejections(second.validations).valid
+         << " motions valid as in the first pass: its poses, points and adjustment kept\n";
     return true;
   }
 
