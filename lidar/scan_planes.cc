@@ -65,6 +65,10 @@ bool ScanPlanesOptions::Check(std::string* error) const {
   if (!positive(min_range)) return fail("scan planes min_range must be positive");
   if (!positive(max_range)) return fail("scan planes max_range must be positive");
   if (!(min_range < max_range)) return fail("scan planes min_range must be below max_range");
+  if (!(index_voxel_size >= 0 && index_voxel_size < max_patch_radius) ||
+      (index_voxel_size > 0 && !(max_range / index_voxel_size < std::ldexp(1.0, 40)))) {
+    return fail("scan planes index_voxel_size must be in [0, max_patch_radius)");
+  }
   return true;
 }
 
@@ -76,6 +80,45 @@ ScanPlanesOptions CheckedOptions(const ScanPlanesOptions& options) {
   return options;
 }
 
+// One point per voxel of side `side` (voxel floor(p / side)): the indices of
+// the points nearest their voxel's centroid (the lowest index among equally
+// near ones), in voxel order. A point whose voxel has no key (not finite, or
+// beyond int32 cells) is left out.
+std::vector<size_t> VoxelRepresentatives(const std::vector<Eigen::Vector3d>& points,
+                                         double side) {
+  std::vector<std::pair<CellKey, size_t>> by_voxel;
+  by_voxel.reserve(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (const std::optional<CellKey> key = CellKeyOf(points[i], side)) {
+      by_voxel.emplace_back(*key, i);
+    }
+  }
+  std::sort(by_voxel.begin(), by_voxel.end(), [](const auto& a, const auto& b) {
+    if (a.first != b.first) return CellKeyLess()(a.first, b.first);
+    return a.second < b.second;
+  });
+  std::vector<size_t> representatives;
+  for (size_t begin = 0; begin < by_voxel.size();) {
+    size_t end = begin + 1;
+    while (end < by_voxel.size() && by_voxel[end].first == by_voxel[begin].first) ++end;
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (size_t j = begin; j < end; ++j) centroid += points[by_voxel[j].second];
+    centroid /= static_cast<double>(end - begin);
+    size_t best = by_voxel[begin].second;
+    double best_sq = (points[best] - centroid).squaredNorm();
+    for (size_t j = begin + 1; j < end; ++j) {
+      const double distance_sq = (points[by_voxel[j].second] - centroid).squaredNorm();
+      if (distance_sq < best_sq) {  // strict: the lowest index wins a tie
+        best = by_voxel[j].second;
+        best_sq = distance_sq;
+      }
+    }
+    representatives.push_back(best);
+    begin = end;
+  }
+  return representatives;
+}
+
 }  // namespace
 
 ScanPlanes::ScanPlanes(const std::vector<Eigen::Vector3d>& points_in_scan,
@@ -85,6 +128,17 @@ ScanPlanes::ScanPlanes(const std::vector<Eigen::Vector3d>& points_in_scan,
     // A non-finite point has a non-finite range and fails both comparisons.
     const double range = point.norm();
     if (range >= options_.min_range && range <= options_.max_range) points_.push_back(point);
+  }
+  if (options_.index_voxel_size > 0) {
+    // Kept in input order, as without thinning.
+    std::vector<size_t> kept = VoxelRepresentatives(points_, options_.index_voxel_size);
+    std::sort(kept.begin(), kept.end());
+    std::vector<Eigen::Vector3d> thinned;
+    thinned.reserve(kept.size());
+    for (size_t i : kept) thinned.push_back(points_[i]);
+    points_ = std::move(thinned);
+  } else {
+    points_.shrink_to_fit();
   }
   // PCL reports an error (and builds nothing) for an empty cloud: an empty
   // scan has no index and no planes.
@@ -180,40 +234,8 @@ std::vector<ScanPlanes::KeyPoint> ScanPlanes::SampleKeyPoints(double spacing, si
   }
   if (points_.empty() || max_count == 0) return {};
 
-  // 1. Thinning: the points sorted by voxel (then by index), one run per
-  //    voxel; its representative is the point nearest the run's centroid.
-  //    (A point whose voxel has no key, far beyond any scan's range, is
-  //    left out.)
-  std::vector<std::pair<CellKey, size_t>> by_voxel;
-  by_voxel.reserve(points_.size());
-  for (size_t i = 0; i < points_.size(); ++i) {
-    if (const std::optional<CellKey> key = CellKeyOf(points_[i], spacing)) {
-      by_voxel.emplace_back(*key, i);
-    }
-  }
-  std::sort(by_voxel.begin(), by_voxel.end(), [](const auto& a, const auto& b) {
-    if (a.first != b.first) return CellKeyLess()(a.first, b.first);
-    return a.second < b.second;
-  });
-  std::vector<size_t> candidates;  // one point index per voxel, in voxel order
-  for (size_t begin = 0; begin < by_voxel.size();) {
-    size_t end = begin + 1;
-    while (end < by_voxel.size() && by_voxel[end].first == by_voxel[begin].first) ++end;
-    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    for (size_t j = begin; j < end; ++j) centroid += points_[by_voxel[j].second];
-    centroid /= static_cast<double>(end - begin);
-    size_t best = by_voxel[begin].second;
-    double best_sq = (points_[best] - centroid).squaredNorm();
-    for (size_t j = begin + 1; j < end; ++j) {
-      const double distance_sq = (points_[by_voxel[j].second] - centroid).squaredNorm();
-      if (distance_sq < best_sq) {  // strict: the lowest index wins a tie
-        best = by_voxel[j].second;
-        best_sq = distance_sq;
-      }
-    }
-    candidates.push_back(best);
-    begin = end;
-  }
+  // 1. Thinning: one candidate per voxel, the point nearest its centroid.
+  const std::vector<size_t> candidates = VoxelRepresentatives(points_, spacing);
 
   // 2. Planes, candidates visited in a seeded random order (a Fisher-Yates
   //    shuffle drawn as it goes) until max_count have one. The first max_count

@@ -40,8 +40,13 @@ struct ScanPlanesOptions {
   double min_spread_ratio = 0.2;
   double min_range = 0.3;         // m: closer scan points are ignored (the robot itself)
   double max_range = 30;          // m: farther points are ignored
-  // Positive finite values, num_neighbours >= 3, min_range < max_range. The
-  // message names the option.
+  // m: the indexed points are thinned to one per voxel of this side (the
+  // point nearest the voxel's centroid), which bounds a scan's memory where
+  // the scanner sampled the surface more densely than the patches need;
+  // 0 indexes every point.
+  double index_voxel_size = 0;
+  // Positive finite values, num_neighbours >= 3, min_range < max_range,
+  // 0 <= index_voxel_size < max_patch_radius. The message names the option.
   bool Check(std::string* error) const;
 };
 

@@ -35,6 +35,9 @@ bool JointBundleOptions::Check(std::string* error) const {
   if (max_num_iterations < 1) {
     return fail("joint bundle adjustment: max_num_iterations must be at least 1");
   }
+  if (!(function_tolerance > 0 && function_tolerance < 1)) {
+    return fail("joint bundle adjustment: function_tolerance must be in (0, 1)");
+  }
   return true;
 }
 
@@ -142,14 +145,18 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   if (!options.Check(&error)) throw std::invalid_argument(error);
   CheckIndices(*problem);
 
+  // One Huber loss per kind of residual, shared by its blocks (not one
+  // allocation per block); they outlive the problem.
+  ceres::HuberLoss camera_loss(options.camera_huber_px / options.camera_sigma_px);
+  ceres::HuberLoss lidar_loss(options.lidar_huber_m / options.lidar_sigma_m);
+  ceres::HuberLoss joint_loss(options.joint_huber_m / options.joint_sigma_m);
   ceres::Problem::Options problem_options;
-  problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem ceres_problem(problem_options);
   // The residual blocks take the analytic cost functions of
   // stereo_rig/residuals.h (the same residuals as the functors' automatic
   // differentiation, at a fraction of its cost); the problem owns them.
   // Huber on the whitened residual: the scale in sigmas.
-  auto huber = [](double scale, double sigma) { return new ceres::HuberLoss(scale / sigma); };
   std::set<int> stations;
   std::set<size_t> points;
   for (const BundleCameraObservation& o : problem->camera) points.insert(o.point);
@@ -174,14 +181,14 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       ceres_problem.AddResidualBlock(
           new RightCameraReprojectionCost(right_center_in_rig, o.xy, o.focal_px,
                                           options.camera_sigma_px),
-          huber(options.camera_huber_px, options.camera_sigma_px), pose.rotation.coeffs().data(),
+          &camera_loss, pose.rotation.coeffs().data(),
           pose.translation.data(), problem->points_in_world[o.point].data(),
           right_rotation.coeffs().data());
     } else {
       ceres_problem.AddResidualBlock(
           new ReprojectionCost(CamFromRig(*problem, o.right), o.xy, o.focal_px,
                                options.camera_sigma_px),
-          huber(options.camera_huber_px, options.camera_sigma_px), pose.rotation.coeffs().data(),
+          &camera_loss, pose.rotation.coeffs().data(),
           pose.translation.data(), problem->points_in_world[o.point].data());
     }
     stations.insert(o.station);
@@ -193,7 +200,7 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       ceres_problem.AddResidualBlock(
           new LidarPointToPlaneCost(o.point_in_lidar_a, o.plane_center_in_lidar_b,
                                     o.plane_normal_in_lidar_b, options.lidar_sigma_m),
-          huber(options.lidar_huber_m, options.lidar_sigma_m), a.rotation.coeffs().data(),
+          &lidar_loss, a.rotation.coeffs().data(),
           a.translation.data(), b.rotation.coeffs().data(), b.translation.data(),
           lidar.rotation.coeffs().data(), lidar.translation.data());
       stations.insert(o.station_a);
@@ -206,9 +213,9 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       if (points.count(o.point) == 0) continue;
       Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
       ceres_problem.AddResidualBlock(
-          new JointPointToPlaneCost(o.plane_center_in_lidar, o.plane_normal_in_lidar,
+          new TwoRowJointPointToPlaneCost(o.plane_center_in_lidar, o.plane_normal_in_lidar,
                                     options.joint_sigma_m),
-          huber(options.joint_huber_m, options.joint_sigma_m),
+          &joint_loss,
           problem->points_in_world[o.point].data(), pose.rotation.coeffs().data(),
           pose.translation.data(), lidar.rotation.coeffs().data(), lidar.translation.data());
       stations.insert(o.station);
@@ -244,7 +251,7 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       stations.size() <= 200 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
   solver_options.max_num_iterations = options.max_num_iterations;
   solver_options.num_threads = EffectiveNumThreads(options.num_threads);
-  solver_options.function_tolerance = 1e-8;
+  solver_options.function_tolerance = options.function_tolerance;
   solver_options.gradient_tolerance = 1e-12;
   solver_options.parameter_tolerance = 1e-10;
   ceres::Solver::Summary summary;

@@ -100,6 +100,9 @@ struct JointBundleOptions {
   bool use_lidar = true;  // LiDAR-LiDAR residuals
   bool use_joint = true;  // visual point to LiDAR plane residuals
   int max_num_iterations = 50;
+  // The solve stops when an iteration lowers the cost by less than this
+  // fraction (Ceres' function_tolerance).
+  double function_tolerance = 1e-8;
   int num_threads = 1;  // -1 = all cores
   bool Check(std::string* error) const;
 };

@@ -34,6 +34,9 @@ bool JointRefinementOptions::Check(std::string* error) const {
   if (!(min_relative_cost_change >= 0)) {
     return fail("joint refinement: min_relative_cost_change must not be negative");
   }
+  if (!(coarse_function_tolerance > 0 && coarse_function_tolerance < 1)) {
+    return fail("joint refinement: coarse_function_tolerance must be in (0, 1)");
+  }
   return true;
 }
 
@@ -156,7 +159,13 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     const auto solve_start = Clock::now();
     r.before = ComputeJointBundleStats(*problem);
     if (round == 0) result.initial = r.before;
-    const JointBundleSummary first = SolveJointBundle(problem, bundle);
+    JointBundleSummary first;
+    if (round == 0) {
+      JointBundleOptions coarse = bundle;
+      coarse.function_tolerance = std::max(bundle.function_tolerance,
+                                           options.coarse_function_tolerance);
+      first = SolveJointBundle(problem, coarse);
+    }
     r.removed = RemoveJointBundleOutliers(problem, bundle);
     const JointBundleSummary summary = SolveJointBundle(problem, bundle);
     r.solve_seconds = seconds_since(solve_start);

@@ -44,6 +44,11 @@ struct JointRefinementOptions {
   double min_right_turn_px = 0.3;
   // Rounds stop when |cost - previous cost| <= this * previous cost.
   double min_relative_cost_change = 1e-3;
+  // The first round starts from the pose graph: a coarse solve (stopping at
+  // this function tolerance) brings the outliers out, they go, and the full
+  // solve follows. Later rounds start converged: their new associations are
+  // judged at once, and one full solve follows.
+  double coarse_function_tolerance = 1e-5;
   uint64_t random_seed = 1;
   int num_threads = 1;  // -1 = all cores
   bool Check(std::string* error) const;

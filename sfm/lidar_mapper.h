@@ -54,7 +54,15 @@ struct LidarMapperOptions {
   double revalidate_min_rotation_deg = 0.2;
   double revalidate_min_translation_m = 0.01;
   JointRefinementOptions refinement;
-  ScanPlanesOptions planes;
+  // The scans' planes for the joint adjustment, indexed at one point per
+  // 5 cm voxel: on the generated 60-station loop the same accuracy as every
+  // point (rigid ATE 2.6 against 2.8 mm, scale error 0.020 against 0.024%)
+  // with a fifth less peak memory (docs/BENCHMARKS.md).
+  ScanPlanesOptions planes = [] {
+    ScanPlanesOptions o;
+    o.index_voxel_size = 0.05;
+    return o;
+  }();
   ModelFormat format = ModelFormat::kBinary;
   double cloud_voxel_size = 0.05;  // metres, merged LiDAR cloud; 0 = every point
   // A finished model contradicts its own LiDAR where two of its stations

@@ -26,6 +26,8 @@
 // QuaternionTimesPointJacobianWrtCoeffs).
 #pragma once
 
+#include <algorithm>
+
 #include <ceres/ceres.h>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -442,6 +444,38 @@ class JointPointToPlaneCost : public ceres::SizedCostFunction<1, 3, 4, 3, 4, 3> 
 
  private:
   JointPointToPlaneError error_;
+};
+
+// JointPointToPlaneCost with a second residual that is always zero, for the
+// bundle adjustment: every residual block that holds a visual point then has
+// two rows, as the camera ones do, and Ceres' Schur elimination takes its
+// fixed-size <2, 3, 3> code (two rows, points of 3, pose blocks of tangent
+// size 3) instead of the dynamic one that rows of one and two entries need.
+// The cost and the solution are the same.
+class TwoRowJointPointToPlaneCost : public ceres::SizedCostFunction<2, 3, 4, 3, 4, 3> {
+ public:
+  TwoRowJointPointToPlaneCost(const Eigen::Vector3d& plane_center_in_lidar,
+                              const Eigen::Vector3d& plane_normal_in_lidar, double sigma)
+      : cost_(plane_center_in_lidar, plane_normal_in_lidar, sigma) {}
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    residuals[1] = 0;
+    if (jacobians == nullptr) return cost_.Evaluate(parameters, residuals, nullptr);
+    // Row 0 of each row-major 2 x size block is the one-row cost's
+    // Jacobian; row 1 is zero.
+    constexpr int kSizes[5] = {3, 4, 3, 4, 3};
+    double* row0[5];
+    for (int i = 0; i < 5; ++i) row0[i] = jacobians[i];
+    if (!cost_.Evaluate(parameters, residuals, row0)) return false;
+    for (int i = 0; i < 5; ++i) {
+      if (jacobians[i] != nullptr) std::fill_n(jacobians[i] + kSizes[i], kSizes[i], 0.0);
+    }
+    return true;
+  }
+
+ private:
+  JointPointToPlaneCost cost_;
 };
 
 }  // namespace colmap_lidar

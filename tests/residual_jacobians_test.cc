@@ -280,6 +280,40 @@ TEST(ResidualJacobians, JointPointToPlaneCostMatchesAutoDiffAtRandomPosesPointsA
   }
 }
 
+// The two-row form the bundle adjustment uses: row 0 is the one-row cost,
+// row 1 is zero in the residual and every Jacobian block (all written).
+TEST(ResidualJacobians, TwoRowJointCostIsTheOneRowCostAndAZeroRow) {
+  Sampler sampler(52);
+  for (int sample = 0; sample < kNumCases; ++sample) {
+    SCOPED_TRACE("sample " + std::to_string(sample));
+    const Eigen::Vector3d plane_center = sampler.Vector(Sampler::Depth(sample));
+    const Eigen::Vector3d plane_normal = sampler.UnitVector();
+    const double sigma = sampler.Uniform(0.01, 0.2);
+    const ParameterBlocks blocks = {
+        Coords(sampler.Vector(Sampler::Depth(sample))), Coeffs(sampler.Quaternion(sample)),
+        Coords(sampler.Vector(10)), Coeffs(sampler.Quaternion(sample / 2)),
+        Coords(sampler.Vector(0.5))};
+    const Evaluation one = EvaluateCost(JointPointToPlaneCost(plane_center, plane_normal, sigma),
+                                        blocks);
+    const Evaluation two =
+        EvaluateCost(TwoRowJointPointToPlaneCost(plane_center, plane_normal, sigma), blocks);
+    ASSERT_EQ(two.residuals.size(), 2u);
+    EXPECT_EQ(two.residuals[0], one.residuals[0]);
+    EXPECT_EQ(two.residuals[1], 0.0);
+    for (size_t i = 0; i < blocks.size(); ++i) {
+      const size_t size = blocks[i].size();
+      ASSERT_EQ(two.jacobians[i].size(), 2 * size);
+      for (size_t k = 0; k < size; ++k) {
+        EXPECT_EQ(two.jacobians[i][k], one.jacobians[i][k]) << "block " << i;
+        EXPECT_EQ(two.jacobians[i][size + k], 0.0) << "block " << i;
+      }
+    }
+    const Evaluation cost_only = EvaluateCost(
+        TwoRowJointPointToPlaneCost(plane_center, plane_normal, sigma), blocks, {}, false);
+    EXPECT_EQ(cost_only.residuals, two.residuals);
+  }
+}
+
 // Ceres asks only for the Jacobians of the blocks that vary (none for a
 // constant pose, none at all when it needs only the cost): every pattern of
 // requested blocks gives the residuals and the requested blocks of the full

@@ -77,6 +77,28 @@ TEST(ScanPlanes, PlaneOfAWallIsItsNormalAndCentre) {
   EXPECT_LE(patch->rms, 0.008);
 }
 
+// Thinned to 5 cm voxels, a wall sampled every 2 cm keeps one point per
+// voxel it crosses (about one in six), and its plane is the same.
+TEST(ScanPlanes, ThinnedIndexKeepsOnePointPerVoxelAndTheSamePlane) {
+  std::mt19937 rng(11);
+  // x = 5.025 +- 2 mm noise: inside one layer of voxels, 5.00 to 5.05.
+  const std::vector<Eigen::Vector3d> wall =
+      GridOnPlane(Eigen::Vector3d(5.025, -0.99, -0.99), Eigen::Vector3d::UnitY(),
+                  Eigen::Vector3d::UnitZ(), 100, 100, 0.02, /*noise=*/0.002, &rng);
+  ScanPlanesOptions options;
+  options.index_voxel_size = 0.05;
+  const ScanPlanes planes(wall, options);
+  // y and z from -0.99 to 0.99 cross the 40 voxels from -1.00 to 1.00.
+  EXPECT_EQ(planes.NumPoints(), 40u * 40u);
+  const Eigen::Vector3d query(4.925, 0.31, -0.22);
+  const std::optional<PlanePatch> patch = planes.NearestPlane(query, /*max_distance=*/0.2);
+  ASSERT_TRUE(patch.has_value());
+  EXPECT_LT(AngleDeg(patch->normal, Eigen::Vector3d(-1, 0, 0)), 1.0);
+  EXPECT_NEAR(patch->normal.dot(query - patch->center), 0.1, 0.005);
+  options.index_voxel_size = 0.6;  // not below max_patch_radius
+  EXPECT_THROW(ScanPlanes(wall, options), std::invalid_argument);
+}
+
 TEST(ScanPlanes, NoiselessWallWithDefaultOptionsIsExact) {
   const ScanPlanes planes(Wall(/*noise=*/0, nullptr), ScanPlanesOptions());
   const std::optional<PlanePatch> patch =

@@ -170,6 +170,10 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
       {"--BundleAdjustment.joint_huber_m", &ba.joint_huber_m,
        "Huber loss scale of the joint residuals, m"},
       {"--BundleAdjustment.max_num_iterations", &ba.max_num_iterations, "Ceres iterations per solve"},
+      {"--BundleAdjustment.function_tolerance", &ba.function_tolerance,
+       "a solve stops when an iteration lowers the cost by less than this fraction"},
+      {"--BundleAdjustment.coarse_function_tolerance", &r.coarse_function_tolerance,
+       "the same for the first round's first solve, which only brings the outliers out"},
       {"--BundleAdjustment.min_right_turn_px", &r.min_right_turn_px,
        "the right camera's rotation, refined in each round, is kept only while it turned by this "
        "much at the image, pixels"},
@@ -191,6 +195,9 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
        "scan points of a local plane"},
       {"--BundleAdjustment.max_plane_rms", &m.planes.max_plane_rms,
        "flatness a local plane needs, m"},
+      {"--BundleAdjustment.plane_voxel_size", &m.planes.index_voxel_size,
+       "scans thinned to one point per voxel of this side before their planes are indexed, m "
+       "(0 = every point)"},
       {"--Output.type", &values.output_type, "BIN or TXT", false, {"BIN", "TXT"}},
       {"--Output.cloud_voxel_size", &m.cloud_voxel_size,
        "voxel of the merged LiDAR cloud, m (0 = every point)"},
