@@ -11,6 +11,7 @@
 
 #include "base/parallel.h"
 #include "lidar/scan_io.h"
+#include "sfm/descriptor_cosines.h"
 
 namespace colmap_lidar {
 
@@ -176,7 +177,9 @@ void ForEachCosineRow(const Eigen::MatrixXf& unit, const Eigen::MatrixXf& other_
   const Eigen::Index n = unit.cols();
   for (Eigen::Index start = 0; start < n; start += kBlock) {
     const Eigen::Index rows = std::min(kBlock, n - start);
-    const Eigen::MatrixXf cosines = unit.middleCols(start, rows).transpose() * other_unit;
+    Eigen::MatrixXf cosines(rows, other_unit.cols());
+    DescriptorCosines(unit.data() + start * unit.rows(), rows, other_unit.data(),
+                      other_unit.cols(), cosines.data());
     for (Eigen::Index r = 0; r < rows; ++r) visit(static_cast<size_t>(start + r), cosines.row(r));
   }
 }
@@ -514,8 +517,11 @@ void CountOneWay(const StationImageEvidence::View& source, const StationImageEvi
     sample[s] = &unconfirmed[s * unconfirmed.size() / num_searches];
     sample_keypoints[s] = sample[s]->keypoint;
   }
-  const Eigen::MatrixXf cosines =
-      UnitDescriptors(features, &sample_keypoints).transpose() * UnitDescriptors(other, nullptr);
+  const Eigen::MatrixXf sample_unit = UnitDescriptors(features, &sample_keypoints);
+  const Eigen::MatrixXf target_unit = UnitDescriptors(other, nullptr);
+  Eigen::MatrixXf cosines(sample_unit.cols(), target_unit.cols());
+  DescriptorCosines(sample_unit.data(), sample_unit.cols(), target_unit.data(),
+                    target_unit.cols(), cosines.data());
   const float min_cos = static_cast<float>(std::cos(options.max_descriptor_angle));
   for (size_t s = 0; s < num_searches; ++s) {
     ++counts->distinct_searched;

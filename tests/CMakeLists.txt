@@ -45,6 +45,7 @@ colmap_lidar_add_test(stereo_rig_test
 
 colmap_lidar_add_test(sfm_test
   SOURCES relative_motions_csv_test.cc pair_validation_test.cc image_consistency_test.cc
+          descriptor_cosines_test.cc
           cycle_check_test.cc global_poses_test.cc triangulation_test.cc
           joint_bundle_adjustment_test.cc joint_refinement_test.cc pair_selection_test.cc
   LIBS sfm datasets)
