@@ -1,5 +1,6 @@
 #include "sfm/lidar_mapper.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -36,6 +37,10 @@ bool LidarMapperOptions::Check(std::string* error) const {
   }
   if (min_component_stations < 2) {
     if (error) *error = "min_component_stations must be at least 2";
+    return false;
+  }
+  if (!(warm_start_max_rotation_deg >= 0 && warm_start_max_translation_m >= 0)) {
+    if (error) *error = "warm_start_max_rotation_deg and _translation_m must not be negative";
     return false;
   }
   return true;
@@ -428,6 +433,42 @@ class LidarMapper {
     return true;
   }
 
+  // The second pass: where the first pass's adjustment holds every station
+  // of `model` in one model and agrees with this pass's pose graph at each
+  // of them (within warm_start_max_rotation_deg and _translation_m, after
+  // bringing the two to the same root), the model starts from the adjusted
+  // poses: the same solution, nearer. A pose graph that moved any station
+  // farther (a motion rejected now that the first pass relied on) keeps its
+  // own poses.
+  bool StartFromFirstAdjustment(PoseGraphComponent* model) const {
+    const MapperPass& first = passes_.front();
+    if (first.adjustments.empty()) return false;
+    for (const PoseGraphComponent& adjusted : first.models) {
+      if (!std::includes(adjusted.stations.begin(), adjusted.stations.end(),
+                         model->stations.begin(), model->stations.end())) {
+        continue;
+      }
+      const size_t root = static_cast<size_t>(model->root);
+      // The first pass's world from this pass's: both place the root alike.
+      const Rigid3d first_world_from_world =
+          adjusted.rig_from_world[root].Inverse() * model->rig_from_world[root];
+      std::vector<Rigid3d> warm = model->rig_from_world;
+      for (int s : model->stations) {
+        const size_t k = static_cast<size_t>(s);
+        warm[k] = adjusted.rig_from_world[k] * first_world_from_world;
+        const Rigid3d change = warm[k] * model->rig_from_world[k].Inverse();
+        if (RotationAngleDeg(change.rotation) > options_.warm_start_max_rotation_deg ||
+            (warm[k].Inverse().translation - model->rig_from_world[k].Inverse().translation)
+                    .norm() > options_.warm_start_max_translation_m) {
+          return false;
+        }
+      }
+      model->rig_from_world = std::move(warm);
+      return true;
+    }
+    return false;
+  }
+
   // 2. Every solved motion through the grid, image and cycle checks. The
   // grids do not depend on the extrinsic and are built in the first pass
   // only; the image check's depth images do and are built again.
@@ -489,6 +530,10 @@ class LidarMapper {
     for (int s = 0; s < n; ++s) {
       if (placed.count(s) == 0) p.stations_in_no_model.push_back(StationName(s));
     }
+    size_t num_warm = 0;
+    if (pass == 1) {
+      for (PoseGraphComponent& c : p.models) num_warm += StartFromFirstAdjustment(&c) ? 1 : 0;
+    }
     Json sizes = Json::array();
     size_t num_inconsistent = 0;
     for (const PoseGraphComponent& c : p.models) {
@@ -498,7 +543,11 @@ class LidarMapper {
     p.poses_time = {log.name(),
                     log.Done(std::to_string(p.models.size()) + " model(s), stations " +
                              sizes.dump() + ", " + std::to_string(p.stations_in_no_model.size()) +
-                             " stations in none; " + std::to_string(num_inconsistent) +
+                             " stations in none; " +
+                             (pass == 1 ? std::to_string(num_warm) +
+                                              " started from the first adjustment; "
+                                        : std::string()) +
+                             std::to_string(num_inconsistent) +
                              " valid motions left out, far from the spanning tree's poses")};
     return true;
   }

@@ -53,6 +53,10 @@ struct LidarMapperOptions {
   bool revalidate = true;
   double revalidate_min_rotation_deg = 0.2;
   double revalidate_min_translation_m = 0.01;
+  // The second pass's models start from the first pass's adjusted poses
+  // where its pose graph puts every station within these of them.
+  double warm_start_max_rotation_deg = 1.0;
+  double warm_start_max_translation_m = 0.2;
   JointRefinementOptions refinement;
   // The scans' planes for the joint adjustment, indexed at one point per
   // 5 cm voxel: on the generated 60-station loop the same accuracy as every
