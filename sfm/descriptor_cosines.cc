@@ -14,6 +14,8 @@ namespace {
 
 constexpr int kDimension = 128;
 
+}  // namespace
+
 // Plain loops, without Eigen: the AVX2 file's Eigen product must be the only
 // instantiation of Eigen's float kernels in the program, so that the linker
 // cannot pick its code for a processor without AVX2.
@@ -29,8 +31,6 @@ void DescriptorCosinesPortable(const float* a, int64_t rows, const float* b, int
     }
   }
 }
-
-}  // namespace
 
 bool DescriptorCosinesUseAvx2() {
 #ifdef COLMAP_LIDAR_HAVE_AVX2_COSINES

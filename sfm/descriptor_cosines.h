@@ -19,4 +19,9 @@ void DescriptorCosines(const float* a, int64_t rows, const float* b, int64_t col
 // Whether DescriptorCosines uses the AVX2 and FMA code on this machine.
 bool DescriptorCosinesUseAvx2();
 
+// The portable code alone (what DescriptorCosines runs without AVX2), for
+// tests on machines that have it.
+void DescriptorCosinesPortable(const float* a, int64_t rows, const float* b, int64_t cols,
+                               float* out);
+
 }  // namespace colmap_lidar

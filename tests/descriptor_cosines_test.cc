@@ -37,8 +37,14 @@ TEST(DescriptorCosines, EqualsTheProductInDoubleForAnySize) {
     SCOPED_TRACE(std::to_string(rows) + " x " + std::to_string(cols) +
                  (DescriptorCosinesUseAvx2() ? " (AVX2)" : " (portable)"));
     const std::vector<float> a = UnitColumns(rows, &rng), b = UnitColumns(cols, &rng);
+    for (const bool portable : {false, true}) {
+    SCOPED_TRACE(portable ? "portable code" : "DescriptorCosines");
     std::vector<float> out(static_cast<size_t>(rows * cols), -7.0f);
-    DescriptorCosines(a.data(), rows, b.data(), cols, out.data());
+    if (portable) {
+      DescriptorCosinesPortable(a.data(), rows, b.data(), cols, out.data());
+    } else {
+      DescriptorCosines(a.data(), rows, b.data(), cols, out.data());
+    }
     double worst = 0;
     for (int64_t c = 0; c < cols; ++c) {
       for (int64_t r = 0; r < rows; ++r) {
@@ -53,6 +59,7 @@ TEST(DescriptorCosines, EqualsTheProductInDoubleForAnySize) {
     // Unit vectors of non-negative entries: cosines in (0, 1], float sums of
     // 128 terms good to a few 1e-7.
     EXPECT_LT(worst, 2e-6);
+    }
   }
 }
 
