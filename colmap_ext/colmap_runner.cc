@@ -127,7 +127,6 @@ void RunColmapFeatureExtraction(const std::string& dataset_path,
                     << ") set to the rig's " << camera.ModelName() << " intrinsics\n";
     }
   }
-
 }
 
 void RunColmapExhaustiveMatching(const std::string& database_path,

@@ -146,7 +146,8 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   CheckIndices(*problem);
 
   // One Huber loss per kind of residual, shared by its blocks (not one
-  // allocation per block); they outlive the problem.
+  // allocation per block); they outlive the problem. Huber on the whitened
+  // residual: the scale in sigmas.
   ceres::HuberLoss camera_loss(options.camera_huber_px / options.camera_sigma_px);
   ceres::HuberLoss lidar_loss(options.lidar_huber_m / options.lidar_sigma_m);
   ceres::HuberLoss joint_loss(options.joint_huber_m / options.joint_sigma_m);
@@ -156,7 +157,6 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   // The residual blocks take the analytic cost functions of
   // stereo_rig/residuals.h (the same residuals as the functors' automatic
   // differentiation, at a fraction of its cost); the problem owns them.
-  // Huber on the whitened residual: the scale in sigmas.
   std::set<int> stations;
   std::set<size_t> points;
   for (const BundleCameraObservation& o : problem->camera) points.insert(o.point);
@@ -214,7 +214,7 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
       Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
       ceres_problem.AddResidualBlock(
           new TwoRowJointPointToPlaneCost(o.plane_center_in_lidar, o.plane_normal_in_lidar,
-                                    options.joint_sigma_m),
+                                          options.joint_sigma_m),
           &joint_loss,
           problem->points_in_world[o.point].data(), pose.rotation.coeffs().data(),
           pose.translation.data(), lidar.rotation.coeffs().data(), lidar.translation.data());

@@ -415,15 +415,11 @@ class LidarMapper {
     for (size_t m = 0; m < second.validations.size(); ++m) {
       if (second.validations[m].valid != first.validations[m].valid) return false;
     }
-    second.graph_edges = first.graph_edges;
-    second.models = first.models;
-    second.stations_in_no_model = first.stations_in_no_model;
-    second.points = first.points;
-    second.num_tracks = first.num_tracks;
-    second.num_points = first.num_points;
-    second.adjustments = first.adjustments;
-    second.lidar_from_rig = first.lidar_from_rig;
-    second.right_from_left = first.right_from_left;
+    // The first pass whole, but with the second validation.
+    MapperPass kept_first = first;
+    kept_first.validations = std::move(second.validations);
+    kept_first.validation_time = second.validation_time;
+    second = std::move(kept_first);
     const std::string kept = " (kept from the first pass: the same motions are valid)";
     second.poses_time = {"global poses again" + kept, 0};
     second.triangulation_time = {"RANSAC triangulation again" + kept, 0};

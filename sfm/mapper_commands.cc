@@ -5,6 +5,7 @@
 #include <map>
 #include <optional>
 #include <ostream>
+#include <stdexcept>
 
 #include "base/atomic_file.h"
 
@@ -28,6 +29,17 @@ bool OptionsPass(const Options& options, std::ostream& err) {
   if (options.Check(&error)) return true;
   err << "error: " << error << "\n";
   return false;
+}
+
+// The rig's lidar_from_rig; without it std::runtime_error naming the rig
+// file and what needs it (`needed_by`: "the grid check needs it", ...).
+const Rigid3d& RequireLidarFromRig(const RigConfig& rig, const std::string& rig_config_path,
+                                   const std::string& needed_by) {
+  if (!rig.lidar_from_rig) {
+    throw std::runtime_error(rig_config_path +
+                             ": the rig has no \"lidar\" object (lidar_from_rig); " + needed_by);
+  }
+  return *rig.lidar_from_rig;
 }
 
 }  // namespace
@@ -136,18 +148,15 @@ size_t SelectPairsIntoFile(const std::string& database_path, const std::string& 
   // Before any work: the list must not replace what it is made from.
   CheckNotAnInput(output_path, {database_path, rig_config_path});
   const RigConfig rig = ReadRigConfig(rig_config_path);
-  if (!rig.lidar_from_rig) {
-    throw std::runtime_error(rig_config_path +
-                             ": the rig has no \"lidar\" object (lidar_from_rig); the cameras' "
-                             "views of the scans need it");
-  }
+  const Rigid3d& lidar_from_rig =
+      RequireLidarFromRig(rig, rig_config_path, "the cameras' views of the scans need it");
   const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
   const std::vector<DatabaseImage> images = db.ReadAllImages();
   StationSet stations = GroupImagesIntoStations(images, rig, lidar_path);
   LogStationWarnings(stations, rig_config_path, err);
   const StereoRig stereo = StereoRigFromConfig(rig, db, stations);
   const PairSelection selection =
-      SelectStationPairs(stations, stereo, *rig.lidar_from_rig, options, &out);
+      SelectStationPairs(stations, stereo, lidar_from_rig, options, &out);
   std::map<uint32_t, std::string> names;
   for (const DatabaseImage& image : images) names[image.image_id] = image.name;
   const size_t num_lines = WriteImagePairs(output_path, stations, names, selection);
@@ -164,11 +173,8 @@ void CheckScansForPairSelection(const std::string& lidar_path,
     throw std::runtime_error(lidar_path + ": no scan folder; the pair selection chooses the pairs "
                              "to match from the scans" + std::string(instead));
   }
-  if (!ReadRigConfig(rig_config_path).lidar_from_rig) {
-    throw std::runtime_error(rig_config_path + ": the rig has no \"lidar\" object "
-                             "(lidar_from_rig); the pair selection needs it" +
-                             std::string(instead));
-  }
+  RequireLidarFromRig(ReadRigConfig(rig_config_path), rig_config_path,
+                      "the pair selection needs it" + std::string(instead));
 }
 
 // extract_and_match's work, throwing: features, then the mode's matching.
@@ -366,10 +372,8 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
     CheckNotAnInput(paths.output_path,
                     {paths.database_path, paths.rig_config_path, paths.motions_path});
     const RigConfig rig = ReadRigConfig(paths.rig_config_path);
-    if (options.grid_check && !rig.lidar_from_rig) {
-      err << "error: " << paths.rig_config_path
-          << ": the rig has no \"lidar\" object (lidar_from_rig); the grid check needs it\n";
-      return 1;
+    if (options.grid_check) {
+      RequireLidarFromRig(rig, paths.rig_config_path, "the grid check needs it");
     }
     Database db = Database::Open(paths.database_path, Database::Mode::kReadWrite);
     const size_t already_saved = db.NumBackedUpTwoViewGeometries();

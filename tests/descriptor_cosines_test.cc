@@ -37,15 +37,7 @@ TEST(DescriptorCosines, EqualsTheProductInDoubleForAnySize) {
     SCOPED_TRACE(std::to_string(rows) + " x " + std::to_string(cols) +
                  (DescriptorCosinesUseAvx2() ? " (AVX2)" : " (portable)"));
     const std::vector<float> a = UnitColumns(rows, &rng), b = UnitColumns(cols, &rng);
-    for (const bool portable : {false, true}) {
-    SCOPED_TRACE(portable ? "portable code" : "DescriptorCosines");
-    std::vector<float> out(static_cast<size_t>(rows * cols), -7.0f);
-    if (portable) {
-      DescriptorCosinesPortable(a.data(), rows, b.data(), cols, out.data());
-    } else {
-      DescriptorCosines(a.data(), rows, b.data(), cols, out.data());
-    }
-    double worst = 0;
+    std::vector<double> reference(static_cast<size_t>(rows * cols));
     for (int64_t c = 0; c < cols; ++c) {
       for (int64_t r = 0; r < rows; ++r) {
         double dot = 0;
@@ -53,12 +45,24 @@ TEST(DescriptorCosines, EqualsTheProductInDoubleForAnySize) {
           dot += static_cast<double>(a[static_cast<size_t>(r * 128 + e)]) *
                  b[static_cast<size_t>(c * 128 + e)];
         }
-        worst = std::max(worst, std::abs(out[static_cast<size_t>(c * rows + r)] - dot));
+        reference[static_cast<size_t>(c * rows + r)] = dot;
       }
     }
-    // Unit vectors of non-negative entries: cosines in (0, 1], float sums of
-    // 128 terms good to a few 1e-7.
-    EXPECT_LT(worst, 2e-6);
+    for (const bool portable : {false, true}) {
+      SCOPED_TRACE(portable ? "portable code" : "DescriptorCosines");
+      std::vector<float> out(reference.size(), -7.0f);
+      if (portable) {
+        DescriptorCosinesPortable(a.data(), rows, b.data(), cols, out.data());
+      } else {
+        DescriptorCosines(a.data(), rows, b.data(), cols, out.data());
+      }
+      double worst = 0;
+      for (size_t k = 0; k < out.size(); ++k) {
+        worst = std::max(worst, std::abs(out[k] - reference[k]));
+      }
+      // Unit vectors of non-negative entries: cosines in (0, 1], float sums
+      // of 128 terms good to a few 1e-7.
+      EXPECT_LT(worst, 2e-6);
     }
   }
 }

@@ -261,21 +261,34 @@ TEST(ResidualJacobians, LidarPointToPlaneCostMatchesAutoDiffAtRandomPosesPointsA
   }
 }
 
+// A joint residual's case: a scan plane, its sigma, and the parameter
+// blocks (point in world, rig_from_world, lidar_from_rig).
+struct JointCase {
+  Eigen::Vector3d plane_center, plane_normal;
+  double sigma = 0;
+  ParameterBlocks blocks;
+};
+
+JointCase SampleJointCase(Sampler* sampler, int sample) {
+  JointCase c;
+  c.plane_center = sampler->Vector(Sampler::Depth(sample));
+  c.plane_normal = sampler->UnitVector();
+  c.sigma = sampler->Uniform(0.01, 0.2);
+  c.blocks = {Coords(sampler->Vector(Sampler::Depth(sample))),
+              Coeffs(sampler->Quaternion(sample)), Coords(sampler->Vector(10)),
+              Coeffs(sampler->Quaternion(sample / 2)), Coords(sampler->Vector(0.5))};
+  return c;
+}
+
 TEST(ResidualJacobians, JointPointToPlaneCostMatchesAutoDiffAtRandomPosesPointsAndPlanes) {
   Sampler sampler(51);
   for (int sample = 0; sample < kNumCases; ++sample) {
     SCOPED_TRACE("sample " + std::to_string(sample));
-    const Eigen::Vector3d plane_center = sampler.Vector(Sampler::Depth(sample));
-    const Eigen::Vector3d plane_normal = sampler.UnitVector();
-    const double sigma = sampler.Uniform(0.01, 0.2);
-    const ParameterBlocks blocks = {
-        Coords(sampler.Vector(Sampler::Depth(sample))), Coeffs(sampler.Quaternion(sample)),
-        Coords(sampler.Vector(10)), Coeffs(sampler.Quaternion(sample / 2)),
-        Coords(sampler.Vector(0.5))};
-
-    const JointPointToPlaneCost analytic(plane_center, plane_normal, sigma);
+    const JointCase c = SampleJointCase(&sampler, sample);
+    const ParameterBlocks& blocks = c.blocks;
+    const JointPointToPlaneCost analytic(c.plane_center, c.plane_normal, c.sigma);
     const std::unique_ptr<ceres::CostFunction> autodiff(
-        JointPointToPlaneError::Create(plane_center, plane_normal, sigma));
+        JointPointToPlaneError::Create(c.plane_center, c.plane_normal, c.sigma));
     ExpectSameEvaluation(analytic, *autodiff, blocks);
   }
 }
@@ -286,17 +299,12 @@ TEST(ResidualJacobians, TwoRowJointCostIsTheOneRowCostAndAZeroRow) {
   Sampler sampler(52);
   for (int sample = 0; sample < kNumCases; ++sample) {
     SCOPED_TRACE("sample " + std::to_string(sample));
-    const Eigen::Vector3d plane_center = sampler.Vector(Sampler::Depth(sample));
-    const Eigen::Vector3d plane_normal = sampler.UnitVector();
-    const double sigma = sampler.Uniform(0.01, 0.2);
-    const ParameterBlocks blocks = {
-        Coords(sampler.Vector(Sampler::Depth(sample))), Coeffs(sampler.Quaternion(sample)),
-        Coords(sampler.Vector(10)), Coeffs(sampler.Quaternion(sample / 2)),
-        Coords(sampler.Vector(0.5))};
-    const Evaluation one = EvaluateCost(JointPointToPlaneCost(plane_center, plane_normal, sigma),
-                                        blocks);
+    const JointCase c = SampleJointCase(&sampler, sample);
+    const ParameterBlocks& blocks = c.blocks;
+    const Evaluation one =
+        EvaluateCost(JointPointToPlaneCost(c.plane_center, c.plane_normal, c.sigma), blocks);
     const Evaluation two =
-        EvaluateCost(TwoRowJointPointToPlaneCost(plane_center, plane_normal, sigma), blocks);
+        EvaluateCost(TwoRowJointPointToPlaneCost(c.plane_center, c.plane_normal, c.sigma), blocks);
     ASSERT_EQ(two.residuals.size(), 2u);
     EXPECT_EQ(two.residuals[0], one.residuals[0]);
     EXPECT_EQ(two.residuals[1], 0.0);
@@ -309,7 +317,7 @@ TEST(ResidualJacobians, TwoRowJointCostIsTheOneRowCostAndAZeroRow) {
       }
     }
     const Evaluation cost_only = EvaluateCost(
-        TwoRowJointPointToPlaneCost(plane_center, plane_normal, sigma), blocks, {}, false);
+        TwoRowJointPointToPlaneCost(c.plane_center, c.plane_normal, c.sigma), blocks, {}, false);
     EXPECT_EQ(cost_only.residuals, two.residuals);
   }
 }
