@@ -27,6 +27,9 @@ find_package(Flann QUIET CONFIG)
 # MPI::MPI_C not found"). We need no VTK.
 set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
 find_package(PCL 1.12 REQUIRED COMPONENTS common io kdtree search registration)
+# FLANN's header-only KD-tree (lidar/scan_planes.cc) refers to lz4 (its
+# serialisation), which PCL's libraries link but do not pass on.
+find_library(LZ4_LIBRARY NAMES lz4 REQUIRED)
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
 
 # The `colmap` program is found at run time (tests skip where it is absent);

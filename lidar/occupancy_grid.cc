@@ -291,6 +291,7 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
                              (options_.max_range + 2 * options_.resolution)),
       binning_(options.angular_resolution_deg),
       max_range_(static_cast<size_t>(binning_.NumBins()), 0.f) {
+  // The whole range image first; cropped below to the rows with returns.
   for (const Eigen::Vector3d& p : points_in_scan) {
     const double range = p.norm();
     if (!std::isfinite(range) || range > options_.max_range || range < 1e-6) continue;
@@ -333,6 +334,27 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
       }
     }
   }
+  // Only the elevation rows from the lowest to the highest with a return are
+  // kept (a spinning LiDAR's 30 degrees of 180: a sixth of the image); bins
+  // outside them have no return and the default margin.
+  const size_t num_azimuth = static_cast<size_t>(binning_.NumAzimuthBins());
+  size_t first_row = max_range_.size() / num_azimuth, end_row = 0;
+  for (size_t i = 0; i < max_range_.size(); ++i) {
+    if (max_range_[i] > 0) {
+      first_row = std::min(first_row, i / num_azimuth);
+      end_row = std::max(end_row, i / num_azimuth + 1);
+    }
+  }
+  if (end_row <= first_row) first_row = end_row = 0;
+  first_bin_ = first_row * num_azimuth;
+  const size_t end_bin = end_row * num_azimuth;
+  max_range_ = std::vector<float>(max_range_.begin() + static_cast<std::ptrdiff_t>(first_bin_),
+                                  max_range_.begin() + static_cast<std::ptrdiff_t>(end_bin));
+  if (!free_margin_.empty()) {
+    free_margin_ =
+        std::vector<float>(free_margin_.begin() + static_cast<std::ptrdiff_t>(first_bin_),
+                           free_margin_.begin() + static_cast<std::ptrdiff_t>(end_bin));
+  }
   occupied_centers_.reserve(occupied_.size());
   for (const CellKey& key : occupied_.Keys()) {
     occupied_centers_.push_back(CellCenter(key, options_.resolution));
@@ -347,7 +369,9 @@ CellState ScanOccupancyGrid::StateAt(const Eigen::Vector3d& point) const {
   if (occupied_.Contains(key)) return CellState::kOccupied;
   // A cell centre is never at the sensor: |centre| >= resolution * sqrt(3) / 2.
   const Eigen::Vector3d center = CellCenter(key, options_.resolution);
-  const size_t bin = static_cast<size_t>(binning_.BinOf(center));
+  // The position in the cropped image (wraps to a large value below it).
+  const size_t bin = static_cast<size_t>(binning_.BinOf(center)) - first_bin_;
+  if (bin >= max_range_.size()) return CellState::kUnknown;  // a row without returns
   const float measured = max_range_[bin];
   const double distance = center.norm();
   if (distance > options_.max_range) return CellState::kUnknown;
@@ -358,8 +382,9 @@ CellState ScanOccupancyGrid::StateAt(const Eigen::Vector3d& point) const {
 }
 
 double ScanOccupancyGrid::FreeMarginAt(const Eigen::Vector3d& direction) const {
-  if (free_margin_.empty()) return options_.resolution;
-  return free_margin_[static_cast<size_t>(binning_.BinOf(direction))];
+  const size_t bin = static_cast<size_t>(binning_.BinOf(direction)) - first_bin_;
+  if (free_margin_.empty() || bin >= free_margin_.size()) return options_.resolution;
+  return free_margin_[bin];
 }
 
 namespace {

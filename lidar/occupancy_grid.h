@@ -217,6 +217,9 @@ class ScanOccupancyGrid final : public OccupancyGrid {
   CellKeySet occupied_;
   std::vector<Eigen::Vector3d> occupied_centers_;
   RangeImageBinning binning_;
+  // The range image's rows with returns only: bin first_bin_ + i is entry i;
+  // every bin outside them has none.
+  size_t first_bin_ = 0;
   std::vector<float> max_range_;  // metres, per bin; 0 where nothing returned
   // metres, per bin: how far short of max_range_ free space ends (grazing
   // margin); empty without grazing_margin (the resolution everywhere).

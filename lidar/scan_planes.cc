@@ -10,18 +10,32 @@
 #include <utility>
 
 #include <Eigen/Eigenvalues>
-#include <pcl/kdtree/kdtree_flann.h>
-#include <pcl/point_cloud.h>
-#include <pcl/point_types.h>
+#include <flann/algorithms/dist.h>
+#include <flann/algorithms/kdtree_single_index.h>
+#include <flann/util/matrix.h>
 
 #include "lidar/cell_key.h"
 
 namespace colmap_lidar {
 
-// PCL's KD-tree over the indexed points, in float (PCL's point type); the
-// planes are fitted to the double points it indexes by position.
+// The indexed points, in float, and FLANN's KD-tree over them. The tree reads
+// the points in place (no reordered copy; it keeps a pointer and an index per
+// point), so both live here and copies of a ScanPlanes share them. Within
+// max_range, float keeps a position to a few micrometres: the neighbours are
+// found and the planes fitted (in double) on these points.
 struct ScanPlanes::Index {
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  explicit Index(std::vector<Eigen::Vector3f> points_in)
+      : points(std::move(points_in)),
+        // Leaf size 15 as PCL's KdTreeFLANN; reorder false: no second copy.
+        tree(flann::Matrix<float>(points.front().data(), points.size(), 3),
+             flann::KDTreeSingleIndexParams(15, false)) {
+    tree.buildIndex();
+  }
+  Index(const Index&) = delete;
+  Index& operator=(const Index&) = delete;
+
+  std::vector<Eigen::Vector3f> points;  // contiguous: 3 floats per point
+  flann::KDTreeSingleIndex<flann::L2_Simple<float>> tree;
 };
 
 namespace {
@@ -30,6 +44,10 @@ namespace {
 // has its points on one line (to rounding): any direction across the line
 // fits with zero rms, so the PCA normal would be arbitrary.
 constexpr double kMinPlanarSpreadRatio = 1e-6;
+
+// Neighbours found into buffers on the stack up to this many (more: on the
+// heap).
+constexpr int kMaxNeighbours = 64;
 
 // The shuffle's draws come from mt19937_64 itself, not from
 // std::uniform_int_distribution or std::shuffle, whose use of the generator
@@ -84,12 +102,12 @@ ScanPlanesOptions CheckedOptions(const ScanPlanesOptions& options) {
 // the points nearest their voxel's centroid (the lowest index among equally
 // near ones), in voxel order. A point whose voxel has no key (not finite, or
 // beyond int32 cells) is left out.
-std::vector<size_t> VoxelRepresentatives(const std::vector<Eigen::Vector3d>& points,
-                                         double side) {
+template <typename Vector3>
+std::vector<size_t> VoxelRepresentatives(const std::vector<Vector3>& points, double side) {
   std::vector<std::pair<CellKey, size_t>> by_voxel;
   by_voxel.reserve(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
-    if (const std::optional<CellKey> key = CellKeyOf(points[i], side)) {
+    if (const std::optional<CellKey> key = CellKeyOf(points[i].template cast<double>(), side)) {
       by_voxel.emplace_back(*key, i);
     }
   }
@@ -102,12 +120,15 @@ std::vector<size_t> VoxelRepresentatives(const std::vector<Eigen::Vector3d>& poi
     size_t end = begin + 1;
     while (end < by_voxel.size() && by_voxel[end].first == by_voxel[begin].first) ++end;
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    for (size_t j = begin; j < end; ++j) centroid += points[by_voxel[j].second];
+    for (size_t j = begin; j < end; ++j) {
+      centroid += points[by_voxel[j].second].template cast<double>();
+    }
     centroid /= static_cast<double>(end - begin);
     size_t best = by_voxel[begin].second;
-    double best_sq = (points[best] - centroid).squaredNorm();
+    double best_sq = (points[best].template cast<double>() - centroid).squaredNorm();
     for (size_t j = begin + 1; j < end; ++j) {
-      const double distance_sq = (points[by_voxel[j].second] - centroid).squaredNorm();
+      const double distance_sq =
+          (points[by_voxel[j].second].template cast<double>() - centroid).squaredNorm();
       if (distance_sq < best_sq) {  // strict: the lowest index wins a tie
         best = by_voxel[j].second;
         best_sq = distance_sq;
@@ -124,39 +145,31 @@ std::vector<size_t> VoxelRepresentatives(const std::vector<Eigen::Vector3d>& poi
 ScanPlanes::ScanPlanes(const std::vector<Eigen::Vector3d>& points_in_scan,
                        const ScanPlanesOptions& options)
     : options_(CheckedOptions(options)) {
+  std::vector<Eigen::Vector3d> in_range;
   for (const Eigen::Vector3d& point : points_in_scan) {
     // A non-finite point has a non-finite range and fails both comparisons.
     const double range = point.norm();
-    if (range >= options_.min_range && range <= options_.max_range) points_.push_back(point);
+    if (range >= options_.min_range && range <= options_.max_range) in_range.push_back(point);
   }
+  std::vector<size_t> kept;
   if (options_.index_voxel_size > 0) {
     // Kept in input order, as without thinning.
-    std::vector<size_t> kept = VoxelRepresentatives(points_, options_.index_voxel_size);
+    kept = VoxelRepresentatives(in_range, options_.index_voxel_size);
     std::sort(kept.begin(), kept.end());
-    std::vector<Eigen::Vector3d> thinned;
-    thinned.reserve(kept.size());
-    for (size_t i : kept) thinned.push_back(points_[i]);
-    points_ = std::move(thinned);
   } else {
-    points_.shrink_to_fit();
+    kept.resize(in_range.size());
+    for (size_t i = 0; i < kept.size(); ++i) kept[i] = i;
   }
-  // PCL reports an error (and builds nothing) for an empty cloud: an empty
-  // scan has no index and no planes.
-  if (points_.empty()) return;
-  auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
-  cloud->reserve(points_.size());
-  for (const Eigen::Vector3d& point : points_) {
-    // Within max_range, float keeps the position to well under a micrometre
-    // per 10 m: enough to find neighbours, which are then fitted in double.
-    cloud->push_back(pcl::PointXYZ(static_cast<float>(point.x()), static_cast<float>(point.y()),
-                                   static_cast<float>(point.z())));
-  }
-  auto index = std::make_shared<Index>();
-  index->tree.setInputCloud(cloud);  // exact search: epsilon 0, results sorted
-  index_ = std::move(index);
+  // An empty scan has no index and no planes (FLANN needs a point).
+  if (kept.empty()) return;
+  std::vector<Eigen::Vector3f> points;
+  points.reserve(kept.size());
+  for (size_t i : kept) points.push_back(in_range[i].cast<float>());
+  in_range = {};  // freed before the tree is built
+  index_ = std::make_shared<const Index>(std::move(points));
 }
 
-size_t ScanPlanes::NumPoints() const { return points_.size(); }
+size_t ScanPlanes::NumPoints() const { return index_ ? index_->points.size() : 0; }
 
 std::optional<PlanePatch> ScanPlanes::NearestPlane(const Eigen::Vector3d& query,
                                                    double max_distance) const {
@@ -166,27 +179,44 @@ std::optional<PlanePatch> ScanPlanes::NearestPlane(const Eigen::Vector3d& query,
   // patch (and its coordinates might not even fit in a float).
   if (!(query.norm() <= options_.max_range + options_.max_patch_radius)) return std::nullopt;
 
+  const std::vector<Eigen::Vector3f>& points = index_->points;
   const int k =
-      static_cast<int>(std::min(static_cast<size_t>(options_.num_neighbours), points_.size()));
+      static_cast<int>(std::min(static_cast<size_t>(options_.num_neighbours), points.size()));
   if (k < 3) return std::nullopt;
-  // The tree only reads its nodes during a search (FLANN's single-index k-NN
-  // on one core, scratch space on the stack of the call): concurrent calls
-  // are safe with these per-call result vectors.
-  pcl::Indices neighbours;
-  std::vector<float> squared_distances;
-  const pcl::PointXYZ query_point(static_cast<float>(query.x()), static_cast<float>(query.y()),
-                                  static_cast<float>(query.z()));
-  if (index_->tree.nearestKSearch(query_point, static_cast<unsigned int>(k), neighbours,
-                                  squared_distances) != k) {
+  // The tree only reads its nodes and points during a search (FLANN's
+  // single-index k-NN on one core, its result set local to the call):
+  // concurrent calls are safe with these per-call buffers. Exact search
+  // (unlimited checks, eps 0).
+  std::array<size_t, kMaxNeighbours> neighbour_buffer;
+  std::array<float, kMaxNeighbours> distance_buffer;
+  std::vector<size_t> neighbour_heap;
+  std::vector<float> distance_heap;
+  size_t* neighbour_data = neighbour_buffer.data();
+  float* distance_data = distance_buffer.data();
+  if (k > kMaxNeighbours) {
+    neighbour_heap.resize(static_cast<size_t>(k));
+    distance_heap.resize(static_cast<size_t>(k));
+    neighbour_data = neighbour_heap.data();
+    distance_data = distance_heap.data();
+  }
+  Eigen::Vector3f query_point = query.cast<float>();
+  flann::Matrix<float> query_matrix(query_point.data(), 1, 3);
+  flann::Matrix<size_t> neighbour_matrix(neighbour_data, 1, static_cast<size_t>(k));
+  flann::Matrix<float> distance_matrix(distance_data, 1, static_cast<size_t>(k));
+  flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);  // sorted
+  if (index_->tree.knnSearch(query_matrix, neighbour_matrix, distance_matrix,
+                             static_cast<size_t>(k), search) != k) {
     return std::nullopt;
   }
+  const size_t* neighbours_begin = neighbour_data;
+  const size_t* neighbours_end = neighbour_data + k;
 
   // Distances again in double: the float ones would blur the thresholds.
   double nearest_sq = std::numeric_limits<double>::infinity();
   double farthest_sq = 0;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
-  for (const pcl::index_t i : neighbours) {
-    const Eigen::Vector3d& point = points_[static_cast<size_t>(i)];
+  for (const size_t* i = neighbours_begin; i != neighbours_end; ++i) {
+    const Eigen::Vector3d point = points[*i].cast<double>();
     const double distance_sq = (point - query).squaredNorm();
     nearest_sq = std::min(nearest_sq, distance_sq);
     farthest_sq = std::max(farthest_sq, distance_sq);
@@ -199,8 +229,8 @@ std::optional<PlanePatch> ScanPlanes::NearestPlane(const Eigen::Vector3d& query,
   // Covariance about the centroid (two passes: no cancellation for points
   // far from the sensor).
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
-  for (const pcl::index_t i : neighbours) {
-    const Eigen::Vector3d d = points_[static_cast<size_t>(i)] - center;
+  for (const size_t* i = neighbours_begin; i != neighbours_end; ++i) {
+    const Eigen::Vector3d d = points[*i].cast<double>() - center;
     covariance.noalias() += d * d.transpose();
   }
   covariance /= k;
@@ -232,10 +262,11 @@ std::vector<ScanPlanes::KeyPoint> ScanPlanes::SampleKeyPoints(double spacing, si
     throw std::invalid_argument("key point spacing must be positive with max_range / spacing "
                                 "below 2^40, got " + std::to_string(spacing) + " m");
   }
-  if (points_.empty() || max_count == 0) return {};
+  if (!index_ || max_count == 0) return {};
+  const std::vector<Eigen::Vector3f>& points = index_->points;
 
   // 1. Thinning: one candidate per voxel, the point nearest its centroid.
-  const std::vector<size_t> candidates = VoxelRepresentatives(points_, spacing);
+  const std::vector<size_t> candidates = VoxelRepresentatives(points, spacing);
 
   // 2. Planes, candidates visited in a seeded random order (a Fisher-Yates
   //    shuffle drawn as it goes) until max_count have one. The first max_count
@@ -250,7 +281,7 @@ std::vector<ScanPlanes::KeyPoint> ScanPlanes::SampleKeyPoints(double spacing, si
   std::vector<std::pair<size_t, PlanePatch>> kept;  // (position in candidates, plane)
   for (size_t i = 0; i < order.size() && kept.size() < max_count; ++i) {
     std::swap(order[i], order[i + UniformBelow(order.size() - i, &rng)]);
-    const Eigen::Vector3d& point = points_[candidates[order[i]]];
+    const Eigen::Vector3d point = points[candidates[order[i]]].cast<double>();
     if (std::optional<PlanePatch> plane = NearestPlane(point, spacing)) {
       kept.emplace_back(order[i], *plane);
     }
@@ -262,7 +293,7 @@ std::vector<ScanPlanes::KeyPoint> ScanPlanes::SampleKeyPoints(double spacing, si
   std::vector<KeyPoint> key_points;
   key_points.reserve(kept.size());
   for (const auto& [position, plane] : kept) {
-    key_points.push_back({points_[candidates[position]], plane});
+    key_points.push_back({points[candidates[position]].cast<double>(), plane});
   }
   return key_points;
 }

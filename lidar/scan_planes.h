@@ -3,7 +3,9 @@
 // against a local patch (y, n)). Everything is in the scan's own frame (sensor
 // at the origin), metres. A patch is the PCA plane of the k scan points nearest
 // a query, kept if small (k-th neighbour within a radius) and flat (RMS below a
-// bound). PCL's KdTreeFLANN finds the neighbours, behind a private struct.
+// bound). FLANN's single KD-tree finds the neighbours, behind a private
+// struct; the indexed points are kept once, in float (12 bytes a point, plus
+// FLANN's 12 and its nodes).
 #pragma once
 
 #include <cstdint>
@@ -97,11 +99,12 @@ class ScanPlanes {
   std::vector<KeyPoint> SampleKeyPoints(double spacing, size_t max_count, uint64_t seed) const;
 
  private:
-  struct Index;  // the KD-tree over points_ (PCL), in scan_planes.cc
+  // The indexed points (in input order) and the KD-tree over them (FLANN),
+  // in scan_planes.cc.
+  struct Index;
 
   ScanPlanesOptions options_;
-  std::vector<Eigen::Vector3d> points_;  // the indexed points, in input order
-  std::shared_ptr<const Index> index_;   // null when points_ is empty
+  std::shared_ptr<const Index> index_;  // null when no point is indexed
 };
 
 }  // namespace colmap_lidar

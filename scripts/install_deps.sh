@@ -12,7 +12,7 @@ PACKAGES=(
   colmap sqlite3
   # libraries
   libeigen3-dev libceres-dev libsqlite3-dev liboctomap-dev libpcl-dev
-  libflann-dev libopengv-dev nlohmann-json3-dev libcli11-dev libstb-dev
+  libflann-dev liblz4-dev libopengv-dev nlohmann-json3-dev libcli11-dev libstb-dev
   # tests
   libgtest-dev libgmock-dev
   # benchmarks (peak memory; bench_mapper.sh reads the database with python3)

@@ -492,6 +492,49 @@ TEST(ScanOccupancyGrid, StatesAreThoseOfAPlainReferenceGrid) {
   EXPECT_GT(counts[2], 5000);
 }
 
+// A spinning LiDAR sees a band of elevations only (the generator's +-15
+// degrees, KITTI's -25 to +2): the grid keeps the range image's rows with
+// returns and nothing else, and its states stay those of the reference
+// everywhere, above and below the band included.
+TEST(ScanOccupancyGrid, ABandOfElevationsGivesTheStatesOfTheWholeImage) {
+  ScanGridOptions options;
+  options.grazing_margin = false;
+  options.max_range = 8;
+  options.angular_resolution_deg = 1.5;
+  for (const auto& [low_deg, high_deg] : {std::pair{-15.0, 15.0}, std::pair{-25.0, 2.0}}) {
+    std::vector<Eigen::Vector3d> band;
+    for (const Eigen::Vector3d& p : RoomScan(Eigen::Vector3d(0.2, 0.4, -0.1), 120000, 11)) {
+      const double elevation_deg = std::asin(p.z() / p.norm()) * 180 / M_PI;
+      if (elevation_deg > low_deg && elevation_deg < high_deg) band.push_back(p);
+    }
+    ASSERT_GT(band.size(), 10000u);
+    const ScanOccupancyGrid grid(band, options);
+    const ReferenceScanGrid reference(band, options);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> x(-8, 11), y(-6, 7), z(-3, 4.5);
+    int counts[3] = {0, 0, 0};  // unknown, free, occupied
+    int unknown_outside_band = 0;
+    for (int i = 0; i < 40000; ++i) {
+      const Eigen::Vector3d q(x(rng), y(rng), z(rng));
+      const CellState expected = reference.StateAt(q);
+      ASSERT_EQ(grid.StateAt(q), expected) << q.transpose() << " band " << low_deg;
+      ++counts[static_cast<int>(expected) + 1];
+      const double elevation_deg = std::asin(q.z() / q.norm()) * 180 / M_PI;
+      if (elevation_deg > high_deg + 5 || elevation_deg < low_deg - 5) {
+        EXPECT_NE(grid.StateAt(q), CellState::kFree) << q.transpose();
+        EXPECT_EQ(grid.FreeMarginAt(q), options.resolution);
+        ++unknown_outside_band;
+      }
+    }
+    EXPECT_GT(counts[1], 1500) << "free cells inside the band";
+    EXPECT_GT(unknown_outside_band, 10000);
+  }
+  // No return at all: every cell unknown.
+  const ScanOccupancyGrid empty(std::vector<Eigen::Vector3d>{}, options);
+  EXPECT_EQ(empty.StateAt(Eigen::Vector3d(1, 0, 0)), CellState::kUnknown);
+  EXPECT_EQ(empty.FreeMarginAt(Eigen::Vector3d(1, 0, 0)), options.resolution);
+}
+
 // Equation (1) on two room scans, true and wrong motion: the counts of the
 // fast path (scan grids read in place) equal a plain loop over the reference
 // grids, and a VoxelGrid copy of the source goes the generic way to the same

@@ -229,7 +229,8 @@ TEST(ScanPlanes, SmallScanMakesOnePatchOfAllItsPoints) {
       ScanPlanes(five, ScanPlanesOptions()).NearestPlane(Eigen::Vector3d(4.9, 0, 0), 0.2);
   ASSERT_TRUE(patch.has_value());
   EXPECT_EQ(patch->num_points, 5);
-  EXPECT_LT((patch->center - Eigen::Vector3d(5, 0.05, 0.05)).norm(), 1e-12);
+  // The points are kept in float: 0.1 and 0.05 to about 1e-9 m.
+  EXPECT_LT((patch->center - Eigen::Vector3d(5, 0.05, 0.05)).norm(), 1e-8);
   // Two points make no plane.
   const ScanPlanes two({{5, 0, 0}, {5, 0.1, 0}}, ScanPlanesOptions());
   EXPECT_EQ(two.NumPoints(), 2u);
