@@ -159,7 +159,8 @@ size_t SelectPairsIntoFile(const std::string& database_path, const std::string& 
       SelectStationPairs(stations, stereo, lidar_from_rig, options, &out);
   std::map<uint32_t, std::string> names;
   for (const DatabaseImage& image : images) names[image.image_id] = image.name;
-  const size_t num_lines = WriteImagePairs(output_path, stations, names, selection);
+  const size_t num_lines =
+      WriteImagePairs(output_path, stations, names, selection, options.cross_side_pairs);
   out << "match list: " << num_lines << " image pairs (" << selection.station_pairs.size()
       << " station pairs and each station's own two images): " << output_path << "\n";
   return num_lines;

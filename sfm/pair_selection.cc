@@ -314,24 +314,25 @@ PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& st
 
 size_t WriteImagePairs(const std::string& path, const StationSet& stations,
                        const std::map<uint32_t, std::string>& image_names,
-                       const PairSelection& selection) {
+                       const PairSelection& selection, bool cross_side_pairs) {
   std::vector<std::pair<std::string, std::string>> lines;
-  auto images_of = [&](int s) {
-    std::vector<std::string> names;
-    for (StationCamera side : {kLeftCamera, kRightCamera}) {
-      if (const auto id = stations.stations[static_cast<size_t>(s)].image_id(side)) {
-        names.push_back(image_names.at(*id));
-      }
+  auto image_of = [&](int s, StationCamera side) -> std::optional<std::string> {
+    if (const auto id = stations.stations[static_cast<size_t>(s)].image_id(side)) {
+      return image_names.at(*id);
     }
-    return names;
+    return std::nullopt;
+  };
+  auto add = [&lines](const std::optional<std::string>& a, const std::optional<std::string>& b) {
+    if (a && b) lines.push_back({*a, *b});
   };
   for (size_t s = 0; s < stations.stations.size(); ++s) {
-    const std::vector<std::string> names = images_of(static_cast<int>(s));
-    if (names.size() == 2) lines.push_back({names[0], names[1]});
+    add(image_of(static_cast<int>(s), kLeftCamera), image_of(static_cast<int>(s), kRightCamera));
   }
   for (const auto& [i, j] : selection.station_pairs) {
-    for (const std::string& a : images_of(i)) {
-      for (const std::string& b : images_of(j)) lines.push_back({a, b});
+    for (StationCamera side_i : {kLeftCamera, kRightCamera}) {
+      for (StationCamera side_j : {kLeftCamera, kRightCamera}) {
+        if (side_i == side_j || cross_side_pairs) add(image_of(i, side_i), image_of(j, side_j));
+      }
     }
   }
   for (const auto& [a, b] : lines) {

@@ -49,6 +49,13 @@ struct PairSelectionOptions {
   double max_view_angle_deg = 60;
   double max_scale_ratio = 2;
   int fallback_neighbours = 2;    // name-order neighbours of an unplaced station, each side
+  // The match list pairs left with left and right with right of two
+  // stations; with this, also left with right both ways (twice the matching).
+  // The stereo matches within each station link the four images of a
+  // station pair into the same tracks either way: on the 60-station loop the
+  // cross pairs added 7% of the correspondences and 7 of 200 valid motions
+  // and changed the model's rigid ATE by 0.2 mm (docs/BENCHMARKS.md).
+  bool cross_side_pairs = false;
   int num_threads = -1;           // -1 = all cores
   bool Check(std::string* error) const;
 };
@@ -72,9 +79,12 @@ PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& st
 
 // COLMAP's match list for `matches_importer --match_type pairs`: one
 // "NAME1 NAME2" line per image pair, names as in the database (`image_names`
-// by image id), through the atomic writer. Returns the number of lines.
+// by image id), through the atomic writer: each station's left and right
+// image, then per selected station pair left-left and right-right, and with
+// `cross_side_pairs` left-right and right-left too. Returns the number of
+// lines.
 size_t WriteImagePairs(const std::string& path, const StationSet& stations,
                        const std::map<uint32_t, std::string>& image_names,
-                       const PairSelection& selection);
+                       const PairSelection& selection, bool cross_side_pairs);
 
 }  // namespace colmap_lidar

@@ -166,21 +166,29 @@ TEST(SelectStationPairs, AStationWhoseScanFailsStillGetsItsNeighbours) {
   EXPECT_GE(selection.num_by_fallback, 4u);
 }
 
-// The match list: each station's own two images, then the four image pairs
-// of each selected station pair, names as given.
-TEST(WriteImagePairs, ListsEachStationsStereoPairAndFourPairsPerStationPair) {
+// The match list: each station's own two images, then left-left and
+// right-right of each selected station pair (and the cross pairs on request),
+// names as given.
+TEST(WriteImagePairs, ListsEachStationsStereoPairAndTheSameSidePairsOfEachStationPair) {
   TempDir dir;
   const ScannedStations s = Scan(dir, synth::Trajectory::kCorridor, 5, 3);
   PairSelection selection;
   selection.station_pairs = {{0, 2}};
-  const std::string path = dir.File("pairs.txt");
-  EXPECT_EQ(WriteImagePairs(path, s.stations, s.image_names, selection), 3u + 4u);
   const std::string a = s.stations.stations[0].name, c = s.stations.stations[2].name;
-  const std::string text = test::ReadFileToString(path);
-  EXPECT_THAT(text, HasSubstr("left/" + a + ".png right/" + a + ".png\n"));
-  EXPECT_THAT(text, HasSubstr("left/" + a + ".png left/" + c + ".png\n"));
-  EXPECT_THAT(text, HasSubstr("right/" + a + ".png right/" + c + ".png\n"));
-  EXPECT_THAT(text, Not(HasSubstr(".png left/" + s.stations.stations[1].name + ".png\n")));
+  const std::string same = dir.File("pairs.txt"), all = dir.File("all_pairs.txt");
+  EXPECT_EQ(WriteImagePairs(same, s.stations, s.image_names, selection, false), 3u + 2u);
+  EXPECT_EQ(WriteImagePairs(all, s.stations, s.image_names, selection, true), 3u + 4u);
+  const std::string text = test::ReadFileToString(same), text_all = test::ReadFileToString(all);
+  for (const std::string& t : {text, text_all}) {
+    EXPECT_THAT(t, HasSubstr("left/" + a + ".png right/" + a + ".png\n"));
+    EXPECT_THAT(t, HasSubstr("left/" + a + ".png left/" + c + ".png\n"));
+    EXPECT_THAT(t, HasSubstr("right/" + a + ".png right/" + c + ".png\n"));
+    EXPECT_THAT(t, Not(HasSubstr(".png left/" + s.stations.stations[1].name + ".png\n")));
+  }
+  EXPECT_THAT(text, Not(HasSubstr("left/" + a + ".png right/" + c + ".png\n")));
+  EXPECT_THAT(text, Not(HasSubstr("right/" + a + ".png left/" + c + ".png\n")));
+  EXPECT_THAT(text_all, HasSubstr("left/" + a + ".png right/" + c + ".png\n"));
+  EXPECT_THAT(text_all, HasSubstr("right/" + a + ".png left/" + c + ".png\n"));
 }
 
 }  // namespace

@@ -58,6 +58,9 @@ inline FlagTable PairSelectionFlags(PairSelectionOptions& o) {
       {"--PairSelection.fallback_neighbours", &o.fallback_neighbours,
        "a station the scans cannot place is paired with this many name-order neighbours each "
        "side"},
+      {"--PairSelection.cross_side_pairs", &o.cross_side_pairs,
+       "also match the left image of one station with the right of the other (twice the "
+       "matching; by default left with left and right with right)"},
       {"--PairSelection.registration_voxel_size", &o.registration.voxel_size,
        "scans thinned to one point per voxel of this side for the registration, m"},
       {"--PairSelection.min_inlier_fraction", &o.registration.min_inlier_fraction,
