@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <iomanip>
+#include <limits>
 #include <ostream>
 #include <set>
 
@@ -26,6 +27,9 @@ bool JointRefinementOptions::Check(std::string* error) const {
   }
   if (!(max_association_distance > 0)) {
     return fail("joint refinement: max_association_distance must be positive");
+  }
+  if (max_joint_stations_per_point < 0) {
+    return fail("joint refinement: max_joint_stations_per_point must not be negative");
   }
   if (max_num_rounds < 1) return fail("joint refinement: max_num_rounds must be at least 1");
   if (!(min_right_turn_px >= 0)) {
@@ -110,12 +114,23 @@ std::vector<JointPlaneObservation> AssociateJointObservations(
     if (std::find(list.begin(), list.end(), o.station) == list.end()) list.push_back(o.station);
   }
   std::vector<std::vector<JointPlaneObservation>> per_point(problem.points_in_world.size());
+  const size_t max_stations = options.max_joint_stations_per_point > 0
+                                  ? static_cast<size_t>(options.max_joint_stations_per_point)
+                                  : std::numeric_limits<size_t>::max();
   ParallelFor(problem.points_in_world.size(), options.num_threads, [&](size_t p) {
+    // The scanned stations that see the point, nearest scan first (ties by
+    // station index, so the choice does not depend on the order of the
+    // observations).
+    std::vector<std::pair<double, int>> by_distance;
     for (int s : seen_by[p]) {
-      const ScanPlanes* planes = planes_by_station[static_cast<size_t>(s)];
-      if (planes == nullptr) continue;
-      const auto patch = planes->NearestPlane(LidarFromWorld(problem, s) * problem.points_in_world[p],
-                                              options.max_association_distance);
+      if (planes_by_station[static_cast<size_t>(s)] == nullptr) continue;
+      by_distance.emplace_back((LidarFromWorld(problem, s) * problem.points_in_world[p]).norm(), s);
+    }
+    std::sort(by_distance.begin(), by_distance.end());
+    for (const auto& [distance, s] : by_distance) {
+      if (per_point[p].size() >= max_stations) break;
+      const auto patch = planes_by_station[static_cast<size_t>(s)]->NearestPlane(
+          LidarFromWorld(problem, s) * problem.points_in_world[p], options.max_association_distance);
       if (!patch) continue;
       per_point[p].push_back({p, s, patch->center, patch->normal});
     }

@@ -24,7 +24,10 @@ namespace colmap_lidar {
 struct JointRefinementOptions {
   JointBundleOptions bundle;
   double key_point_spacing = 0.5;       // m, one key point per voxel of this side
-  size_t max_key_points_per_scan = 800;
+  // 400: on the 60-station loop 800 gave twice the LiDAR observations (and
+  // 8% more of the mapper's peak memory) for the same poses and extrinsic
+  // (rigid ATE 2.8 against 2.1 mm, extrinsic within 7 mm / 0.03 degree both).
+  size_t max_key_points_per_scan = 400;
   // LiDAR observations join a scan to its max_neighbour_stations nearest
   // stations closer than max_station_distance (at the current poses).
   double max_station_distance = 10;     // m
@@ -32,6 +35,11 @@ struct JointRefinementOptions {
   // A mapped key point or visual point takes the patch around its nearest
   // scan point only when that point is this close.
   double max_association_distance = 0.2;  // m
+  // A visual point takes joint observations in the scans of at most this
+  // many of the stations that see it, the nearest to it first (where the
+  // scan is densest and its range error smallest); 0: all of them. The
+  // point's other stations are tied to it by their camera observations.
+  int max_joint_stations_per_point = 2;
   int max_num_rounds = 4;
   // The right camera's rotation (bundle.refine_right_from_left_rotation) is
   // refined, and after each round kept only while it has turned by at least

@@ -107,8 +107,31 @@ TEST(JointRefinement, AtTheTruePosesEveryPointMeetsItsPlane) {
   for (const LidarPlaneObservation& o : room.problem.lidar) EXPECT_NE(o.station_a, o.station_b);
   const ResidualStats lidar = ComputeJointBundleStats(room.problem).lidar;
   EXPECT_LT(lidar.rms, 0.004);  // the scans' 3 mm noise
+  options.max_joint_stations_per_point = 0;  // all: every point in every scan
   room.problem.joint = AssociateJointObservations(room.problem, room.planes, options);
   EXPECT_EQ(room.problem.joint.size(), 3 * room.problem.points_in_world.size());
+  // At most two per point, the nearest scans: the point's two nearest
+  // stations of the three (by the truth).
+  options.max_joint_stations_per_point = 2;
+  const std::vector<JointPlaneObservation> nearest =
+      AssociateJointObservations(room.problem, room.planes, options);
+  EXPECT_EQ(nearest.size(), 2 * room.problem.points_in_world.size());
+  for (const JointPlaneObservation& o : nearest) {
+    const Eigen::Vector3d& x = room.problem.points_in_world[o.point];
+    int nearer = 0;
+    for (int s = 0; s < 3; ++s) {
+      const Eigen::Vector3d sensor =
+          (room.problem.lidar_from_rig * room.problem.rig_from_world[static_cast<size_t>(s)])
+              .Inverse()
+              .translation;
+      const Eigen::Vector3d own =
+          (room.problem.lidar_from_rig * room.problem.rig_from_world[static_cast<size_t>(o.station)])
+              .Inverse()
+              .translation;
+      if ((sensor - x).norm() < (own - x).norm()) ++nearer;
+    }
+    EXPECT_LE(nearer, 1) << "point " << o.point << " station " << o.station;
+  }
   const ResidualStats joint = ComputeJointBundleStats(room.problem).joint;
   EXPECT_LT(joint.rms, 0.003);
   // Station 1 raised by 0.5 m: the floor's key points, mapped into its scan,

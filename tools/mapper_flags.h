@@ -194,6 +194,9 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
        "LiDAR residuals join each scan to this many nearest stations"},
       {"--BundleAdjustment.max_association_distance", &r.max_association_distance,
        "a point takes a scan's plane only this close to a scan point, m"},
+      {"--BundleAdjustment.max_joint_stations_per_point", &r.max_joint_stations_per_point,
+       "a visual point meets the scans of at most this many of the stations that see it, the "
+       "nearest first (0: all)"},
       {"--BundleAdjustment.plane_neighbours", &m.planes.num_neighbours,
        "scan points of a local plane"},
       {"--BundleAdjustment.max_plane_rms", &m.planes.max_plane_rms,
