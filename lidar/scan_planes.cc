@@ -26,9 +26,12 @@ namespace colmap_lidar {
 struct ScanPlanes::Index {
   explicit Index(std::vector<Eigen::Vector3f> points_in)
       : points(std::move(points_in)),
-        // Leaf size 15 as PCL's KdTreeFLANN; reorder false: no second copy.
+        // Leaves of up to 32 points (PCL's KdTreeFLANN: 15): a search for
+        // 20 neighbours reads a few leaves either way, and the nodes (40
+        // bytes each) take 4 instead of 10 bytes a point. Reorder false: no
+        // second copy of the points.
         tree(flann::Matrix<float>(points.front().data(), points.size(), 3),
-             flann::KDTreeSingleIndexParams(15, false)) {
+             flann::KDTreeSingleIndexParams(32, false)) {
     tree.buildIndex();
   }
   Index(const Index&) = delete;
