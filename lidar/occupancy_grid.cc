@@ -307,7 +307,7 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
     // have no slope along it.
     const int num_azimuth = binning_.NumAzimuthBins(), num_elevation = binning_.NumElevationBins();
     const double step = M_PI / num_elevation;  // radians, per bin on both axes
-    free_margin_.assign(max_range_.size(), static_cast<float>(options_.resolution));
+    free_margin_.assign(max_range_.size(), 0);  // code 0: the resolution
     auto range_at = [&](int elevation, int azimuth) -> double {
       if (elevation < 0 || elevation >= num_elevation) return 0;
       azimuth = (azimuth + num_azimuth) % num_azimuth;
@@ -329,8 +329,10 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
             slope(range, range_at(e, a - 1), range_at(e, a + 1), step * cos_elevation);
         const double gradient = std::hypot(along_elevation, along_azimuth);
         if (gradient * options_.resolution <= range * options_.resolution) continue;  // tan g >= 1
+        // margin / resolution = gradient / range > 1, coded rounded up.
+        const double code = std::ceil((gradient / range - 1) * kMarginSteps);
         free_margin_[static_cast<size_t>(e * num_azimuth + a)] =
-            static_cast<float>(options_.resolution * gradient / range);
+            static_cast<uint16_t>(std::min(code, 65535.0));
       }
     }
   }
@@ -352,13 +354,17 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
                                   max_range_.begin() + static_cast<std::ptrdiff_t>(end_bin));
   if (!free_margin_.empty()) {
     free_margin_ =
-        std::vector<float>(free_margin_.begin() + static_cast<std::ptrdiff_t>(first_bin_),
+        std::vector<uint16_t>(free_margin_.begin() + static_cast<std::ptrdiff_t>(first_bin_),
                            free_margin_.begin() + static_cast<std::ptrdiff_t>(end_bin));
   }
-  occupied_centers_.reserve(occupied_.size());
-  for (const CellKey& key : occupied_.Keys()) {
-    occupied_centers_.push_back(CellCenter(key, options_.resolution));
-  }
+  occupied_keys_ = occupied_.Keys();
+}
+
+std::vector<Eigen::Vector3d> ScanOccupancyGrid::OccupiedCenters() const {
+  std::vector<Eigen::Vector3d> centers;
+  centers.reserve(occupied_keys_.size());
+  for (const CellKey& key : occupied_keys_) centers.push_back(CellCenter(key, options_.resolution));
+  return centers;
 }
 
 CellState ScanOccupancyGrid::StateAt(const Eigen::Vector3d& point) const {
@@ -377,26 +383,28 @@ CellState ScanOccupancyGrid::StateAt(const Eigen::Vector3d& point) const {
   if (distance > options_.max_range) return CellState::kUnknown;
   // Free if a beam in this direction went on beyond the whole cell, by the
   // margin of a grazing return.
-  const double margin = free_margin_.empty() ? options_.resolution : free_margin_[bin];
+  const double margin = free_margin_.empty() ? options_.resolution : MarginOfCode(free_margin_[bin]);
   return measured > distance + margin ? CellState::kFree : CellState::kUnknown;
 }
 
 double ScanOccupancyGrid::FreeMarginAt(const Eigen::Vector3d& direction) const {
   const size_t bin = static_cast<size_t>(binning_.BinOf(direction)) - first_bin_;
   if (free_margin_.empty() || bin >= free_margin_.size()) return options_.resolution;
-  return free_margin_[bin];
+  return MarginOfCode(free_margin_[bin]);
 }
 
 namespace {
 
 // Flattened: the scan grid's look-ups (key set, range-image bin) are inlined
-// into the loop, worth some 10% of the pair check.
-template <typename TargetState>
+// into the loop, worth some 10% of the pair check. `center_of` gives the
+// i-th source cell's centre.
+template <typename CenterOf, typename TargetState>
 [[gnu::flatten]] ConsistencyRatio CountAgreement(
-    const std::vector<Eigen::Vector3d>& source_centers,
+    size_t num_source_cells, const CenterOf& center_of,
     const Eigen::Isometry3d& target_from_source, const TargetState& target_state) {
   ConsistencyRatio r;
-  for (const Eigen::Vector3d& center : source_centers) {
+  for (size_t i = 0; i < num_source_cells; ++i) {
+    const Eigen::Vector3d center = center_of(i);
     // Counted without branches: whether a cell is known is data, and
     // mispredicting it costs more than the additions.
     const CellState state = target_state(target_from_source * center);
@@ -413,18 +421,25 @@ ConsistencyRatio ComputeConsistencyRatio(const OccupancyGrid& source, const Occu
                                          const Eigen::Isometry3d& target_from_source) {
   const auto* scan_source = dynamic_cast<const ScanOccupancyGrid*>(&source);
   const auto* scan_target = dynamic_cast<const ScanOccupancyGrid*>(&target);
-  std::vector<Eigen::Vector3d> copied_centers;
-  if (scan_source == nullptr) copied_centers = source.OccupiedCenters();
-  const std::vector<Eigen::Vector3d>& centers =
-      scan_source != nullptr ? scan_source->occupied_centers() : copied_centers;
-  if (scan_target != nullptr) {
-    // ScanOccupancyGrid is final: a direct call the compiler can inline.
-    return CountAgreement(centers, target_from_source, [scan_target](const Eigen::Vector3d& p) {
-      return scan_target->StateAt(p);
-    });
+  auto count = [&](size_t num_cells, const auto& center_of) {
+    if (scan_target != nullptr) {
+      // ScanOccupancyGrid is final: a direct call the compiler can inline.
+      return CountAgreement(num_cells, center_of, target_from_source,
+                            [scan_target](const Eigen::Vector3d& p) {
+                              return scan_target->StateAt(p);
+                            });
+    }
+    return CountAgreement(num_cells, center_of, target_from_source,
+                          [&target](const Eigen::Vector3d& p) { return target.StateAt(p); });
+  };
+  if (scan_source != nullptr) {
+    const std::vector<CellKey>& keys = scan_source->occupied_keys();
+    const double resolution = scan_source->resolution();
+    return count(keys.size(),
+                 [&keys, resolution](size_t i) { return CellCenter(keys[i], resolution); });
   }
-  return CountAgreement(centers, target_from_source,
-                        [&target](const Eigen::Vector3d& p) { return target.StateAt(p); });
+  const std::vector<Eigen::Vector3d> centers = source.OccupiedCenters();
+  return count(centers.size(), [&centers](size_t i) { return centers[i]; });
 }
 
 }  // namespace colmap_lidar

@@ -198,11 +198,15 @@ class ScanOccupancyGrid final : public OccupancyGrid {
   ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_in_scan,
                     const ScanGridOptions& options);
   CellState StateAt(const Eigen::Vector3d& point) const override;
-  std::vector<Eigen::Vector3d> OccupiedCenters() const override { return occupied_centers_; }
-  // The same centres without a copy, in CellKeySet::Keys() order: the
-  // consistency check visits neighbouring cells one after the other, so
-  // its look-ups in the other grid mostly hit the cache.
-  const std::vector<Eigen::Vector3d>& occupied_centers() const { return occupied_centers_; }
+  // In CellKeySet::Keys() order: the consistency check visits neighbouring
+  // cells one after the other, so its look-ups in the other grid mostly hit
+  // the cache.
+  std::vector<Eigen::Vector3d> OccupiedCenters() const override;
+  // The occupied cells' keys in the same order, without a copy (12 bytes a
+  // cell, where the centres would take 24; the check computes each centre
+  // as it goes, CellCenter(key, resolution), the same numbers).
+  const std::vector<CellKey>& occupied_keys() const { return occupied_keys_; }
+  double resolution() const { return options_.resolution; }
   size_t NumOccupied() const { return occupied_.size(); }
   // The free-space margin behind the cell centre's direction (metres): the
   // resolution, or more for a grazing return (ScanGridOptions::grazing_margin).
@@ -215,15 +219,21 @@ class ScanOccupancyGrid final : public OccupancyGrid {
   // with its centre within max_range.
   double max_known_distance_sq_ = 0;
   CellKeySet occupied_;
-  std::vector<Eigen::Vector3d> occupied_centers_;
+  std::vector<CellKey> occupied_keys_;
   RangeImageBinning binning_;
   // The range image's rows with returns only: bin first_bin_ + i is entry i;
   // every bin outside them has none.
   size_t first_bin_ = 0;
   std::vector<float> max_range_;  // metres, per bin; 0 where nothing returned
-  // metres, per bin: how far short of max_range_ free space ends (grazing
-  // margin); empty without grazing_margin (the resolution everywhere).
-  std::vector<float> free_margin_;
+  // Per bin: how far short of max_range_ free space ends (grazing margin),
+  // in 16 bits: resolution * (1 + code / kMarginSteps), the margin rounded
+  // up to 1/256 of a cell side (at most 256 sides); empty without
+  // grazing_margin (the resolution everywhere).
+  static constexpr double kMarginSteps = 256;
+  std::vector<uint16_t> free_margin_;
+  double MarginOfCode(uint16_t code) const {
+    return options_.resolution * (1 + code / kMarginSteps);
+  }
 };
 
 struct ConsistencyRatio {

@@ -465,9 +465,12 @@ TEST(ScanOccupancyGrid, StatesAreThoseOfAPlainReferenceGrid) {
   const ReferenceScanGrid reference(scan, options);
   EXPECT_EQ(grid.NumOccupied(), reference.occupied().size());
   // The centres: one per occupied cell, both accessors alike.
-  const std::vector<Eigen::Vector3d>& centers = grid.occupied_centers();
+  const std::vector<Eigen::Vector3d> centers = grid.OccupiedCenters();
   ASSERT_EQ(centers.size(), reference.occupied().size());
-  EXPECT_EQ(grid.OccupiedCenters(), centers);
+  ASSERT_EQ(grid.occupied_keys().size(), centers.size());
+  for (size_t i = 0; i < centers.size(); ++i) {
+    EXPECT_EQ(CellCenter(grid.occupied_keys()[i], options.resolution), centers[i]);
+  }
   std::set<Key3> center_keys;
   for (const Eigen::Vector3d& c : centers) center_keys.insert(reference.KeyOf(c));
   EXPECT_EQ(center_keys, reference.occupied());
@@ -550,14 +553,14 @@ TEST(ConsistencyRatio, ScanGridsGiveTheCountsOfThePlainDefinition) {
   const ScanOccupancyGrid a(scan_a, options), b(scan_b, options);
   const ReferenceScanGrid reference_b(scan_b, options);
   VoxelGrid voxel_a(options.resolution);
-  for (const Eigen::Vector3d& c : a.occupied_centers()) {
+  for (const Eigen::Vector3d& c : a.OccupiedCenters()) {
     voxel_a.Set(voxel_a.KeyOf(c), CellState::kOccupied);
   }
   const Eigen::Isometry3d b_from_a = Pose(0, sensor_a - sensor_b);
   const Eigen::Isometry3d wrong = Pose(0.2, sensor_a - sensor_b + Eigen::Vector3d(0.4, 0, 0));
   for (const Eigen::Isometry3d& motion : {b_from_a, wrong}) {
     ConsistencyRatio expected;
-    for (const Eigen::Vector3d& c : a.occupied_centers()) {
+    for (const Eigen::Vector3d& c : a.OccupiedCenters()) {
       const CellState state = reference_b.StateAt(motion * c);
       expected.known += state != CellState::kUnknown ? 1 : 0;
       expected.confirmed += state == CellState::kOccupied ? 1 : 0;
@@ -766,7 +769,7 @@ TEST(ScanOccupancyGrid, GrazingMarginKeepsRingGapsOfASparseScanUnknown) {
     const ScanOccupancyGrid a_paper(pair.scan_a, paper), b_paper(pair.scan_b, paper);
     // Scan a's road cells (within 0.3 m of the road) that scan b calls free.
     size_t road = 0, free_paper = 0, free_now = 0;
-    for (const Eigen::Vector3d& c : a.occupied_centers()) {
+    for (const Eigen::Vector3d& c : a.OccupiedCenters()) {
       if (c.z() > -1.73 + 0.3 + 0.02 * std::abs(c.x()) + 0.1) continue;
       ++road;
       free_paper += b_paper.StateAt(pair.b_from_a * c) == CellState::kFree ? 1 : 0;
