@@ -13,8 +13,9 @@ target_include_directories(lidar PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(lidar PUBLIC base PRIVATE ${OCTOMAP_LIBRARIES})
 # PCL's KD-tree (scan_registration.cc) and FLANN's, directly (scan_planes.cc):
 # PCL_KDTREE_LIBRARIES is the imported target pcl_kdtree, which carries its
-# include directories and pulls in pcl_common and FLANN (with lz4). Not ${PCL_LIBRARIES}: that adds pcl_io's OpenNI, libusb
-# and Boost to every program linking this (static) library.
+# include directories and pulls in pcl_common and FLANN; lz4 for FLANN's
+# header. Not ${PCL_LIBRARIES}: that adds pcl_io's OpenNI, libusb and Boost to
+# every program linking this (static) library.
 target_link_libraries(lidar PRIVATE ${PCL_KDTREE_LIBRARIES} ${LZ4_LIBRARY})
 # PCL's Generalized ICP (scan_registration.cc): the imported target
 # pcl_registration (with pcl_search, pcl_kdtree and pcl_common behind it).

@@ -6,6 +6,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace colmap_lidar {
 
@@ -350,13 +351,13 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
   if (end_row <= first_row) first_row = end_row = 0;
   first_bin_ = first_row * num_azimuth;
   const size_t end_bin = end_row * num_azimuth;
-  max_range_ = std::vector<float>(max_range_.begin() + static_cast<std::ptrdiff_t>(first_bin_),
-                                  max_range_.begin() + static_cast<std::ptrdiff_t>(end_bin));
-  if (!free_margin_.empty()) {
-    free_margin_ =
-        std::vector<uint16_t>(free_margin_.begin() + static_cast<std::ptrdiff_t>(first_bin_),
-                           free_margin_.begin() + static_cast<std::ptrdiff_t>(end_bin));
-  }
+  auto crop = [this, end_bin](auto* image) {
+    if (image->empty()) return;
+    *image = std::decay_t<decltype(*image)>(image->begin() + static_cast<std::ptrdiff_t>(first_bin_),
+                                            image->begin() + static_cast<std::ptrdiff_t>(end_bin));
+  };
+  crop(&max_range_);
+  crop(&free_margin_);
   occupied_keys_ = occupied_.Keys();
 }
 

@@ -227,7 +227,7 @@ class ScanOccupancyGrid final : public OccupancyGrid {
   std::vector<float> max_range_;  // metres, per bin; 0 where nothing returned
   // Per bin: how far short of max_range_ free space ends (grazing margin),
   // in 16 bits: resolution * (1 + code / kMarginSteps), the margin rounded
-  // up to 1/256 of a cell side (at most 256 sides); empty without
+  // up to 1/256 of a cell side (at most 257 sides); empty without
   // grazing_margin (the resolution everywhere).
   static constexpr double kMarginSteps = 256;
   std::vector<uint16_t> free_margin_;

@@ -48,9 +48,6 @@ namespace {
 // fits with zero rms, so the PCA normal would be arbitrary.
 constexpr double kMinPlanarSpreadRatio = 1e-6;
 
-// Neighbours found into buffers on the stack up to this many (more: on the
-// heap).
-constexpr int kMaxNeighbours = 64;
 
 // The shuffle's draws come from mt19937_64 itself, not from
 // std::uniform_int_distribution or std::shuffle, whose use of the generator
@@ -188,38 +185,26 @@ std::optional<PlanePatch> ScanPlanes::NearestPlane(const Eigen::Vector3d& query,
   if (k < 3) return std::nullopt;
   // The tree only reads its nodes and points during a search (FLANN's
   // single-index k-NN on one core, its result set local to the call):
-  // concurrent calls are safe with these per-call buffers. Exact search
+  // concurrent calls are safe with these per-call vectors. Exact search
   // (unlimited checks, eps 0).
-  std::array<size_t, kMaxNeighbours> neighbour_buffer;
-  std::array<float, kMaxNeighbours> distance_buffer;
-  std::vector<size_t> neighbour_heap;
-  std::vector<float> distance_heap;
-  size_t* neighbour_data = neighbour_buffer.data();
-  float* distance_data = distance_buffer.data();
-  if (k > kMaxNeighbours) {
-    neighbour_heap.resize(static_cast<size_t>(k));
-    distance_heap.resize(static_cast<size_t>(k));
-    neighbour_data = neighbour_heap.data();
-    distance_data = distance_heap.data();
-  }
+  std::vector<size_t> neighbours(static_cast<size_t>(k));
+  std::vector<float> squared_distances(static_cast<size_t>(k));
   Eigen::Vector3f query_point = query.cast<float>();
   flann::Matrix<float> query_matrix(query_point.data(), 1, 3);
-  flann::Matrix<size_t> neighbour_matrix(neighbour_data, 1, static_cast<size_t>(k));
-  flann::Matrix<float> distance_matrix(distance_data, 1, static_cast<size_t>(k));
+  flann::Matrix<size_t> neighbour_matrix(neighbours.data(), 1, neighbours.size());
+  flann::Matrix<float> distance_matrix(squared_distances.data(), 1, squared_distances.size());
   flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);  // sorted
   if (index_->tree.knnSearch(query_matrix, neighbour_matrix, distance_matrix,
                              static_cast<size_t>(k), search) != k) {
     return std::nullopt;
   }
-  const size_t* neighbours_begin = neighbour_data;
-  const size_t* neighbours_end = neighbour_data + k;
 
   // Distances again in double: the float ones would blur the thresholds.
   double nearest_sq = std::numeric_limits<double>::infinity();
   double farthest_sq = 0;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
-  for (const size_t* i = neighbours_begin; i != neighbours_end; ++i) {
-    const Eigen::Vector3d point = points[*i].cast<double>();
+  for (const size_t i : neighbours) {
+    const Eigen::Vector3d point = points[i].cast<double>();
     const double distance_sq = (point - query).squaredNorm();
     nearest_sq = std::min(nearest_sq, distance_sq);
     farthest_sq = std::max(farthest_sq, distance_sq);
@@ -232,8 +217,8 @@ std::optional<PlanePatch> ScanPlanes::NearestPlane(const Eigen::Vector3d& query,
   // Covariance about the centroid (two passes: no cancellation for points
   // far from the sensor).
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
-  for (const size_t* i = neighbours_begin; i != neighbours_end; ++i) {
-    const Eigen::Vector3d d = points[*i].cast<double>() - center;
+  for (const size_t i : neighbours) {
+    const Eigen::Vector3d d = points[i].cast<double>() - center;
     covariance.noalias() += d * d.transpose();
   }
   covariance /= k;

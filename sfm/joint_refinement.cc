@@ -121,16 +121,25 @@ std::vector<JointPlaneObservation> AssociateJointObservations(
     // The scanned stations that see the point, nearest scan first (ties by
     // station index, so the choice does not depend on the order of the
     // observations).
-    std::vector<std::pair<double, int>> by_distance;
+    struct InScan {
+      double distance;
+      int station;
+      Eigen::Vector3d point_in_lidar;
+    };
+    std::vector<InScan> by_distance;
     for (int s : seen_by[p]) {
       if (planes_by_station[static_cast<size_t>(s)] == nullptr) continue;
-      by_distance.emplace_back((LidarFromWorld(problem, s) * problem.points_in_world[p]).norm(), s);
+      const Eigen::Vector3d in_lidar = LidarFromWorld(problem, s) * problem.points_in_world[p];
+      by_distance.push_back({in_lidar.norm(), s, in_lidar});
     }
-    std::sort(by_distance.begin(), by_distance.end());
-    for (const auto& [distance, s] : by_distance) {
+    std::sort(by_distance.begin(), by_distance.end(), [](const InScan& a, const InScan& b) {
+      return a.distance != b.distance ? a.distance < b.distance : a.station < b.station;
+    });
+    for (const InScan& in_scan : by_distance) {
       if (per_point[p].size() >= max_stations) break;
+      const int s = in_scan.station;
       const auto patch = planes_by_station[static_cast<size_t>(s)]->NearestPlane(
-          LidarFromWorld(problem, s) * problem.points_in_world[p], options.max_association_distance);
+          in_scan.point_in_lidar, options.max_association_distance);
       if (!patch) continue;
       per_point[p].push_back({p, s, patch->center, patch->normal});
     }

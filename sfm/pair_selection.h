@@ -53,8 +53,8 @@ struct PairSelectionOptions {
   // stations; with this, also left with right both ways (twice the matching).
   // The stereo matches within each station link the four images of a
   // station pair into the same tracks either way: on the 60-station loop the
-  // cross pairs added 7% of the correspondences and 7 of 200 valid motions
-  // and changed the model's rigid ATE by 0.2 mm (docs/BENCHMARKS.md).
+  // cross pairs gave 8% more triangulated points and 7 more of 200 valid
+  // motions, and changed the model's rigid ATE by 0.2 mm (docs/BENCHMARKS.md).
   bool cross_side_pairs = false;
   int num_threads = -1;           // -1 = all cores
   bool Check(std::string* error) const;
