@@ -156,14 +156,7 @@ bool CellKeySet::Contains(const CellKey& key) const {
 std::vector<CellKey> CellKeySet::Keys() const {
   std::vector<CellKey> keys;
   keys.reserve(size_);
-  for (size_t block = 0; block < masks_.size(); ++block) {
-    for (unsigned w = 0; w < 8; ++w) {
-      for (uint64_t word = masks_[block].words[w]; word != 0; word &= word - 1) {
-        const unsigned bit = 64 * w + static_cast<unsigned>(__builtin_ctzll(word));
-        keys.push_back(block_origins_[block] + CellKey(bit & 7, (bit >> 3) & 7, bit >> 6));
-      }
-    }
-  }
+  ForEachKey([&keys](const CellKey& key) { keys.push_back(key); });
   return keys;
 }
 
@@ -290,81 +283,82 @@ ScanOccupancyGrid::ScanOccupancyGrid(const std::vector<Eigen::Vector3d>& points_
     : options_(CheckedOptions(options)),
       max_known_distance_sq_((options_.max_range + 2 * options_.resolution) *
                              (options_.max_range + 2 * options_.resolution)),
-      binning_(options.angular_resolution_deg),
-      max_range_(static_cast<size_t>(binning_.NumBins()), 0.f) {
-  // The whole range image first; cropped below to the rows with returns.
+      free_range_step_((options_.max_range + 2 * options_.resolution) / kMaxFreeRangeCode),
+      binning_(options.angular_resolution_deg) {
+  // The whole range image first, in float; only the free ranges of the rows
+  // with returns are kept.
+  std::vector<float> max_range(static_cast<size_t>(binning_.NumBins()), 0.f);
   for (const Eigen::Vector3d& p : points_in_scan) {
     const double range = p.norm();
     if (!std::isfinite(range) || range > options_.max_range || range < 1e-6) continue;
     // |p| <= max_range keeps the key within the set's range (Check()).
     occupied_.Insert(CellKeyOfBounded(p, options_.resolution));
-    float& bin = max_range_[static_cast<size_t>(binning_.BinOf(p))];
+    float& bin = max_range[static_cast<size_t>(binning_.BinOf(p))];
     bin = std::max(bin, static_cast<float>(range));
-  }
-  if (options_.grazing_margin) {
-    // Per bin, tan(g) from the one-sided range differences to the
-    // neighbouring bins (in elevation, and in azimuth scaled by the
-    // elevation's cosine); bins without a neighbouring return on an axis
-    // have no slope along it.
-    const int num_azimuth = binning_.NumAzimuthBins(), num_elevation = binning_.NumElevationBins();
-    const double step = M_PI / num_elevation;  // radians, per bin on both axes
-    free_margin_.assign(max_range_.size(), 0);  // code 0: the resolution
-    auto range_at = [&](int elevation, int azimuth) -> double {
-      if (elevation < 0 || elevation >= num_elevation) return 0;
-      azimuth = (azimuth + num_azimuth) % num_azimuth;
-      return max_range_[static_cast<size_t>(elevation * num_azimuth + azimuth)];
-    };
-    auto slope = [](double range, double before, double after, double spacing) {
-      double d = -1;
-      if (before > 0) d = std::abs(range - before);
-      if (after > 0) d = d < 0 ? std::abs(after - range) : std::min(d, std::abs(after - range));
-      return d < 0 ? 0.0 : d / spacing;  // metres per radian
-    };
-    for (int e = 0; e < num_elevation; ++e) {
-      const double cos_elevation = std::max(1e-3, std::cos(-M_PI / 2 + (e + 0.5) * step));
-      for (int a = 0; a < num_azimuth; ++a) {
-        const double range = range_at(e, a);
-        if (range <= 0) continue;
-        const double along_elevation = slope(range, range_at(e - 1, a), range_at(e + 1, a), step);
-        const double along_azimuth =
-            slope(range, range_at(e, a - 1), range_at(e, a + 1), step * cos_elevation);
-        const double gradient = std::hypot(along_elevation, along_azimuth);
-        if (gradient * options_.resolution <= range * options_.resolution) continue;  // tan g >= 1
-        // margin / resolution = gradient / range > 1, coded rounded up.
-        const double code = std::ceil((gradient / range - 1) * kMarginSteps);
-        free_margin_[static_cast<size_t>(e * num_azimuth + a)] =
-            static_cast<uint16_t>(std::min(code, 65535.0));
-      }
-    }
   }
   // Only the elevation rows from the lowest to the highest with a return are
   // kept (a spinning LiDAR's 30 degrees of 180: a sixth of the image); bins
-  // outside them have no return and the default margin.
+  // outside them have no return.
   const size_t num_azimuth = static_cast<size_t>(binning_.NumAzimuthBins());
-  size_t first_row = max_range_.size() / num_azimuth, end_row = 0;
-  for (size_t i = 0; i < max_range_.size(); ++i) {
-    if (max_range_[i] > 0) {
+  size_t first_row = max_range.size() / num_azimuth, end_row = 0;
+  for (size_t i = 0; i < max_range.size(); ++i) {
+    if (max_range[i] > 0) {
       first_row = std::min(first_row, i / num_azimuth);
       end_row = std::max(end_row, i / num_azimuth + 1);
     }
   }
   if (end_row <= first_row) first_row = end_row = 0;
   first_bin_ = first_row * num_azimuth;
-  const size_t end_bin = end_row * num_azimuth;
-  auto crop = [this, end_bin](auto* image) {
-    if (image->empty()) return;
-    *image = std::decay_t<decltype(*image)>(image->begin() + static_cast<std::ptrdiff_t>(first_bin_),
-                                            image->begin() + static_cast<std::ptrdiff_t>(end_bin));
+  free_range_code_.assign((end_row - first_row) * num_azimuth, 0);
+
+  // Per bin: the margin, and the free range max_range - margin in 16 bits.
+  // With grazing_margin, tan(g) from the one-sided range differences to the
+  // neighbouring bins (in elevation, and in azimuth scaled by the
+  // elevation's cosine); bins without a neighbouring return on an axis have
+  // no slope along it.
+  const int num_azimuth_bins = binning_.NumAzimuthBins();
+  const int num_elevation = binning_.NumElevationBins();
+  const double step = M_PI / num_elevation;  // radians, per bin on both axes
+  auto range_at = [&](int elevation, int azimuth) -> double {
+    if (elevation < 0 || elevation >= num_elevation) return 0;
+    azimuth = (azimuth + num_azimuth_bins) % num_azimuth_bins;
+    return max_range[static_cast<size_t>(elevation * num_azimuth_bins + azimuth)];
   };
-  crop(&max_range_);
-  crop(&free_margin_);
-  occupied_keys_ = occupied_.Keys();
+  auto slope = [](double range, double before, double after, double spacing) {
+    double d = -1;
+    if (before > 0) d = std::abs(range - before);
+    if (after > 0) d = d < 0 ? std::abs(after - range) : std::min(d, std::abs(after - range));
+    return d < 0 ? 0.0 : d / spacing;  // metres per radian
+  };
+  for (int e = static_cast<int>(first_row); e < static_cast<int>(end_row); ++e) {
+    const double cos_elevation = std::max(1e-3, std::cos(-M_PI / 2 + (e + 0.5) * step));
+    for (int a = 0; a < num_azimuth_bins; ++a) {
+      const double range = range_at(e, a);
+      if (range <= 0) continue;
+      double margin = options_.resolution;
+      if (options_.grazing_margin) {
+        const double along_elevation = slope(range, range_at(e - 1, a), range_at(e + 1, a), step);
+        const double along_azimuth =
+            slope(range, range_at(e, a - 1), range_at(e, a + 1), step * cos_elevation);
+        // margin = resolution / min(1, tan g), tan g = range / gradient.
+        margin *= std::max(1.0, std::hypot(along_elevation, along_azimuth) / range);
+      }
+      free_range_code_[static_cast<size_t>(e * num_azimuth_bins + a) - first_bin_] =
+          FreeRangeCode(range, margin);
+    }
+  }
+}
+
+uint16_t ScanOccupancyGrid::FreeRangeCode(double measured_range, double margin) const {
+  const double code = std::floor((measured_range - margin) / free_range_step_);
+  return static_cast<uint16_t>(std::clamp(code, 0.0, static_cast<double>(kMaxFreeRangeCode)));
 }
 
 std::vector<Eigen::Vector3d> ScanOccupancyGrid::OccupiedCenters() const {
   std::vector<Eigen::Vector3d> centers;
-  centers.reserve(occupied_keys_.size());
-  for (const CellKey& key : occupied_keys_) centers.push_back(CellCenter(key, options_.resolution));
+  centers.reserve(occupied_.size());
+  ForEachOccupiedKey(
+      [&](const CellKey& key) { centers.push_back(CellCenter(key, options_.resolution)); });
   return centers;
 }
 
@@ -378,40 +372,37 @@ CellState ScanOccupancyGrid::StateAt(const Eigen::Vector3d& point) const {
   const Eigen::Vector3d center = CellCenter(key, options_.resolution);
   // The position in the cropped image (wraps to a large value below it).
   const size_t bin = static_cast<size_t>(binning_.BinOf(center)) - first_bin_;
-  if (bin >= max_range_.size()) return CellState::kUnknown;  // a row without returns
-  const float measured = max_range_[bin];
+  if (bin >= free_range_code_.size()) return CellState::kUnknown;  // a row without returns
   const double distance = center.norm();
   if (distance > options_.max_range) return CellState::kUnknown;
   // Free if a beam in this direction went on beyond the whole cell, by the
   // margin of a grazing return.
-  const double margin = free_margin_.empty() ? options_.resolution : MarginOfCode(free_margin_[bin]);
-  return measured > distance + margin ? CellState::kFree : CellState::kUnknown;
+  return FreeRangeOfCode(free_range_code_[bin]) > distance ? CellState::kFree
+                                                           : CellState::kUnknown;
 }
 
-double ScanOccupancyGrid::FreeMarginAt(const Eigen::Vector3d& direction) const {
+double ScanOccupancyGrid::FreeRangeAt(const Eigen::Vector3d& direction) const {
   const size_t bin = static_cast<size_t>(binning_.BinOf(direction)) - first_bin_;
-  if (free_margin_.empty() || bin >= free_margin_.size()) return options_.resolution;
-  return MarginOfCode(free_margin_[bin]);
+  return bin >= free_range_code_.size() ? 0.0 : FreeRangeOfCode(free_range_code_[bin]);
 }
 
 namespace {
 
 // Flattened: the scan grid's look-ups (key set, range-image bin) are inlined
-// into the loop, worth some 10% of the pair check. `center_of` gives the
-// i-th source cell's centre.
-template <typename CenterOf, typename TargetState>
-[[gnu::flatten]] ConsistencyRatio CountAgreement(
-    size_t num_source_cells, const CenterOf& center_of,
-    const Eigen::Isometry3d& target_from_source, const TargetState& target_state) {
+// into the loop, worth some 10% of the pair check. `for_each_center(f)`
+// calls f with each source cell's centre.
+template <typename ForEachCenter, typename TargetState>
+[[gnu::flatten]] ConsistencyRatio CountAgreement(const ForEachCenter& for_each_center,
+                                                 const Eigen::Isometry3d& target_from_source,
+                                                 const TargetState& target_state) {
   ConsistencyRatio r;
-  for (size_t i = 0; i < num_source_cells; ++i) {
-    const Eigen::Vector3d center = center_of(i);
+  for_each_center([&](const Eigen::Vector3d& center) {
     // Counted without branches: whether a cell is known is data, and
     // mispredicting it costs more than the additions.
     const CellState state = target_state(target_from_source * center);
     r.known += state != CellState::kUnknown ? 1 : 0;
     r.confirmed += state == CellState::kOccupied ? 1 : 0;
-  }
+  });
   r.ratio = r.known == 0 ? 0.0 : static_cast<double>(r.confirmed) / static_cast<double>(r.known);
   return r;
 }
@@ -422,25 +413,28 @@ ConsistencyRatio ComputeConsistencyRatio(const OccupancyGrid& source, const Occu
                                          const Eigen::Isometry3d& target_from_source) {
   const auto* scan_source = dynamic_cast<const ScanOccupancyGrid*>(&source);
   const auto* scan_target = dynamic_cast<const ScanOccupancyGrid*>(&target);
-  auto count = [&](size_t num_cells, const auto& center_of) {
+  auto count = [&](const auto& for_each_center) {
     if (scan_target != nullptr) {
       // ScanOccupancyGrid is final: a direct call the compiler can inline.
-      return CountAgreement(num_cells, center_of, target_from_source,
+      return CountAgreement(for_each_center, target_from_source,
                             [scan_target](const Eigen::Vector3d& p) {
                               return scan_target->StateAt(p);
                             });
     }
-    return CountAgreement(num_cells, center_of, target_from_source,
+    return CountAgreement(for_each_center, target_from_source,
                           [&target](const Eigen::Vector3d& p) { return target.StateAt(p); });
   };
   if (scan_source != nullptr) {
-    const std::vector<CellKey>& keys = scan_source->occupied_keys();
     const double resolution = scan_source->resolution();
-    return count(keys.size(),
-                 [&keys, resolution](size_t i) { return CellCenter(keys[i], resolution); });
+    return count([scan_source, resolution](const auto& f) {
+      scan_source->ForEachOccupiedKey(
+          [&f, resolution](const CellKey& key) { f(CellCenter(key, resolution)); });
+    });
   }
   const std::vector<Eigen::Vector3d> centers = source.OccupiedCenters();
-  return count(centers.size(), [&centers](size_t i) { return centers[i]; });
+  return count([&centers](const auto& f) {
+    for (const Eigen::Vector3d& c : centers) f(c);
+  });
 }
 
 }  // namespace colmap_lidar

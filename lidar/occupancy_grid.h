@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -77,6 +78,18 @@ class CellKeySet {
   // All keys, block by block in the order the blocks were first inserted:
   // neighbouring cells come together.
   std::vector<CellKey> Keys() const;
+  // visit(key) for every key, in the order of Keys(), without a copy.
+  template <typename Visit>
+  void ForEachKey(Visit&& visit) const {
+    for (size_t block = 0; block < masks_.size(); ++block) {
+      for (unsigned w = 0; w < 8; ++w) {
+        for (uint64_t word = masks_[block].words[w]; word != 0; word &= word - 1) {
+          const unsigned bit = 64 * w + static_cast<unsigned>(__builtin_ctzll(word));
+          visit(block_origins_[block] + CellKey(bit & 7, (bit >> 3) & 7, bit >> 6));
+        }
+      }
+    }
+  }
 
  private:
   static constexpr uint64_t kEmpty = ~uint64_t{0};  // no block key has bit 63 set
@@ -148,9 +161,9 @@ class RangeImageBinning {
 // a cell is occupied if a point falls in it; free if it lies along a
 // measured beam, i.e. the scan measured a longer range in the cell centre's
 // direction, past the whole cell by a margin (max range in the centre's bin
-// > centre distance + margin; the range image of RangeImageBinning stands
-// in for casting every ray); unknown otherwise (behind surfaces, beyond
-// max_range, directions with no return).
+// - margin, rounded down to FreeRangeStep(), > centre distance; the range
+// image of RangeImageBinning stands in for casting every ray); unknown
+// otherwise (behind surfaces, beyond max_range, directions with no return).
 //
 // The margin (grazing_margin; on by default, see the option). A beam that meets its surface
 // at a grazing angle g runs within one cell side of that surface for the
@@ -202,38 +215,45 @@ class ScanOccupancyGrid final : public OccupancyGrid {
   // cells one after the other, so its look-ups in the other grid mostly hit
   // the cache.
   std::vector<Eigen::Vector3d> OccupiedCenters() const override;
-  // The occupied cells' keys in the same order, without a copy (12 bytes a
-  // cell, where the centres would take 24; the check computes each centre
-  // as it goes, CellCenter(key, resolution), the same numbers).
-  const std::vector<CellKey>& occupied_keys() const { return occupied_keys_; }
+  // visit(key) for the occupied cells' keys in the same order, without a
+  // copy (the check computes each centre as it goes, CellCenter(key,
+  // resolution), the same numbers).
+  template <typename Visit>
+  void ForEachOccupiedKey(Visit&& visit) const {
+    occupied_.ForEachKey(std::forward<Visit>(visit));
+  }
   double resolution() const { return options_.resolution; }
   size_t NumOccupied() const { return occupied_.size(); }
-  // The free-space margin behind the cell centre's direction (metres): the
-  // resolution, or more for a grazing return (ScanGridOptions::grazing_margin).
-  double FreeMarginAt(const Eigen::Vector3d& direction) const;
+  // How far free space reaches in the direction's range-image bin (metres):
+  // the bin's longest return less its margin (the resolution, or more for a
+  // grazing return; ScanGridOptions::grazing_margin), rounded down to a
+  // multiple of FreeRangeStep(); 0 for a bin without a return. A cell is
+  // free when its centre is nearer than this.
+  double FreeRangeAt(const Eigen::Vector3d& direction) const;
+  // The free ranges' step: the known range (max_range plus two cell sides)
+  // over 65535, 0.21 mm at the defaults (a 480th of a cell).
+  double FreeRangeStep() const { return free_range_step_; }
 
  private:
+  static constexpr uint16_t kMaxFreeRangeCode = 65535;
+  uint16_t FreeRangeCode(double measured_range, double margin) const;
+  double FreeRangeOfCode(uint16_t code) const { return code * free_range_step_; }
+
   ScanGridOptions options_;
   // Every cell is unknown beyond this distance from the sensor (squared,
   // m^2): max_range plus two cell sides, past any cell with a point or
   // with its centre within max_range.
   double max_known_distance_sq_ = 0;
+  double free_range_step_ = 0;
   CellKeySet occupied_;
-  std::vector<CellKey> occupied_keys_;
   RangeImageBinning binning_;
   // The range image's rows with returns only: bin first_bin_ + i is entry i;
-  // every bin outside them has none.
+  // every bin outside them has none. Per bin one number, 2 bytes: the free
+  // range in steps of free_range_step_ (FreeRangeAt), where the longest
+  // return and its margin would take 6 (the comparison needs only their
+  // difference).
   size_t first_bin_ = 0;
-  std::vector<float> max_range_;  // metres, per bin; 0 where nothing returned
-  // Per bin: how far short of max_range_ free space ends (grazing margin),
-  // in 16 bits: resolution * (1 + code / kMarginSteps), the margin rounded
-  // up to 1/256 of a cell side (at most 257 sides); empty without
-  // grazing_margin (the resolution everywhere).
-  static constexpr double kMarginSteps = 256;
-  std::vector<uint16_t> free_margin_;
-  double MarginOfCode(uint16_t code) const {
-    return options_.resolution * (1 + code / kMarginSteps);
-  }
+  std::vector<uint16_t> free_range_code_;
 };
 
 struct ConsistencyRatio {

@@ -422,7 +422,12 @@ class ReferenceScanGrid {
     double margin = 0;
     const float measured =
         max_range_[static_cast<size_t>(TrigBinOf(center, num_azimuth_, num_elevation_, &margin))];
-    return measured > distance + options_.resolution ? CellState::kFree : CellState::kUnknown;
+    // The free range rounded down to the grid's 16-bit steps, as the grid
+    // keeps it.
+    const double step = (options_.EffectiveMaxRange() + 2 * options_.resolution) / 65535;
+    const double free_range =
+        std::clamp(std::floor((measured - options_.resolution) / step), 0.0, 65535.0) * step;
+    return free_range > distance ? CellState::kFree : CellState::kUnknown;
   }
   const std::set<Key3>& occupied() const { return occupied_; }
 
@@ -467,10 +472,12 @@ TEST(ScanOccupancyGrid, StatesAreThoseOfAPlainReferenceGrid) {
   // The centres: one per occupied cell, both accessors alike.
   const std::vector<Eigen::Vector3d> centers = grid.OccupiedCenters();
   ASSERT_EQ(centers.size(), reference.occupied().size());
-  ASSERT_EQ(grid.occupied_keys().size(), centers.size());
-  for (size_t i = 0; i < centers.size(); ++i) {
-    EXPECT_EQ(CellCenter(grid.occupied_keys()[i], options.resolution), centers[i]);
-  }
+  size_t i = 0;
+  grid.ForEachOccupiedKey([&](const CellKey& key) {
+    ASSERT_LT(i, centers.size());
+    EXPECT_EQ(CellCenter(key, options.resolution), centers[i++]);
+  });
+  EXPECT_EQ(i, centers.size());
   std::set<Key3> center_keys;
   for (const Eigen::Vector3d& c : centers) center_keys.insert(reference.KeyOf(c));
   EXPECT_EQ(center_keys, reference.occupied());
@@ -525,7 +532,7 @@ TEST(ScanOccupancyGrid, ABandOfElevationsGivesTheStatesOfTheWholeImage) {
       const double elevation_deg = std::asin(q.z() / q.norm()) * 180 / M_PI;
       if (elevation_deg > high_deg + 5 || elevation_deg < low_deg - 5) {
         EXPECT_NE(grid.StateAt(q), CellState::kFree) << q.transpose();
-        EXPECT_EQ(grid.FreeMarginAt(q), options.resolution);
+        EXPECT_EQ(grid.FreeRangeAt(q), 0.0);
         ++unknown_outside_band;
       }
     }
@@ -535,7 +542,7 @@ TEST(ScanOccupancyGrid, ABandOfElevationsGivesTheStatesOfTheWholeImage) {
   // No return at all: every cell unknown.
   const ScanOccupancyGrid empty(std::vector<Eigen::Vector3d>{}, options);
   EXPECT_EQ(empty.StateAt(Eigen::Vector3d(1, 0, 0)), CellState::kUnknown);
-  EXPECT_EQ(empty.FreeMarginAt(Eigen::Vector3d(1, 0, 0)), options.resolution);
+  EXPECT_EQ(empty.FreeRangeAt(Eigen::Vector3d(1, 0, 0)), 0.0);
 }
 
 // Equation (1) on two room scans, true and wrong motion: the counts of the
@@ -806,17 +813,35 @@ TEST(ScanOccupancyGrid, GrazingMarginFollowsTheIncidenceMeasuredFromTheScan) {
   ScanGridOptions margin;
   margin.grazing_margin = true;
   const ScanOccupancyGrid grid(pair.scan_a, margin);
+  // The margin in a direction: the bin's longest return less the free range.
+  auto margin_at = [&pair](const ScanOccupancyGrid& g, const ScanGridOptions& options,
+                           const Eigen::Vector3d& direction) {
+    const RangeImageBinning binning(options.angular_resolution_deg);
+    const int bin = binning.BinOf(direction);
+    double longest = 0;
+    for (const Eigen::Vector3d& p : pair.scan_a) {
+      if (p.norm() <= options.EffectiveMaxRange() && binning.BinOf(p) == bin) {
+        longest = std::max(longest, static_cast<double>(static_cast<float>(p.norm())));
+      }
+    }
+    EXPECT_GT(longest, 0) << "no return towards " << direction.transpose();
+    return longest - g.FreeRangeAt(direction);
+  };
   // Road 5 m and 10 m ahead: elevations atan(1.73 / r) below the horizon.
-  const double near_margin = grid.FreeMarginAt(Eigen::Vector3d(5, 0.05, -1.73));
-  const double far_margin = grid.FreeMarginAt(Eigen::Vector3d(10, 0.05, -1.73));
+  const double near_margin = margin_at(grid, margin, Eigen::Vector3d(5, 0.05, -1.73));
+  const double far_margin = margin_at(grid, margin, Eigen::Vector3d(10, 0.05, -1.73));
   EXPECT_GT(near_margin, 0.2);
   EXPECT_GT(far_margin, 0.45);
   EXPECT_GT(far_margin, 1.5 * near_margin);
   // A facade straight to the side, at about sensor height: steep incidence.
-  EXPECT_NEAR(grid.FreeMarginAt(Eigen::Vector3d(0.05, 4.5, 0.05)), 0.1, 0.02);
+  EXPECT_NEAR(margin_at(grid, margin, Eigen::Vector3d(0.05, 4.5, 0.05)), 0.1, 0.02);
+  // The paper's rule: one cell side, to within the free range's step.
   ScanGridOptions paper;
   paper.grazing_margin = false;
-  EXPECT_EQ(ScanOccupancyGrid(pair.scan_a, paper).FreeMarginAt(Eigen::Vector3d(10, 0.05, -1.73)), 0.1);
+  const ScanOccupancyGrid paper_grid(pair.scan_a, paper);
+  const double paper_margin = margin_at(paper_grid, paper, Eigen::Vector3d(10, 0.05, -1.73));
+  EXPECT_GE(paper_margin, 0.1 - 1e-9);
+  EXPECT_LE(paper_margin, 0.1 + paper_grid.FreeRangeStep());
 }
 
 }  // namespace
