@@ -184,6 +184,12 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
           &camera_loss, pose.rotation.coeffs().data(),
           pose.translation.data(), problem->points_in_world[o.point].data(),
           right_rotation.coeffs().data());
+    } else if (!o.right) {
+      // The rig's frame is the left camera's.
+      ceres_problem.AddResidualBlock(
+          new RigCameraReprojectionCost(o.xy, o.focal_px, options.camera_sigma_px), &camera_loss,
+          pose.rotation.coeffs().data(), pose.translation.data(),
+          problem->points_in_world[o.point].data());
     } else {
       ceres_problem.AddResidualBlock(
           new ReprojectionCost(CamFromRig(*problem, o.right), o.xy, o.focal_px,

@@ -98,6 +98,30 @@ struct ReprojectionError {
   double scale;
 };
 
+// ReprojectionError for the camera whose frame is the rig's (the left
+// camera of a station): cam_from_rig is the identity and is not stored,
+// which halves the residual's size in a bundle of millions of them.
+// Parameters: rig rotation (4), rig translation (3), point (3).
+struct RigCameraReprojectionError {
+  RigCameraReprojectionError(const Eigen::Vector2d& xy, double focal, double sigma)
+      : xy(xy), scale(focal / sigma) {}
+
+  template <typename T>
+  bool operator()(const T* rig_q, const T* rig_t, const T* point, T* residual) const {
+    const Vector3<T> in_cam = Apply(rig_q, rig_t, Vector3<T>(point[0], point[1], point[2]));
+    NormalisedImageResidual(in_cam, xy, scale, residual);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& xy, double focal, double sigma) {
+    return new ceres::AutoDiffCostFunction<RigCameraReprojectionError, 2, 4, 3, 3>(
+        new RigCameraReprojectionError(xy, focal, sigma));
+  }
+
+  Eigen::Vector2d xy;
+  double scale;
+};
+
 // Reprojection into the right camera with its rotation a parameter: the
 // camera turns in place about its centre in the rig (the baseline held),
 // right = rotation * (rig - centre); pixels over sigma. Parameters: rig
@@ -290,6 +314,37 @@ class ReprojectionCost : public ceres::SizedCostFunction<2, 4, 3, 3> {
   ReprojectionError error_;
 };
 
+// RigCameraReprojectionError with analytic Jacobians. Parameters:
+// rig_from_world rotation (4), translation (3), point in world (3).
+class RigCameraReprojectionCost : public ceres::SizedCostFunction<2, 4, 3, 3> {
+ public:
+  RigCameraReprojectionCost(const Eigen::Vector2d& xy, double focal, double sigma)
+      : error_(xy, focal, sigma) {}
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    const Eigen::Map<const Eigen::Quaterniond> rig_from_world(parameters[0]);
+    const Eigen::Vector3d point_in_world(parameters[2][0], parameters[2][1], parameters[2][2]);
+    const Eigen::Vector3d in_cam = Apply(parameters[0], parameters[1], point_in_world);
+    NormalisedImageResidual(in_cam, error_.xy, error_.scale, residuals);
+    if (jacobians == nullptr) return true;
+    const Eigen::Matrix<double, 2, 3> d_in_cam = NormalisedImageJacobian(in_cam, error_.scale);
+    if (jacobians[0] != nullptr) {
+      JacobianBlock<2, 4>{jacobians[0]} =
+          d_in_cam * QuaternionTimesPointJacobianWrtCoeffs(rig_from_world, point_in_world);
+    }
+    if (jacobians[1] != nullptr) JacobianBlock<2, 3>{jacobians[1]} = d_in_cam;
+    if (jacobians[2] != nullptr) {
+      JacobianBlock<2, 3>{jacobians[2]} =
+          d_in_cam * QuaternionTimesPointJacobianWrtPoint(rig_from_world);
+    }
+    return true;
+  }
+
+ private:
+  RigCameraReprojectionError error_;
+};
+
 // RightCameraReprojectionError with analytic Jacobians. Parameters:
 // rig_from_world rotation (4), translation (3), point in world (3),
 // right_from_rig rotation (4).
@@ -407,6 +462,37 @@ class LidarPointToPlaneCost : public ceres::SizedCostFunction<1, 4, 3, 4, 3, 4, 
 
 // JointPointToPlaneError with analytic Jacobians. Parameters: point in world
 // (3), rig_from_world (4, 3), lidar_from_rig (4, 3).
+// JointPointToPlaneError's residual and, where asked for (jacobians and
+// jacobians[i] not null), its one-row Jacobian blocks.
+inline void EvaluateJointPointToPlane(const JointPointToPlaneError& error,
+                                      double const* const* parameters, double* residuals,
+                                      double** jacobians) {
+  const Eigen::Vector3d point_in_world(parameters[0][0], parameters[0][1], parameters[0][2]);
+  const Eigen::Vector3d in_rig = Apply(parameters[1], parameters[2], point_in_world);
+  const Eigen::Vector3d in_lidar = Apply(parameters[3], parameters[4], in_rig);
+  residuals[0] = error.inv_sigma * error.normal.dot(in_lidar - error.center);
+  if (jacobians == nullptr) return;
+  const Eigen::Map<const Eigen::Quaterniond> rig_from_world(parameters[1]);
+  const Eigen::Map<const Eigen::Quaterniond> lidar_from_rig(parameters[3]);
+  const Eigen::RowVector3d d_in_lidar = error.inv_sigma * error.normal.transpose();
+  const Eigen::RowVector3d d_in_rig =
+      d_in_lidar * QuaternionTimesPointJacobianWrtPoint(lidar_from_rig);
+  if (jacobians[0] != nullptr) {
+    JacobianBlock<1, 3>{jacobians[0]} =
+        d_in_rig * QuaternionTimesPointJacobianWrtPoint(rig_from_world);
+  }
+  if (jacobians[1] != nullptr) {
+    JacobianBlock<1, 4>{jacobians[1]} =
+        d_in_rig * QuaternionTimesPointJacobianWrtCoeffs(rig_from_world, point_in_world);
+  }
+  if (jacobians[2] != nullptr) JacobianBlock<1, 3>{jacobians[2]} = d_in_rig;
+  if (jacobians[3] != nullptr) {
+    JacobianBlock<1, 4>{jacobians[3]} =
+        d_in_lidar * QuaternionTimesPointJacobianWrtCoeffs(lidar_from_rig, in_rig);
+  }
+  if (jacobians[4] != nullptr) JacobianBlock<1, 3>{jacobians[4]} = d_in_lidar;
+}
+
 class JointPointToPlaneCost : public ceres::SizedCostFunction<1, 3, 4, 3, 4, 3> {
  public:
   JointPointToPlaneCost(const Eigen::Vector3d& plane_center_in_lidar,
@@ -415,30 +501,7 @@ class JointPointToPlaneCost : public ceres::SizedCostFunction<1, 3, 4, 3, 4, 3> 
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
-    const Eigen::Vector3d point_in_world(parameters[0][0], parameters[0][1], parameters[0][2]);
-    const Eigen::Vector3d in_rig = Apply(parameters[1], parameters[2], point_in_world);
-    const Eigen::Vector3d in_lidar = Apply(parameters[3], parameters[4], in_rig);
-    residuals[0] = error_.inv_sigma * error_.normal.dot(in_lidar - error_.center);
-    if (jacobians == nullptr) return true;
-    const Eigen::Map<const Eigen::Quaterniond> rig_from_world(parameters[1]);
-    const Eigen::Map<const Eigen::Quaterniond> lidar_from_rig(parameters[3]);
-    const Eigen::RowVector3d d_in_lidar = error_.inv_sigma * error_.normal.transpose();
-    const Eigen::RowVector3d d_in_rig =
-        d_in_lidar * QuaternionTimesPointJacobianWrtPoint(lidar_from_rig);
-    if (jacobians[0] != nullptr) {
-      JacobianBlock<1, 3>{jacobians[0]} =
-          d_in_rig * QuaternionTimesPointJacobianWrtPoint(rig_from_world);
-    }
-    if (jacobians[1] != nullptr) {
-      JacobianBlock<1, 4>{jacobians[1]} =
-          d_in_rig * QuaternionTimesPointJacobianWrtCoeffs(rig_from_world, point_in_world);
-    }
-    if (jacobians[2] != nullptr) JacobianBlock<1, 3>{jacobians[2]} = d_in_rig;
-    if (jacobians[3] != nullptr) {
-      JacobianBlock<1, 4>{jacobians[3]} =
-          d_in_lidar * QuaternionTimesPointJacobianWrtCoeffs(lidar_from_rig, in_rig);
-    }
-    if (jacobians[4] != nullptr) JacobianBlock<1, 3>{jacobians[4]} = d_in_lidar;
+    EvaluateJointPointToPlane(error_, parameters, residuals, jacobians);
     return true;
   }
 
@@ -456,18 +519,21 @@ class TwoRowJointPointToPlaneCost : public ceres::SizedCostFunction<2, 3, 4, 3, 
  public:
   TwoRowJointPointToPlaneCost(const Eigen::Vector3d& plane_center_in_lidar,
                               const Eigen::Vector3d& plane_normal_in_lidar, double sigma)
-      : cost_(plane_center_in_lidar, plane_normal_in_lidar, sigma) {}
+      : error_(plane_center_in_lidar, plane_normal_in_lidar, sigma) {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
     residuals[1] = 0;
-    if (jacobians == nullptr) return cost_.Evaluate(parameters, residuals, nullptr);
+    if (jacobians == nullptr) {
+      EvaluateJointPointToPlane(error_, parameters, residuals, nullptr);
+      return true;
+    }
     // Row 0 of each row-major 2 x size block is the one-row cost's
     // Jacobian; row 1 is zero.
     constexpr int kSizes[5] = {3, 4, 3, 4, 3};
     double* row0[5];
     for (int i = 0; i < 5; ++i) row0[i] = jacobians[i];
-    if (!cost_.Evaluate(parameters, residuals, row0)) return false;
+    EvaluateJointPointToPlane(error_, parameters, residuals, row0);
     for (int i = 0; i < 5; ++i) {
       if (jacobians[i] != nullptr) std::fill_n(jacobians[i] + kSizes[i], kSizes[i], 0.0);
     }
@@ -475,7 +541,9 @@ class TwoRowJointPointToPlaneCost : public ceres::SizedCostFunction<2, 3, 4, 3, 
   }
 
  private:
-  JointPointToPlaneCost cost_;
+  // The error's data, not a JointPointToPlaneCost (a CostFunction with its
+  // own vector of block sizes: 72 bytes more per residual).
+  JointPointToPlaneError error_;
 };
 
 }  // namespace colmap_lidar

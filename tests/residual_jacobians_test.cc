@@ -1,5 +1,6 @@
 // The analytic cost functions of stereo_rig/residuals.h (ReprojectionCost,
-// RightCameraReprojectionCost, LidarPointToPlaneCost, JointPointToPlaneCost)
+// RigCameraReprojectionCost, RightCameraReprojectionCost,
+// LidarPointToPlaneCost, JointPointToPlaneCost)
 // against Ceres' automatic differentiation of their functors (the functors'
 // Create()): the same residuals and the same Jacobian blocks, to 1e-9 of each
 // block's largest entry, at random poses (unit and non-unit quaternions),
@@ -214,6 +215,30 @@ TEST(ResidualJacobians, ReprojectionCostMatchesAutoDiffAtRandomPosesAndNearAndFa
   }
 }
 
+TEST(ResidualJacobians, RigCameraReprojectionCostMatchesAutoDiffAndTheIdentityCameraCost) {
+  Sampler sampler(25);
+  for (int sample = 0; sample < kNumCases; ++sample) {
+    SCOPED_TRACE("sample " + std::to_string(sample));
+    const double focal = sampler.Uniform(300, 1500);
+    const double sigma = sampler.Uniform(0.5, 2);
+    const Eigen::Quaterniond rig_q = sampler.Quaternion(sample);
+    const Eigen::Vector3d rig_t = sampler.Vector(5);
+    Eigen::Vector3d in_cam;
+    Eigen::Vector2d xy;
+    PointInCamera(&sampler, sample, focal, &in_cam, &xy);
+    const Eigen::Vector3d point = MatrixOf(rig_q).inverse() * (in_cam - rig_t);
+
+    const RigCameraReprojectionCost analytic(xy, focal, sigma);
+    const ParameterBlocks parameters = {Coeffs(rig_q), Coords(rig_t), Coords(point)};
+    const std::unique_ptr<ceres::CostFunction> autodiff(
+        RigCameraReprojectionError::Create(xy, focal, sigma));
+    ExpectSameEvaluation(analytic, *autodiff, parameters);
+    // The same numbers as the general cost with the identity for the camera.
+    const ReprojectionCost identity_camera(Rigid3d(), xy, focal, sigma);
+    ExpectSameEvaluation(analytic, identity_camera, parameters);
+  }
+}
+
 TEST(ResidualJacobians, RightCameraReprojectionCostMatchesAutoDiffAtRandomPosesAndNearAndFarPts) {
   Sampler sampler(31);
   for (int sample = 0; sample < kNumCases; ++sample) {
@@ -357,6 +382,12 @@ TEST(ResidualJacobians, EvaluatingWithSomeJacobiansNullGivesTheSameResidualsAndB
     SCOPED_TRACE("ReprojectionCost");
     ExpectPartialEvaluationsMatchFull(
         ReprojectionCost(Rigid3d(q2, t), xy, 800, 1),
+        {Coeffs(q), Coords(t), Coords(MatrixOf(q).inverse() * (point - t))});
+  }
+  {
+    SCOPED_TRACE("RigCameraReprojectionCost");
+    ExpectPartialEvaluationsMatchFull(
+        RigCameraReprojectionCost(xy, 800, 1),
         {Coeffs(q), Coords(t), Coords(MatrixOf(q).inverse() * (point - t))});
   }
   {
