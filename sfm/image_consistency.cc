@@ -376,6 +376,35 @@ StationImageEvidence BuildStationImageEvidence(const Database& database,
   return evidence;
 }
 
+void ReleaseDescriptors(StationImageEvidence* evidence) {
+  for (auto& views : evidence->stations) {
+    for (StationImageEvidence::View& view : views) {
+      std::vector<uint8_t>().swap(view.features.descriptors);
+    }
+  }
+  evidence->descriptors_released = true;
+}
+
+void ReloadDescriptors(const Database& database, StationImageEvidence* evidence) {
+  if (!evidence->descriptors_released) return;
+  for (auto& views : evidence->stations) {
+    for (StationImageEvidence::View& view : views) {
+      ImageFeatures& features = view.features;
+      if (features.keypoints.empty()) continue;
+      Database::Descriptors descriptors = database.ReadDescriptors(features.image_id);
+      if (descriptors.rows != features.keypoints.size() || descriptors.cols != 128) {
+        throw std::runtime_error(
+            "image check: the descriptors of image " + std::to_string(features.image_id) +
+            " changed in the database while the mapper ran (" + std::to_string(descriptors.rows) +
+            " rows of " + std::to_string(descriptors.cols) + " for " +
+            std::to_string(features.keypoints.size()) + " keypoints)");
+      }
+      features.descriptors = std::move(descriptors.data);
+    }
+  }
+  evidence->descriptors_released = false;
+}
+
 void BuildDepthImages(const StationSet& stations, const Rigid3d& lidar_from_rig,
                       const ImageConsistencyOptions& options, int num_threads, std::ostream* log,
                       StationImageEvidence* evidence) {
@@ -548,6 +577,9 @@ ImageConsistency CheckImageConsistency(const StationImageEvidence& evidence, int
   if (station_i < 0 || station_j < 0 || static_cast<size_t>(station_i) >= n ||
       static_cast<size_t>(station_j) >= n) {
     throw std::invalid_argument("image check: station index outside the evidence");
+  }
+  if (evidence.descriptors_released) {
+    throw std::logic_error("image check: the evidence's descriptors are released (ReloadDescriptors)");
   }
   const auto& views_i = evidence.stations[static_cast<size_t>(station_i)];
   const auto& views_j = evidence.stations[static_cast<size_t>(station_j)];

@@ -195,8 +195,20 @@ struct StationImageEvidence {
   std::vector<std::array<View, 2>> stations;  // [station][kLeftCamera / kRightCamera]
   StereoRig rig;
   std::vector<std::string> warnings;
+  // True between ReleaseDescriptors and ReloadDescriptors: the features'
+  // descriptors are empty and the check cannot run.
+  bool descriptors_released = false;
   size_t NumUsableStations() const;
 };
+
+// The descriptors are most of what the evidence holds (128 bytes a
+// keypoint, 150 MB at 300 stations): the mapper frees them while the
+// evidence is idle (during the joint adjustment) and reads them back from
+// the database after. Reloading checks that each image still has as many
+// descriptors as keypoints, and throws std::runtime_error naming the image
+// otherwise; it does nothing unless they were released.
+void ReleaseDescriptors(StationImageEvidence* evidence);
+void ReloadDescriptors(const Database& database, StationImageEvidence* evidence);
 
 // Per station, the other stations with verified matches to it in
 // `database` (two_view_geometries' inliers over the stations' images), the

@@ -481,6 +481,7 @@ class LidarMapper {
       p.validations = std::move(first.validations);
     } else {
       if (validation_.image_check) {
+        ReloadDescriptors(*db_, &image_evidence_);
         BuildDepthImages(stations_, validation_extrinsic_, validation_.image,
                          validation_.num_threads, &err_, &image_evidence_);
       }
@@ -607,6 +608,9 @@ class LidarMapper {
     StageLog log(out_, 5, pass == 0 ? "joint bundle adjustment (camera, LiDAR and joint residuals)"
                                     : "joint bundle adjustment again");
     MapperPass& p = last();
+    // The image check's descriptors are idle until the next validation: not
+    // held through the adjustment's peak (read back from the database).
+    ReleaseDescriptors(&image_evidence_);
     p.lidar_from_rig.assign(p.models.size(), validation_extrinsic_);
     p.right_from_left.assign(p.models.size(), stereo_.right_from_left);
     if (options_.joint_bundle_adjustment) {
@@ -863,6 +867,7 @@ class LidarMapper {
   // cannot tell a shift along a flat wall, the images can).
   void CheckModelAgainstImages(size_t c, WrittenModel* written) {
     if (!validation_.image_check || image_evidence_.stations.empty()) return;
+    ReloadDescriptors(*db_, &image_evidence_);
     const MapperPass& p = last();
     const std::vector<PairValidation> contradictions = FindModelImageContradictions(
         p.models[c].stations, p.models[c].rig_from_world, image_evidence_, validation_.image,

@@ -13,8 +13,10 @@
 
 #include <gtest/gtest.h>
 
+#include "colmap_ext/database.h"
 #include "lidar/occupancy_grid.h"
 #include "sfm/pair_validation.h"
+#include "tests/test_support.h"
 
 namespace colmap_lidar {
 namespace {
@@ -341,6 +343,62 @@ TEST(ImageConsistency, BadOptionsAreNamed) {
   options.min_covisible = 0;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_NE(error.find("min_covisible"), std::string::npos);
+}
+
+// The mapper frees the descriptors through the joint adjustment and reads
+// them back: the same bytes, no check while they are out, and a database
+// whose rows changed meanwhile named.
+TEST(StationImageEvidence, DescriptorsReleasedAndReloadedAreThoseOfTheDatabase) {
+  test::TempDir dir;
+  const std::string path = dir.File("db.db");
+  std::vector<std::array<uint8_t, 128>> written(7);
+  for (size_t r = 0; r < written.size(); ++r) {
+    for (size_t c = 0; c < 128; ++c) written[r][c] = static_cast<uint8_t>((r * 37 + c * 11) % 251);
+  }
+  uint32_t image_id = 0;
+  {
+    Database db = Database::Create(path);
+    const uint32_t camera_id =
+        db.WriteCamera(Camera::FromFocalLength(CameraModelId::kPinhole, 500, 640, 480));
+    image_id = db.WriteImage({0, "left/000000.png", camera_id});
+    db.WriteDescriptors(image_id, written);
+  }
+  StationImageEvidence evidence;
+  evidence.stations.resize(2);
+  ImageFeatures& features = evidence.stations[0][0].features;
+  features.image_id = image_id;
+  features.keypoints.assign(written.size(), Eigen::Vector2f(10, 20));
+  for (const auto& row : written) {
+    features.descriptors.insert(features.descriptors.end(), row.begin(), row.end());
+  }
+  const std::vector<uint8_t> original = features.descriptors;
+
+  ReleaseDescriptors(&evidence);
+  EXPECT_TRUE(evidence.descriptors_released);
+  EXPECT_TRUE(features.descriptors.empty());
+  EXPECT_THROW(CheckImageConsistency(evidence, 0, 1, Rigid3d(), ImageConsistencyOptions()),
+               std::logic_error);
+  {
+    const Database db = Database::Open(path);
+    ReloadDescriptors(db, &evidence);
+  }
+  EXPECT_FALSE(evidence.descriptors_released);
+  EXPECT_EQ(features.descriptors, original);
+
+  // A row that no longer matches the keypoints (the image's features
+  // replaced in the database while the descriptors were out).
+  ReleaseDescriptors(&evidence);
+  features.keypoints.emplace_back(30, 40);
+  const Database db = Database::Open(path);
+  try {
+    ReloadDescriptors(db, &evidence);
+    FAIL() << "a changed descriptor row was taken";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("image " + std::to_string(image_id)), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("7 rows of 128 for 8 keypoints"), std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(DepthImage, KeepsTheNearestDepthAndRefusesDepthEdges) {
