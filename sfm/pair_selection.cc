@@ -5,7 +5,10 @@
 #include <limits>
 #include <ostream>
 #include <set>
+#include <unordered_map>
 #include <unordered_set>
+
+#include <Eigen/Eigenvalues>
 
 #include "base/atomic_file.h"
 #include "base/parallel.h"
@@ -34,6 +37,9 @@ bool PairSelectionOptions::Check(std::string* error) const {
   if (fallback_neighbours < 0) return fail("pair selection fallback_neighbours must not be negative");
   if (!(max_view_angle_deg > 0 && max_view_angle_deg <= 180)) {
     return fail("pair selection max_view_angle_deg must be in (0, 180]");
+  }
+  if (!(max_transition_tilt >= 1 && std::isfinite(max_transition_tilt))) {
+    return fail("pair selection max_transition_tilt must be at least 1");
   }
   if (!(max_scale_ratio >= 1 && std::isfinite(max_scale_ratio))) {
     return fail("pair selection max_scale_ratio must be at least 1");
@@ -138,8 +144,60 @@ struct CameraView {
   Rigid3d cam_from_world;
   Eigen::Vector3d center_in_world = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector3d> voxels_in_world;
+  // Per voxel: the unit normal of the scan's surface in it (world frame),
+  // zero where its points are too few or not planar.
+  std::vector<Eigen::Vector3d> normals_in_world;
   std::optional<ViewDepth> depth;
 };
+
+// The points of one voxel, as the sums a plane fit needs.
+struct VoxelMoments {
+  int count = 0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d sum_outer = Eigen::Matrix3d::Zero();
+  void Add(const Eigen::Vector3d& p) {
+    ++count;
+    sum += p;
+    sum_outer += p * p.transpose();
+  }
+  // The unit normal of the points' plane, or zero unless at least 5 points
+  // spread in two directions with little thickness (smallest spread below
+  // a tenth of the middle one).
+  Eigen::Vector3d Normal() const {
+    if (count < 5) return Eigen::Vector3d::Zero();
+    const Eigen::Vector3d mean = sum / count;
+    const Eigen::Matrix3d covariance = sum_outer / count - mean * mean.transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(covariance);
+    const Eigen::Vector3d values = eigen.eigenvalues();  // ascending
+    if (!(values(1) > 0) || values(0) > 0.1 * values(1)) return Eigen::Vector3d::Zero();
+    return eigen.eigenvectors().col(0).normalized();
+  }
+};
+
+// The transition tilt between two views of a surface patch (Morel and Yu's
+// ASIFT): how much one view's image of the patch is stretched against the
+// other's. Each view compresses the patch by its tilt t = 1 / cos(theta)
+// (theta its angle from the normal) along the patch's direction towards the
+// camera; for tilts t, s along directions phi apart the transition tilt tau
+// solves tau + 1 / tau = (t / s + s / t) cos^2 phi + (t s + 1 / (t s))
+// sin^2 phi. Two views from either side of the normal at the same angle see
+// the same image (tau = 1) although their rays are far apart; SIFT matches
+// up to tau of about 2. Infinite when a view grazes the patch or the two
+// rays meet it from opposite sides.
+double TransitionTilt(const Eigen::Vector3d& ray_a, const Eigen::Vector3d& ray_b,
+                      const Eigen::Vector3d& normal) {
+  const double cos_a = ray_a.dot(normal) / ray_a.norm(), cos_b = ray_b.dot(normal) / ray_b.norm();
+  if (!(cos_a * cos_b > 0) || std::abs(cos_a) < 0.05 || std::abs(cos_b) < 0.05) {
+    return std::numeric_limits<double>::infinity();
+  }
+  const double t = 1 / std::abs(cos_a), s = 1 / std::abs(cos_b);
+  const Eigen::Vector3d along_a = ray_a - ray_a.dot(normal) * normal;
+  const Eigen::Vector3d along_b = ray_b - ray_b.dot(normal) * normal;
+  const double norms = along_a.norm() * along_b.norm();
+  const double cos_phi_sq = norms > 1e-12 ? std::pow(along_a.dot(along_b) / norms, 2) : 1.0;
+  const double k = (t / s + s / t) * cos_phi_sq + (t * s + 1 / (t * s)) * (1 - cos_phi_sq);
+  return (k + std::sqrt(std::max(0.0, k * k - 4))) / 2;
+}
 
 }  // namespace
 
@@ -228,17 +286,26 @@ PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& st
       view.cam_from_world = cam_from_rig[c] * *result.rig_from_world[s];
       view.center_in_world = view.cam_from_world.Inverse().translation;
       const Rigid3d cam_from_lidar = cam_from_rig[c] * rig_from_lidar;
-      std::unordered_set<CellKey, CellKeyHash> seen;
+      std::unordered_map<CellKey, size_t, CellKeyHash> seen;  // voxel -> index
+      std::vector<VoxelMoments> moments;
       view.depth.emplace(bounds[c]);
       for (const Eigen::Vector3d& p : scans[s]) {
         const Eigen::Vector3d in_cam = cam_from_lidar * p;
         view.depth->Add(in_cam);
         if (!InView(in_cam, bounds[c], options.max_view_depth_m, 0, 0)) continue;
-        const std::optional<CellKey> key = CellKeyOf(world_from_lidar * p, options.voxel_size);
-        if (key && seen.insert(*key).second) {
+        const Eigen::Vector3d in_world = world_from_lidar * p;
+        const std::optional<CellKey> key = CellKeyOf(in_world, options.voxel_size);
+        if (!key) continue;
+        const auto [it, added] = seen.emplace(*key, moments.size());
+        if (added) {
           view.voxels_in_world.push_back(CellCenter(*key, options.voxel_size));
+          moments.emplace_back();
         }
+        // About the voxel's centre: the sums stay small.
+        moments[it->second].Add(in_world - view.voxels_in_world[it->second]);
       }
+      view.normals_in_world.reserve(moments.size());
+      for (const VoxelMoments& m : moments) view.normals_in_world.push_back(m.Normal());
     }
   });
 
@@ -247,15 +314,18 @@ PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& st
   // The share of `from`'s voxels that camera `by` sees so that features can
   // match: in its widened view, on or in front of its own scan's surface
   // there (with the voxel's and the drift's slack; nothing where its scan
-  // has no return), seen from directions at most max_view_angle_deg apart
-  // and from distances at most max_scale_ratio apart.
+  // has no return), from distances at most max_scale_ratio apart, and with
+  // a transition tilt of at most max_transition_tilt where the voxel's
+  // surface has a normal (from directions at most max_view_angle_deg apart
+  // where it has none).
   const double min_cos_angle = std::cos(options.max_view_angle_deg * M_PI / 180);
   auto share_seen = [&](const CameraView& from, const CameraView& by, int by_camera,
                         double widen_m) {
     if (from.voxels_in_world.empty()) return 0.0;
     const double slack_m = 2 * options.voxel_size + widen_m;
     size_t count = 0;
-    for (const Eigen::Vector3d& x : from.voxels_in_world) {
+    for (size_t v = 0; v < from.voxels_in_world.size(); ++v) {
+      const Eigen::Vector3d& x = from.voxels_in_world[v];
       const Eigen::Vector3d in_cam = by.cam_from_world * x;
       if (!InView(in_cam, bounds[by_camera], options.max_view_depth_m, widen, widen_m)) continue;
       const double surface_m = by.depth->NearestAt(in_cam);
@@ -263,7 +333,12 @@ PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& st
       const Eigen::Vector3d from_a = x - from.center_in_world, from_b = x - by.center_in_world;
       const double ratio = from_b.norm() / from_a.norm();
       if (ratio > options.max_scale_ratio || ratio < 1 / options.max_scale_ratio) continue;
-      count += from_a.dot(from_b) >= min_cos_angle * from_a.norm() * from_b.norm() ? 1 : 0;
+      const Eigen::Vector3d& normal = from.normals_in_world[v];
+      if (normal.isZero()) {
+        count += from_a.dot(from_b) >= min_cos_angle * from_a.norm() * from_b.norm() ? 1 : 0;
+      } else {
+        count += TransitionTilt(from_a, from_b, normal) <= options.max_transition_tilt ? 1 : 0;
+      }
     }
     return static_cast<double>(count) / static_cast<double>(from.voxels_in_world.size());
   };

@@ -12,7 +12,8 @@
 //      chain's frame.
 //   3. Two stations of one frame are a pair when a camera of one sees at
 //      least min_overlap of the other's voxels on its own scan's surface,
-//      from a similar direction and distance (features could match), the
+//      at a similar distance and with a similar stretch of the surface
+//      (features could match; from the voxel's normal), the
 //      views widened by margin_deg and by drift_fraction of the path between
 //      them for the chain's drift.
 //   4. A station that is unplaced, or the first or last of its frame, is
@@ -44,8 +45,15 @@ struct PairSelectionOptions {
   double margin_deg = 5;          // each view widened by this, degrees
   double drift_fraction = 0.02;   // and by this share of the chain's path between them
   // A voxel counts where features could match: the two cameras see it from
-  // directions at most this far apart and from distances at most this ratio
-  // apart (as the generator's ground-truth overlap does).
+  // distances at most max_scale_ratio apart and, where the scan gives the
+  // voxel's surface a normal, with a transition tilt of at most
+  // max_transition_tilt (the stretch of one view's image of the surface
+  // against the other's; 2 is about what SIFT bears: a frontal view against
+  // one 60 degrees off, or two views 50 degrees off the normal on either
+  // side, whose rays are 100 degrees apart, at 1); where it has none, from
+  // directions at most max_view_angle_deg apart (as the generator's
+  // ground-truth overlap counts everywhere).
+  double max_transition_tilt = 2;
   double max_view_angle_deg = 60;
   double max_scale_ratio = 2;
   int fallback_neighbours = 2;    // name-order neighbours of an unplaced station, each side

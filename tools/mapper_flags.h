@@ -50,8 +50,11 @@ inline FlagTable PairSelectionFlags(PairSelectionOptions& o) {
       {"--PairSelection.margin_deg", &o.margin_deg, "each view widened by this, degrees"},
       {"--PairSelection.drift_fraction", &o.drift_fraction,
        "and by this share of the scans' chain between the stations (its drift)"},
+      {"--PairSelection.max_transition_tilt", &o.max_transition_tilt,
+       "a voxel counts when the two cameras' images of its surface are stretched at most this "
+       "much against each other (from the scan's normal there)"},
       {"--PairSelection.max_view_angle_deg", &o.max_view_angle_deg,
-       "a voxel counts when the two cameras see it from directions at most this far apart, "
+       "or, where the scan gives no normal, see it from directions at most this far apart, "
        "degrees"},
       {"--PairSelection.max_scale_ratio", &o.max_scale_ratio,
        "and from distances at most this ratio apart"},
