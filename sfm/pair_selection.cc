@@ -47,6 +47,21 @@ bool PairSelectionOptions::Check(std::string* error) const {
   return true;
 }
 
+double TransitionTilt(const Eigen::Vector3d& ray_a, const Eigen::Vector3d& ray_b,
+                      const Eigen::Vector3d& normal) {
+  const double cos_a = ray_a.dot(normal) / ray_a.norm(), cos_b = ray_b.dot(normal) / ray_b.norm();
+  if (!(cos_a * cos_b > 0) || std::abs(cos_a) < 0.05 || std::abs(cos_b) < 0.05) {
+    return std::numeric_limits<double>::infinity();
+  }
+  const double t = 1 / std::abs(cos_a), s = 1 / std::abs(cos_b);
+  const Eigen::Vector3d along_a = ray_a - ray_a.dot(normal) * normal;
+  const Eigen::Vector3d along_b = ray_b - ray_b.dot(normal) * normal;
+  const double norms = along_a.norm() * along_b.norm();
+  const double cos_phi_sq = norms > 1e-12 ? std::pow(along_a.dot(along_b) / norms, 2) : 1.0;
+  const double k = (t / s + s / t) * cos_phi_sq + (t * s + 1 / (t * s)) * (1 - cos_phi_sq);
+  return (k + std::sqrt(std::max(0.0, k * k - 4))) / 2;
+}
+
 namespace {
 
 // One point per voxel of side `voxel` (the first to land in it).
@@ -173,31 +188,6 @@ struct VoxelMoments {
     return eigen.eigenvectors().col(0).normalized();
   }
 };
-
-// The transition tilt between two views of a surface patch (Morel and Yu's
-// ASIFT): how much one view's image of the patch is stretched against the
-// other's. Each view compresses the patch by its tilt t = 1 / cos(theta)
-// (theta its angle from the normal) along the patch's direction towards the
-// camera; for tilts t, s along directions phi apart the transition tilt tau
-// solves tau + 1 / tau = (t / s + s / t) cos^2 phi + (t s + 1 / (t s))
-// sin^2 phi. Two views from either side of the normal at the same angle see
-// the same image (tau = 1) although their rays are far apart; SIFT matches
-// up to tau of about 2. Infinite when a view grazes the patch or the two
-// rays meet it from opposite sides.
-double TransitionTilt(const Eigen::Vector3d& ray_a, const Eigen::Vector3d& ray_b,
-                      const Eigen::Vector3d& normal) {
-  const double cos_a = ray_a.dot(normal) / ray_a.norm(), cos_b = ray_b.dot(normal) / ray_b.norm();
-  if (!(cos_a * cos_b > 0) || std::abs(cos_a) < 0.05 || std::abs(cos_b) < 0.05) {
-    return std::numeric_limits<double>::infinity();
-  }
-  const double t = 1 / std::abs(cos_a), s = 1 / std::abs(cos_b);
-  const Eigen::Vector3d along_a = ray_a - ray_a.dot(normal) * normal;
-  const Eigen::Vector3d along_b = ray_b - ray_b.dot(normal) * normal;
-  const double norms = along_a.norm() * along_b.norm();
-  const double cos_phi_sq = norms > 1e-12 ? std::pow(along_a.dot(along_b) / norms, 2) : 1.0;
-  const double k = (t / s + s / t) * cos_phi_sq + (t * s + 1 / (t * s)) * (1 - cos_phi_sq);
-  return (k + std::sqrt(std::max(0.0, k * k - 4))) / 2;
-}
 
 }  // namespace
 

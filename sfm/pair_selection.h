@@ -30,6 +30,8 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "base/rigid3.h"
 #include "lidar/scan_registration.h"
 #include "stereo_rig/relative_motion.h"
@@ -78,6 +80,20 @@ struct PairSelection {
   size_t num_by_overlap = 0, num_by_fallback = 0;
   std::vector<std::string> warnings;  // one line per unplaced station or broken chain
 };
+
+// The transition tilt between two views of a surface patch (Morel and Yu's
+// ASIFT): how much one view's image of the patch is stretched against the
+// other's. Each view compresses the patch by its tilt t = 1 / cos(theta)
+// (theta its angle from the normal) along the patch's direction towards the
+// camera; for tilts t, s along directions phi apart the transition tilt tau
+// solves tau + 1 / tau = (t / s + s / t) cos^2 phi + (t s + 1 / (t s))
+// sin^2 phi. Two views from either side of the normal at the same angle see
+// the same image (tau = 1) although their rays are far apart; SIFT matches
+// up to tau of about 2. Infinite when a view grazes the patch or the two
+// rays meet it from opposite sides.
+// ray_a, ray_b: from each camera to the patch (any length); normal: unit.
+double TransitionTilt(const Eigen::Vector3d& ray_a, const Eigen::Vector3d& ray_b,
+                      const Eigen::Vector3d& normal);
 
 // Selects the station pairs of `stations` (scans from Station::lidar_path)
 // with the rig's cameras and lidar_from_rig. Progress to `log` if not null.

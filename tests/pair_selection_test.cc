@@ -5,6 +5,7 @@
 // COLMAP's matches_importer.
 #include "sfm/pair_selection.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -169,6 +170,32 @@ TEST(SelectStationPairs, AStationWhoseScanFailsStillGetsItsNeighbours) {
 // The match list: each station's own two images, then left-left and
 // right-right of each selected station pair (and the cross pairs on request),
 // names as given.
+// Known answers of the transition tilt on a wall with normal +x: views on
+// either side of the normal at the same angle see the same image (their
+// rays 100 degrees apart), a frontal view against one 60 degrees off is
+// stretched twice, two views 60 degrees off in perpendicular directions four
+// times; a view from behind or grazing the wall sees nothing to match.
+TEST(TransitionTilt, IsOneForMirroredViewsTwoForFrontalAgainstSixtyDegrees) {
+  const Eigen::Vector3d normal(1, 0, 0);
+  auto ray = [](double azimuth_deg, double elevation_deg, double length) -> Eigen::Vector3d {
+    const double a = azimuth_deg * M_PI / 180, e = elevation_deg * M_PI / 180;
+    // From the camera to the wall: against the normal.
+    return Eigen::Vector3d(-std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)) *
+           length;
+  };
+  EXPECT_NEAR(TransitionTilt(ray(50, 0, 5), ray(-50, 0, 3), normal), 1.0, 1e-9);
+  EXPECT_NEAR(TransitionTilt(ray(0, 0, 4), ray(60, 0, 4), normal), 2.0, 1e-9);
+  EXPECT_NEAR(TransitionTilt(ray(60, 0, 4), ray(0, 0, 4), normal), 2.0, 1e-9);
+  EXPECT_NEAR(TransitionTilt(ray(60, 0, 4), ray(0, 60, 4), normal), 4.0, 1e-9);
+  // Same direction, tilts 2 and 1 / cos(40 deg): their ratio.
+  EXPECT_NEAR(TransitionTilt(ray(60, 0, 4), ray(40, 0, 2), normal),
+              2 * std::cos(40 * M_PI / 180), 1e-9);
+  // The normal's sign does not matter; the side does.
+  EXPECT_NEAR(TransitionTilt(ray(50, 0, 5), ray(-50, 0, 3), -normal), 1.0, 1e-9);
+  EXPECT_TRUE(std::isinf(TransitionTilt(ray(10, 0, 4), -ray(10, 0, 4), normal)));
+  EXPECT_TRUE(std::isinf(TransitionTilt(ray(0, 0, 4), ray(89, 0, 4), normal)));
+}
+
 TEST(WriteImagePairs, ListsEachStationsStereoPairAndTheSameSidePairsOfEachStationPair) {
   TempDir dir;
   const ScannedStations s = Scan(dir, synth::Trajectory::kCorridor, 5, 3);
