@@ -366,6 +366,26 @@ PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& st
       if (pairs.insert({static_cast<int>(s), static_cast<int>(t)}).second) ++result.num_by_fallback;
     }
   }
+  // A survey that returns to its start closes its loop between the frame's
+  // last and first stations, where the chain has drifted most (by metres on
+  // a sparse loop): name-order neighbours across the frame's ends, as if it
+  // were a ring.
+  std::map<int, std::vector<int>> members;  // frame -> its stations, in name order
+  for (size_t s = 0; s < n; ++s) {
+    if (result.frame[s] >= 0) members[result.frame[s]].push_back(static_cast<int>(s));
+  }
+  const int k = options.fallback_neighbours;
+  for (const auto& [frame, stations_of_frame] : members) {
+    const int size = static_cast<int>(stations_of_frame.size());
+    if (size <= 2 * k) continue;  // every pair across the ends is near in name order anyway
+    for (int first = 0; first < k; ++first) {
+      for (int last = 0; first + last < k; ++last) {
+        const std::pair<int, int> pair = {stations_of_frame[static_cast<size_t>(first)],
+                                          stations_of_frame[static_cast<size_t>(size - 1 - last)]};
+        if (pairs.insert(pair).second) ++result.num_by_fallback;
+      }
+    }
+  }
   result.station_pairs.assign(pairs.begin(), pairs.end());
   if (log) {
     for (const std::string& w : result.warnings) *log << "warning: " << w << "\n";

@@ -18,7 +18,9 @@
 //      them for the chain's drift.
 //   4. A station that is unplaced, or the first or last of its frame, is
 //      paired with its fallback_neighbours nearest stations in name order
-//      as well (said in the log).
+//      as well (said in the log), and the ends of a frame with each other
+//      as if it were a ring (a survey that returns to its start closes its
+//      loop there, where the chain has drifted most).
 // The image pairs: both images of a station with each other, and the four
 // image pairs of every selected station pair.
 #pragma once

@@ -141,13 +141,18 @@ TEST(SelectStationPairs, OnALoopEveryOverlappingPairIsSelected) {
               << " of " << n * (n - 1) / 2 << " pairs selected, " << num_true
               << " overlap at least 10%, " << s.overlap.size() << " at all\n";
     EXPECT_GT(num_true, static_cast<size_t>(n));
-    EXPECT_EQ(selection.num_by_fallback, 0u);
+    // The frame's ends paired as a ring (the loop's closure), by overlap or
+    // by name order; nothing else by name order.
+    for (const auto& [i, j] : {std::pair{0, n - 1}, std::pair{0, n - 2}, std::pair{1, n - 1}}) {
+      EXPECT_TRUE(Selected(selection, i, j)) << i << "-" << j;
+    }
+    EXPECT_LE(selection.num_by_fallback, 3u);
   }
 }
 
 // A station whose scan is broken cannot be placed: it is named in the
 // warnings and paired with its two name-order neighbours on each side; the
-// chain goes on past it.
+// chain goes on past it. The frame's ends are paired as a ring.
 TEST(SelectStationPairs, AStationWhoseScanFailsStillGetsItsNeighbours) {
   TempDir dir;
   const int n = 10;
@@ -164,7 +169,13 @@ TEST(SelectStationPairs, AStationWhoseScanFailsStillGetsItsNeighbours) {
   for (int d : {-2, -1, 1, 2}) EXPECT_TRUE(Selected(selection, broken, broken + d)) << d;
   EXPECT_TRUE(selection.rig_from_world[broken + 1].has_value());
   EXPECT_TRUE(Selected(selection, broken - 1, broken + 1));
-  EXPECT_GE(selection.num_by_fallback, 4u);
+  // The ends of the frame as a ring, 9 m apart along the corridor's wall:
+  // no overlap, paired by name order (a loop would close there).
+  EXPECT_TRUE(Selected(selection, 0, n - 1));
+  EXPECT_TRUE(Selected(selection, 0, n - 2));
+  EXPECT_TRUE(Selected(selection, 1, n - 1));
+  EXPECT_FALSE(Selected(selection, 2, n - 1));
+  EXPECT_GE(selection.num_by_fallback, 7u);
 }
 
 // The match list: each station's own two images, then left-left and
