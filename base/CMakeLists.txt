@@ -1,7 +1,8 @@
 # base: primitives every layer uses and none of the project's headers: rigid
 # transforms (Rigid3d), union-find, the atomic file writer, CSV reading, the
-# worker-thread helper.
+# worker-thread helper, the allocator setting of the programs.
 add_library(base
+  allocator.cc
   atomic_file.cc
   csv.cc
   rays.cc

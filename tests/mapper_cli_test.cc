@@ -319,7 +319,7 @@ TEST(MapperCli, SelectPairsWritesAMatchListThatColmapImports) {
   for (std::string a, b; list >> a >> b; ++num_lines) listed.insert({a, b});
   EXPECT_EQ(listed.size(), num_lines);
   EXPECT_GE(num_lines, static_cast<size_t>(n));
-  EXPECT_EQ((num_lines - n) % 4, 0u);
+  EXPECT_EQ((num_lines - n) % 2, 0u);  // left-left and right-right per station pair
   for (int k = 0; k < n; ++k) {
     char name[16];
     std::snprintf(name, sizeof(name), "%06d", k);

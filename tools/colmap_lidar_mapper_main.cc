@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "base/allocator.h"
 #include "sfm/lidar_mapper.h"
 #include "sfm/mapper_commands.h"
 #include "tools/cli.h"
@@ -286,6 +287,7 @@ Command ApplyRigCommand(CLI::App* parent) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  colmap_lidar::UseOneMallocArena();  // before any thread
   CLI::App app{
       "colmap_lidar_mapper: LiDAR-enhanced Structure-from-Motion on COLMAP "
       "databases (stereo stations + LiDAR scans -> metric COLMAP model)"};

@@ -1,0 +1,15 @@
+#include "base/allocator.h"
+
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
+namespace colmap_lidar {
+
+void UseOneMallocArena() {
+#if defined(__GLIBC__)
+  mallopt(M_ARENA_MAX, 1);
+#endif
+}
+
+}  // namespace colmap_lidar
