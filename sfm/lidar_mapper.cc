@@ -322,6 +322,7 @@ class LidarMapper {
         ValidateMotions(pass);                     // 2
         if (pass == 1 && KeptFirstPassOnSameVerdicts()) break;
         if (!ComputeGlobalPoses(pass)) return 1;   // 3
+        if (pass == 1 && KeptFirstPassOnSameModels()) break;
         TriangulateTracks(pass);                   // 4
         AdjustJointly(pass);                       // 5
       }
@@ -415,18 +416,50 @@ class LidarMapper {
     for (size_t m = 0; m < second.validations.size(); ++m) {
       if (second.validations[m].valid != first.validations[m].valid) return false;
     }
-    // The first pass whole, but with the second validation.
+    out_ << "      the same " << CountRejections(second.validations).valid
+         << " motions valid as in the first pass: its poses, points and adjustment kept\n";
+    KeepFirstPass("the same motions are valid", 0);
+    return true;
+  }
+
+  // Or, with other motions valid, the same models: each of the same
+  // stations, its pose graph over the same station pairs (the motions valid
+  // only now were left out, far from the spanning tree's poses, and none it
+  // used was rejected). Triangulation and adjustment would start again from
+  // the same motions.
+  bool KeptFirstPassOnSameModels() {
+    const MapperPass& first = passes_.front();
+    MapperPass& second = last();
+    auto pairs_of = [](const MapperPass& p, const PoseGraphComponent& model) {
+      std::set<std::pair<int, int>> pairs;
+      for (size_t e : model.edges) pairs.insert({p.graph_edges[e].station_i, p.graph_edges[e].station_j});
+      return pairs;
+    };
+    if (first.adjustments.empty() || first.models.size() != second.models.size()) return false;
+    for (size_t c = 0; c < first.models.size(); ++c) {
+      if (first.models[c].stations != second.models[c].stations ||
+          pairs_of(first, first.models[c]) != pairs_of(second, second.models[c])) {
+        return false;
+      }
+    }
+    out_ << "      the same models over the same motions as in the first pass: its poses, points "
+            "and adjustment kept\n";
+    KeepFirstPass("the same motions in its pose graphs", second.poses_time.seconds);
+    return true;
+  }
+
+  // The first pass whole as the second, with the second validation.
+  void KeepFirstPass(const std::string& why, double poses_seconds) {
+    const MapperPass& first = passes_.front();
+    MapperPass& second = last();
     MapperPass kept_first = first;
     kept_first.validations = std::move(second.validations);
     kept_first.validation_time = second.validation_time;
     second = std::move(kept_first);
-    const std::string kept = " (kept from the first pass: the same motions are valid)";
-    second.poses_time = {"global poses again" + kept, 0};
+    const std::string kept = " (kept from the first pass: " + why + ")";
+    second.poses_time = {"global poses again" + kept, poses_seconds};
     second.triangulation_time = {"RANSAC triangulation again" + kept, 0};
     second.adjustment_time = {"joint bundle adjustment again" + kept, 0};
-    out_ << "      the same " << CountRejections(second.validations).valid
-         << " motions valid as in the first pass: its poses, points and adjustment kept\n";
-    return true;
   }
 
   // The second pass: where the first pass's adjustment holds every station
