@@ -280,6 +280,22 @@ using JacobianBlock = Eigen::Map<Eigen::Matrix<double, kRows, kCols, Eigen::RowM
 // derivatives back through the same intermediate points. A block's Jacobian
 // is written only where Ceres asks for it (jacobians[i] != nullptr).
 
+// The blocks of a residual on the point in the rig frame, rig_from_world *
+// point_in_world, given its derivative d_in_rig there: with respect to the
+// rig's rotation (4), translation (3) and the point (3), where asked for.
+inline void WriteRigPoseAndPointBlocks(const Eigen::Matrix<double, 2, 3>& d_in_rig,
+                                       const Eigen::Map<const Eigen::Quaterniond>& rig_from_world,
+                                       const Eigen::Vector3d& point_in_world, double** jacobians) {
+  if (jacobians[0] != nullptr) {
+    JacobianBlock<2, 4>{jacobians[0]} =
+        d_in_rig * QuaternionTimesPointJacobianWrtCoeffs(rig_from_world, point_in_world);
+  }
+  if (jacobians[1] != nullptr) JacobianBlock<2, 3>{jacobians[1]} = d_in_rig;
+  if (jacobians[2] != nullptr) {
+    JacobianBlock<2, 3>{jacobians[2]} = d_in_rig * QuaternionTimesPointJacobianWrtPoint(rig_from_world);
+  }
+}
+
 // ReprojectionError with analytic Jacobians. Parameters: rig_from_world
 // rotation (4), translation (3), point in world (3).
 class ReprojectionCost : public ceres::SizedCostFunction<2, 4, 3, 3> {
@@ -296,17 +312,9 @@ class ReprojectionCost : public ceres::SizedCostFunction<2, 4, 3, 3> {
     const Eigen::Vector3d in_cam = error_.cam_rotation * in_rig + error_.cam_translation;
     NormalisedImageResidual(in_cam, error_.xy, error_.scale, residuals);
     if (jacobians == nullptr) return true;
-    const Eigen::Matrix<double, 2, 3> d_in_rig =
-        NormalisedImageJacobian(in_cam, error_.scale) * error_.cam_rotation;
-    if (jacobians[0] != nullptr) {
-      JacobianBlock<2, 4>{jacobians[0]} =
-          d_in_rig * QuaternionTimesPointJacobianWrtCoeffs(rig_from_world, point_in_world);
-    }
-    if (jacobians[1] != nullptr) JacobianBlock<2, 3>{jacobians[1]} = d_in_rig;
-    if (jacobians[2] != nullptr) {
-      JacobianBlock<2, 3>{jacobians[2]} =
-          d_in_rig * QuaternionTimesPointJacobianWrtPoint(rig_from_world);
-    }
+    WriteRigPoseAndPointBlocks(
+        NormalisedImageJacobian(in_cam, error_.scale) * error_.cam_rotation, rig_from_world,
+        point_in_world, jacobians);
     return true;
   }
 
@@ -328,16 +336,8 @@ class RigCameraReprojectionCost : public ceres::SizedCostFunction<2, 4, 3, 3> {
     const Eigen::Vector3d in_cam = Apply(parameters[0], parameters[1], point_in_world);
     NormalisedImageResidual(in_cam, error_.xy, error_.scale, residuals);
     if (jacobians == nullptr) return true;
-    const Eigen::Matrix<double, 2, 3> d_in_cam = NormalisedImageJacobian(in_cam, error_.scale);
-    if (jacobians[0] != nullptr) {
-      JacobianBlock<2, 4>{jacobians[0]} =
-          d_in_cam * QuaternionTimesPointJacobianWrtCoeffs(rig_from_world, point_in_world);
-    }
-    if (jacobians[1] != nullptr) JacobianBlock<2, 3>{jacobians[1]} = d_in_cam;
-    if (jacobians[2] != nullptr) {
-      JacobianBlock<2, 3>{jacobians[2]} =
-          d_in_cam * QuaternionTimesPointJacobianWrtPoint(rig_from_world);
-    }
+    WriteRigPoseAndPointBlocks(NormalisedImageJacobian(in_cam, error_.scale), rig_from_world,
+                               point_in_world, jacobians);
     return true;
   }
 
