@@ -432,7 +432,9 @@ class LidarMapper {
     MapperPass& second = last();
     auto pairs_of = [](const MapperPass& p, const PoseGraphComponent& model) {
       std::set<std::pair<int, int>> pairs;
-      for (size_t e : model.edges) pairs.insert({p.graph_edges[e].station_i, p.graph_edges[e].station_j});
+      for (size_t e : model.edges) {
+        pairs.insert({p.graph_edges[e].station_i, p.graph_edges[e].station_j});
+      }
       return pairs;
     };
     if (first.adjustments.empty() || first.models.size() != second.models.size()) return false;

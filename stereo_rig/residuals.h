@@ -282,7 +282,8 @@ using JacobianBlock = Eigen::Map<Eigen::Matrix<double, kRows, kCols, Eigen::RowM
 
 // The blocks of a residual on the point in the rig frame, rig_from_world *
 // point_in_world, given its derivative d_in_rig there: with respect to the
-// rig's rotation (4), translation (3) and the point (3), where asked for.
+// rig's rotation (4), translation (3) and the point (3): blocks 0 to 2,
+// where asked for (any further blocks are the caller's).
 inline void WriteRigPoseAndPointBlocks(const Eigen::Matrix<double, 2, 3>& d_in_rig,
                                        const Eigen::Map<const Eigen::Quaterniond>& rig_from_world,
                                        const Eigen::Vector3d& point_in_world, double** jacobians) {
@@ -368,15 +369,7 @@ class RightCameraReprojectionCost : public ceres::SizedCostFunction<2, 4, 3, 3, 
     const Eigen::Matrix<double, 2, 3> d_in_cam = NormalisedImageJacobian(in_cam, error_.scale);
     const Eigen::Matrix<double, 2, 3> d_in_rig =
         d_in_cam * QuaternionTimesPointJacobianWrtPoint(right_from_rig);
-    if (jacobians[0] != nullptr) {
-      JacobianBlock<2, 4>{jacobians[0]} =
-          d_in_rig * QuaternionTimesPointJacobianWrtCoeffs(rig_from_world, point_in_world);
-    }
-    if (jacobians[1] != nullptr) JacobianBlock<2, 3>{jacobians[1]} = d_in_rig;
-    if (jacobians[2] != nullptr) {
-      JacobianBlock<2, 3>{jacobians[2]} =
-          d_in_rig * QuaternionTimesPointJacobianWrtPoint(rig_from_world);
-    }
+    WriteRigPoseAndPointBlocks(d_in_rig, rig_from_world, point_in_world, jacobians);
     if (jacobians[3] != nullptr) {
       JacobianBlock<2, 4>{jacobians[3]} =
           d_in_cam * QuaternionTimesPointJacobianWrtCoeffs(right_from_rig, from_center);
