@@ -149,19 +149,48 @@ std::vector<JointPlaneObservation> AssociateJointObservations(
   return observations;
 }
 
+namespace {
+
+// Planes the caller keeps: nothing to build or free.
+class KeptScanPlanes : public ScanPlanesSource {
+ public:
+  explicit KeptScanPlanes(const std::vector<const ScanPlanes*>& planes) : planes_(planes) {}
+  std::vector<const ScanPlanes*> Acquire() override { return planes_; }
+  void Release() override {}
+
+ private:
+  const std::vector<const ScanPlanes*>& planes_;
+};
+
+}  // namespace
+
 JointRefinementResult RefineJointly(JointBundleProblem* problem,
                                     const std::vector<int>& stations,
                                     const std::vector<const ScanPlanes*>& planes_by_station,
                                     const JointRefinementOptions& options, std::ostream* log) {
+  KeptScanPlanes kept(planes_by_station);
+  return RefineJointly(problem, stations, &kept, options, log);
+}
+
+JointRefinementResult RefineJointly(JointBundleProblem* problem,
+                                    const std::vector<int>& stations, ScanPlanesSource* planes,
+                                    const JointRefinementOptions& options, std::ostream* log) {
   std::string error;
   if (!options.Check(&error)) throw std::invalid_argument(error);
-  if (planes_by_station.size() != problem->rig_from_world.size()) {
-    throw std::invalid_argument("joint refinement: one scan slot per station is needed");
-  }
+  if (planes == nullptr) throw std::invalid_argument("joint refinement: no scan planes source");
   JointBundleOptions bundle = options.bundle;
   bundle.num_threads = options.num_threads;
   const Rigid3d right_from_left_given = problem->right_from_left;
-  const auto key_points = SampleScanKeyPoints(planes_by_station, options);
+  // The planes of this round (valid until released).
+  auto acquire = [&]() {
+    std::vector<const ScanPlanes*> planes_by_station = planes->Acquire();
+    if (planes_by_station.size() != problem->rig_from_world.size()) {
+      planes->Release();
+      throw std::invalid_argument("joint refinement: one scan slot per station is needed");
+    }
+    return planes_by_station;
+  };
+  std::vector<std::vector<ScanPlanes::KeyPoint>> key_points;
   JointRefinementResult result;
   double previous_cost = -1;
   using Clock = std::chrono::steady_clock;
@@ -171,13 +200,20 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
   int num_rounds = options.max_num_rounds;
   for (int round = 0; round < num_rounds; ++round) {
     const auto associate_start = Clock::now();
-    problem->lidar = options.bundle.use_lidar
-                         ? AssociateLidarObservations(*problem, stations, planes_by_station,
-                                                      key_points, options)
-                         : std::vector<LidarPlaneObservation>();
-    problem->joint = options.bundle.use_joint
-                         ? AssociateJointObservations(*problem, planes_by_station, options)
-                         : std::vector<JointPlaneObservation>();
+    {
+      const std::vector<const ScanPlanes*> planes_by_station = acquire();
+      // Sampled once: the key points stay the same through the rounds.
+      if (round == 0) key_points = SampleScanKeyPoints(planes_by_station, options);
+      problem->lidar = options.bundle.use_lidar
+                           ? AssociateLidarObservations(*problem, stations, planes_by_station,
+                                                        key_points, options)
+                           : std::vector<LidarPlaneObservation>();
+      problem->joint = options.bundle.use_joint
+                           ? AssociateJointObservations(*problem, planes_by_station, options)
+                           : std::vector<JointPlaneObservation>();
+    }
+    // The solve needs only the associations: the planes may go meanwhile.
+    planes->Release();
     JointRefinementRound r;
     r.associate_seconds = seconds_since(associate_start);
     const auto solve_start = Clock::now();

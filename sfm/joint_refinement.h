@@ -86,12 +86,33 @@ struct JointRefinementResult {
 std::vector<std::vector<ScanPlanes::KeyPoint>> SampleScanKeyPoints(
     const std::vector<const ScanPlanes*>& planes_by_station, const JointRefinementOptions& options);
 
+// Where the rounds find the scans' planes. Each round asks for them
+// (Acquire) to sample key points (the first round) and associate, and lets
+// them go (Release) before it solves, so that a source may free them while
+// the adjustment needs the memory and build them again for the next round.
+// Acquire must give the same planes each time (the same scans, the same
+// options): the rounds then do not depend on whether they were kept.
+class ScanPlanesSource {
+ public:
+  virtual ~ScanPlanesSource() = default;
+  // One slot per station of the problem: station s's planes, nullptr where
+  // it has none. Valid until the next Release.
+  virtual std::vector<const ScanPlanes*> Acquire() = 0;
+  virtual void Release() = 0;
+};
+
 // Refines `problem` in place: its poses, points and lidar_from_rig, and its
 // camera observations (outliers removed); its LiDAR and joint observations
 // are replaced by each round's associations and are those of the last round
-// on return. planes_by_station[s] is station s's scan (nullptr: none);
-// problem->rig_from_world holds every station, only those in `stations`
-// take part. Progress, one line per round, goes to `log` if not null.
+// on return. The source's slot s is station s's scan; problem->rig_from_world
+// holds every station, only those in `stations` take part. Progress, one line
+// per round, goes to `log` if not null (a round's association time includes
+// the planes' Acquire).
+JointRefinementResult RefineJointly(JointBundleProblem* problem,
+                                    const std::vector<int>& stations, ScanPlanesSource* planes,
+                                    const JointRefinementOptions& options, std::ostream* log);
+// The same with planes that stay in memory throughout (planes_by_station[s]:
+// station s's scan, nullptr: none).
 JointRefinementResult RefineJointly(JointBundleProblem* problem,
                                     const std::vector<int>& stations,
                                     const std::vector<const ScanPlanes*>& planes_by_station,

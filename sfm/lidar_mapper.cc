@@ -158,16 +158,18 @@ struct ModelPoints {
   std::vector<std::optional<TriangulatedTrack>> points;
 };
 
-// The scans' plane patches, each read and indexed once for every model and
-// both passes of the mapper; a scan that cannot be read is warned about once
-// and leaves its station without LiDAR residuals.
+// The scans' plane patches for the joint adjustment: a model's are read and
+// indexed for each round's association and freed before its solve (the
+// solver's memory and theirs are then never needed at once; reading them
+// again costs about 2% of the adjustment). A scan that cannot be read is
+// warned about once and leaves its station without LiDAR residuals.
 class ScanPlanesCache {
  public:
   ScanPlanesCache(const StationSet& stations, const ScanPlanesOptions& options)
       : stations_(stations),
         options_(options),
         planes_(stations.stations.size()),
-        tried_(stations.stations.size(), 0) {}
+        failed_(stations.stations.size(), 0) {}
 
   // By station index: the planes of the `wanted` stations that have a usable
   // scan, null for every other station. Reads the missing ones in parallel.
@@ -177,11 +179,11 @@ class ScanPlanesCache {
     ParallelFor(wanted.size(), num_threads, [&](size_t k) {
       const size_t s = static_cast<size_t>(wanted[k]);
       const Station& station = stations_.stations[s];
-      if (tried_[s] || !station.has_scan()) return;
-      tried_[s] = 1;
+      if (planes_[s] || failed_[s] || !station.has_scan()) return;
       try {
         planes_[s] = std::make_unique<ScanPlanes>(ReadScan(station.lidar_path).points, options_);
       } catch (const std::exception& e) {
+        failed_[s] = 1;
         std::lock_guard<std::mutex> lock(err_mutex);
         err << "warning: " << e.what() << "; the station has no LiDAR residuals\n";
       }
@@ -191,11 +193,34 @@ class ScanPlanesCache {
     return result;
   }
 
+  // Frees every scan's planes (For reads them again).
+  void Release() {
+    for (std::unique_ptr<ScanPlanes>& planes : planes_) planes.reset();
+  }
+
  private:
   const StationSet& stations_;
   ScanPlanesOptions options_;
   std::vector<std::unique_ptr<ScanPlanes>> planes_;
-  std::vector<char> tried_;  // char, not bool: written from several threads
+  std::vector<char> failed_;  // char, not bool: written from several threads
+};
+
+// One model's scans from the cache, for RefineJointly.
+class ModelScanPlanes : public ScanPlanesSource {
+ public:
+  ModelScanPlanes(ScanPlanesCache* cache, const std::vector<int>& stations, int num_threads,
+                  std::ostream& err)
+      : cache_(cache), stations_(stations), num_threads_(num_threads), err_(err) {}
+  std::vector<const ScanPlanes*> Acquire() override {
+    return cache_->For(stations_, num_threads_, err_);
+  }
+  void Release() override { cache_->Release(); }
+
+ private:
+  ScanPlanesCache* cache_;
+  const std::vector<int>& stations_;
+  int num_threads_;
+  std::ostream& err_;
 };
 
 Json StatsJson(const JointBundleStats& stats) {
@@ -520,7 +545,7 @@ class LidarMapper {
         BuildDepthImages(stations_, validation_extrinsic_, validation_.image,
                          validation_.num_threads, &err_, &image_evidence_);
       }
-      p.validations = ValidateStationPairs(edges_, grids_, validation_extrinsic_, validation_,
+      p.validations = ValidateStationPairs(edges_, Grids(), validation_extrinsic_, validation_,
                                            &err_,
                                            validation_.image_check ? &image_evidence_ : nullptr);
     }
@@ -530,6 +555,30 @@ class LidarMapper {
                                   std::to_string(counts.grid) + ", by the image check " +
                                   std::to_string(counts.image) + ", by the cycle check " +
                                   std::to_string(counts.cycle))};
+  }
+
+  // The grids of the first validation, built again if they were released
+  // (the same scans and options give the same grids; a scan that cannot be
+  // read now is warned about).
+  const StationGrids& Grids() {
+    if (grids_released_) {
+      StationGrids again = BuildStationGrids(stations_, validation_.grid,
+                                             validation_.num_threads, nullptr);
+      for (const std::string& warning : again.warnings) {
+        if (std::find(grids_.warnings.begin(), grids_.warnings.end(), warning) ==
+            grids_.warnings.end()) {
+          err_ << "warning: " << warning << "\n";
+        }
+      }
+      grids_ = std::move(again);
+      grids_released_ = false;
+    }
+    return grids_;
+  }
+  void ReleaseGrids() {
+    if (grids_released_ || grids_.NumUsable() == 0) return;
+    for (auto& grid : grids_.grids) grid.reset();
+    grids_released_ = true;
   }
 
   // 3. A maximum spanning tree and a pose graph per connected part of the
@@ -643,9 +692,11 @@ class LidarMapper {
     StageLog log(out_, 5, pass == 0 ? "joint bundle adjustment (camera, LiDAR and joint residuals)"
                                     : "joint bundle adjustment again");
     MapperPass& p = last();
-    // The image check's descriptors are idle until the next validation: not
-    // held through the adjustment's peak (read back from the database).
+    // The image check's descriptors and the scans' grids are idle until the
+    // next validation or the model check: not held through the adjustment's
+    // peak (read back from the database, built again from the scans).
     ReleaseDescriptors(&image_evidence_);
+    ReleaseGrids();
     p.lidar_from_rig.assign(p.models.size(), validation_extrinsic_);
     p.right_from_left.assign(p.models.size(), stereo_.right_from_left);
     if (options_.joint_bundle_adjustment) {
@@ -676,17 +727,18 @@ class LidarMapper {
     std::vector<size_t> track_of_point;
     JointBundleProblem problem = BundleProblemOf(*model, *mp, *lidar_from_rig, *right_from_left,
                                                  &track_of_point);
-    // The model's scans' planes (others null).
-    std::vector<const ScanPlanes*> planes(stations_.stations.size(), nullptr);
     JointRefinementOptions refinement = options_.refinement;
     refinement.num_threads = options_.num_threads;
     if (rig_.lidar_from_rig) {
-      planes = scan_planes_->For(model->stations, options_.num_threads, err_);
+      // The model's scans' planes (others null).
+      ModelScanPlanes planes(scan_planes_.get(), model->stations, options_.num_threads, err_);
+      result.refinement = RefineJointly(&problem, model->stations, &planes, refinement, &out_);
     } else {
       refinement.bundle.use_lidar = false;
       refinement.bundle.use_joint = false;
+      const std::vector<const ScanPlanes*> none(stations_.stations.size(), nullptr);
+      result.refinement = RefineJointly(&problem, model->stations, none, refinement, &out_);
     }
-    result.refinement = RefineJointly(&problem, model->stations, planes, refinement, &out_);
     model->rig_from_world = problem.rig_from_world;
     *lidar_from_rig = problem.lidar_from_rig;
     *right_from_left = problem.right_from_left;
@@ -883,7 +935,7 @@ class LidarMapper {
     const MapperPass& p = last();
     const double range = validation_.grid.EffectiveMaxRange();
     written->lidar_contradictions = FindModelScanContradictions(
-        p.models[c].stations, p.models[c].rig_from_world, grids_, p.lidar_from_rig[c], range,
+        p.models[c].stations, p.models[c].rig_from_world, Grids(), p.lidar_from_rig[c], range,
         options_.model_contradiction_ratio, options_.num_threads,
         &written->num_scan_pairs_checked, options_.model_check_max_rotation_deg);
     if (written->lidar_contradictions.empty()) return;
@@ -1073,6 +1125,7 @@ class LidarMapper {
   StageTime motions_time_;
   Rigid3d validation_extrinsic_;  // the rig's, then the largest model's refined one
   StationGrids grids_;                  // of the first pass, reused in the second
+  bool grids_released_ = false;         // freed through an adjustment (Grids() rebuilds)
   StationImageEvidence image_evidence_;  // at the last pass's extrinsic
   std::map<uint32_t, std::vector<Keypoint>> keypoints_;
   std::unique_ptr<ScanPlanesCache> scan_planes_;

@@ -4,6 +4,7 @@
 #include "sfm/joint_refinement.h"
 
 #include <cmath>
+#include <memory>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -37,6 +38,7 @@ std::vector<Eigen::Vector3d> RoomPoints(std::mt19937& rng) {
 
 struct Room {
   JointBundleProblem problem;
+  std::vector<std::vector<Eigen::Vector3d>> scan_points;  // in each LiDAR frame
   std::vector<ScanPlanes> scans;
   std::vector<const ScanPlanes*> planes;
 };
@@ -68,6 +70,7 @@ Room MakeRoom() {
     std::vector<Eigen::Vector3d> scan;
     for (const Eigen::Vector3d& x : world) scan.push_back(lidar_from_world * x);
     room.scans.emplace_back(scan, options);
+    room.scan_points.push_back(std::move(scan));
   }
   for (const ScanPlanes& scan : room.scans) room.planes.push_back(&scan);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -202,6 +205,65 @@ TEST(JointRefinement, RoundsRecoverAPerturbedPoseAndExtrinsic) {
   EXPECT_LT((p.lidar_from_rig.translation - truth.lidar_from_rig.translation).norm(), 0.01);
   EXPECT_LT(extrinsic_error.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180 / M_PI,
             0.2);
+}
+
+// Planes built anew at each Acquire and freed at each Release, as the mapper
+// does to keep them out of the solver's memory: the rounds must come out the
+// same as with planes kept throughout, each round asking once and letting go
+// before it solves.
+class RebuiltScanPlanes : public ScanPlanesSource {
+ public:
+  explicit RebuiltScanPlanes(const Room& room) : room_(room) {}
+  std::vector<const ScanPlanes*> Acquire() override {
+    EXPECT_TRUE(built_.empty()) << "acquired twice without a release";
+    ++num_acquired;
+    for (const auto& points : room_.scan_points) {
+      built_.push_back(std::make_unique<ScanPlanes>(points, room_.scans[0].options()));
+    }
+    std::vector<const ScanPlanes*> planes;
+    for (const auto& p : built_) planes.push_back(p.get());
+    return planes;
+  }
+  void Release() override {
+    EXPECT_FALSE(built_.empty()) << "released without an acquire";
+    ++num_released;
+    built_.clear();
+  }
+  int num_acquired = 0, num_released = 0;
+
+ private:
+  const Room& room_;
+  std::vector<std::unique_ptr<ScanPlanes>> built_;
+};
+
+TEST(JointRefinement, PlanesFreedBeforeEachSolveGiveTheSameRounds) {
+  Room room = MakeRoom();
+  JointBundleProblem& p = room.problem;
+  p.rig_from_world[2] =
+      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180, Eigen::Vector3d::UnitZ())),
+              Eigen::Vector3d(0.05, 0.04, -0.03)) *
+      p.rig_from_world[2];
+  JointBundleProblem rebuilt_problem = p;
+  JointRefinementOptions options;
+  options.num_threads = 1;  // the same sums in the same order: equal to the last bit
+  options.max_association_distance = 0.3;
+  const JointRefinementResult kept = RefineJointly(&p, {0, 1, 2}, room.planes, options, nullptr);
+  RebuiltScanPlanes source(room);
+  const JointRefinementResult rebuilt =
+      RefineJointly(&rebuilt_problem, {0, 1, 2}, &source, options, nullptr);
+  ASSERT_GE(kept.rounds.size(), 2u);
+  ASSERT_EQ(rebuilt.rounds.size(), kept.rounds.size());
+  EXPECT_EQ(source.num_acquired, static_cast<int>(kept.rounds.size()));
+  EXPECT_EQ(source.num_released, source.num_acquired);
+  for (size_t r = 0; r < kept.rounds.size(); ++r) {
+    EXPECT_EQ(rebuilt.rounds[r].num_lidar, kept.rounds[r].num_lidar) << "round " << r;
+    EXPECT_EQ(rebuilt.rounds[r].num_joint, kept.rounds[r].num_joint) << "round " << r;
+    EXPECT_EQ(rebuilt.rounds[r].final_cost, kept.rounds[r].final_cost) << "round " << r;
+  }
+  for (int s = 0; s < 3; ++s) {
+    EXPECT_EQ(rebuilt_problem.rig_from_world[s].translation, p.rig_from_world[s].translation);
+  }
+  EXPECT_EQ(rebuilt_problem.lidar_from_rig.translation, p.lidar_from_rig.translation);
 }
 
 }  // namespace
