@@ -167,20 +167,22 @@ Eigen::MatrixXf UnitDescriptors(const ImageFeatures& features, const std::vector
   return unit;
 }
 
-// Calls visit(a, cosines) for every column a of `unit` with the row of
-// cosines between it and every column of `other_unit`: one matrix product
-// per block of 512 columns, so that memory stays bounded.
+// Calls visit(a, cosines) for every column a of `unit` with its cosines
+// against every column of `other_unit`, contiguous in memory (a column of
+// other_unit^T * block: scanning a row of the transposed product instead
+// strode through memory and took as long as the product itself): one
+// matrix product per block of 512 columns, so that memory stays bounded.
 template <typename Visit>
 void ForEachCosineRow(const Eigen::MatrixXf& unit, const Eigen::MatrixXf& other_unit,
                       Visit&& visit) {
   constexpr Eigen::Index kBlock = 512;
   const Eigen::Index n = unit.cols();
+  Eigen::MatrixXf cosines(other_unit.cols(), std::min(kBlock, n));
   for (Eigen::Index start = 0; start < n; start += kBlock) {
-    const Eigen::Index rows = std::min(kBlock, n - start);
-    Eigen::MatrixXf cosines(rows, other_unit.cols());
-    DescriptorCosines(unit.data() + start * unit.rows(), rows, other_unit.data(),
-                      other_unit.cols(), cosines.data());
-    for (Eigen::Index r = 0; r < rows; ++r) visit(static_cast<size_t>(start + r), cosines.row(r));
+    const Eigen::Index cols = std::min(kBlock, n - start);
+    DescriptorCosines(other_unit.data(), other_unit.cols(), unit.data() + start * unit.rows(),
+                      cols, cosines.data());
+    for (Eigen::Index c = 0; c < cols; ++c) visit(static_cast<size_t>(start + c), cosines.col(c));
   }
 }
 
