@@ -207,27 +207,47 @@ void ImageFeatures::FindRepeated(double min_distance_px, double max_angle) {
 
 std::vector<uint8_t> ImageFeatures::LookAlikesIn(const ImageFeatures& other,
                                                  double min_distance_px, double max_angle) const {
+  return LookAlikesBothWays(other, min_distance_px, max_angle).first;
+}
+
+std::pair<std::vector<uint8_t>, std::vector<uint8_t>> ImageFeatures::LookAlikesBothWays(
+    const ImageFeatures& other, double min_distance_px, double max_angle) const {
   const float min_cos = static_cast<float>(std::cos(max_angle));
   const float min_distance_sq = static_cast<float>(min_distance_px * min_distance_px);
-  std::vector<uint8_t> found(keypoints.size(), 0);
-  if (keypoints.empty() || other.keypoints.empty()) return found;
+  std::vector<uint8_t> here(keypoints.size(), 0), there(other.keypoints.size(), 0);
+  if (keypoints.empty() || other.keypoints.empty()) return {here, there};
+  // The first look-alike of each of other's keypoints among ours, in the
+  // order of our keypoints (the columns come in that order).
+  std::vector<int64_t> first_here(other.keypoints.size(), -1);
   ForEachCosineRow(UnitDescriptors(*this, nullptr), UnitDescriptors(other, nullptr),
                    [&](size_t a, const auto& cosines) {
                      Eigen::Index first = -1;
                      for (Eigen::Index b = 0; b < cosines.size(); ++b) {
                        if (cosines(b) <= min_cos) continue;
+                       const size_t ub = static_cast<size_t>(b);
+                       // Ours for other's keypoint b.
+                       if (first_here[ub] < 0) {
+                         first_here[ub] = static_cast<int64_t>(a);
+                         there[ub] = 1;
+                       } else if (there[ub] == 1 &&
+                                  (keypoints[a] -
+                                   keypoints[static_cast<size_t>(first_here[ub])])
+                                          .squaredNorm() > min_distance_sq) {
+                         there[ub] = 2;
+                       }
+                       // Other's for our keypoint a.
                        if (first < 0) {
                          first = b;
-                         found[a] = 1;
-                       } else if ((other.keypoints[static_cast<size_t>(b)] -
+                         here[a] = 1;
+                       } else if (here[a] == 1 &&
+                                  (other.keypoints[ub] -
                                    other.keypoints[static_cast<size_t>(first)])
-                                      .squaredNorm() > min_distance_sq) {
-                         found[a] = 2;
-                         break;
+                                          .squaredNorm() > min_distance_sq) {
+                         here[a] = 2;
                        }
                      }
                    });
-  return found;
+  return {std::move(here), std::move(there)};
 }
 
 size_t StationImageEvidence::NumUsableStations() const {
@@ -277,24 +297,54 @@ void MarkRepeatedAcrossStations(const std::vector<std::vector<size_t>>& partners
       if (other >= n) throw std::invalid_argument("image check: a match partner out of range");
     }
   }
-  std::vector<std::array<std::vector<uint8_t>, 2>> marks(n);
-  ParallelFor(n, num_threads, [&](size_t s) {
+  // Each image against the same camera's image of its first
+  // repeat_compare_stations partners with features. Where two stations
+  // compare with each other, one product of their descriptors serves both.
+  struct Comparison {
+    size_t s, t;
+    int camera;
+    bool for_s = false, for_t = false;  // which side's marks it gives
+  };
+  std::vector<Comparison> comparisons;
+  std::map<std::array<size_t, 3>, size_t> index_of;  // (min, max, camera) -> comparison
+  for (size_t s = 0; s < n; ++s) {
     for (int c : {kLeftCamera, kRightCamera}) {
-      const ImageFeatures& features = evidence->stations[s][c].features;
-      if (features.keypoints.empty()) continue;
-      marks[s][c].assign(features.keypoints.size(), 0);
+      if (evidence->stations[s][c].features.keypoints.empty()) continue;
       size_t compared = 0;
       for (size_t other_station : partners[s]) {
         if (compared == static_cast<size_t>(options.repeat_compare_stations)) break;
-        const ImageFeatures& other = evidence->stations[other_station][c].features;
-        if (other.keypoints.empty()) continue;
+        if (evidence->stations[other_station][c].features.keypoints.empty()) continue;
         ++compared;
-        const std::vector<uint8_t> found =
-            features.LookAlikesIn(other, options.repeat_min_distance_px, options.max_repeat_angle);
-        for (size_t a = 0; a < found.size(); ++a) marks[s][c][a] |= found[a] == 2 ? 1 : 0;
+        const std::array<size_t, 3> key = {std::min(s, other_station),
+                                           std::max(s, other_station), static_cast<size_t>(c)};
+        auto [it, added] = index_of.emplace(key, comparisons.size());
+        if (added) comparisons.push_back({key[0], key[1], c});
+        Comparison& comparison = comparisons[it->second];
+        (s == comparison.s ? comparison.for_s : comparison.for_t) = true;
       }
     }
+  }
+  std::vector<std::pair<std::vector<uint8_t>, std::vector<uint8_t>>> found(comparisons.size());
+  ParallelFor(comparisons.size(), num_threads, [&](size_t k) {
+    const Comparison& comparison = comparisons[k];
+    const ImageFeatures& a = evidence->stations[comparison.s][comparison.camera].features;
+    const ImageFeatures& b = evidence->stations[comparison.t][comparison.camera].features;
+    found[k] = a.LookAlikesBothWays(b, options.repeat_min_distance_px, options.max_repeat_angle);
   });
+  std::vector<std::array<std::vector<uint8_t>, 2>> marks(n);
+  for (size_t s = 0; s < n; ++s) {
+    for (int c : {kLeftCamera, kRightCamera}) {
+      marks[s][c].assign(evidence->stations[s][c].features.keypoints.size(), 0);
+    }
+  }
+  auto mark = [](const std::vector<uint8_t>& look_alikes, std::vector<uint8_t>* marks_of) {
+    for (size_t a = 0; a < look_alikes.size(); ++a) (*marks_of)[a] |= look_alikes[a] == 2 ? 1 : 0;
+  };
+  for (size_t k = 0; k < comparisons.size(); ++k) {
+    const Comparison& comparison = comparisons[k];
+    if (comparison.for_s) mark(found[k].first, &marks[comparison.s][comparison.camera]);
+    if (comparison.for_t) mark(found[k].second, &marks[comparison.t][comparison.camera]);
+  }
   for (size_t s = 0; s < n; ++s) {
     for (int c : {kLeftCamera, kRightCamera}) {
       ImageFeatures& features = evidence->stations[s][c].features;

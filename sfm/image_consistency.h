@@ -24,6 +24,7 @@
 #include <cstdint>
 #include <iosfwd>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -182,6 +183,11 @@ struct ImageFeatures {
   // 2 two places more than min_distance_px apart.
   std::vector<uint8_t> LookAlikesIn(const ImageFeatures& other, double min_distance_px,
                                     double max_angle) const;
+  // Both ways from one product of the descriptors: first = LookAlikesIn(other)
+  // for this image's keypoints, second = other.LookAlikesIn(*this) for
+  // other's (to float rounding).
+  std::pair<std::vector<uint8_t>, std::vector<uint8_t>> LookAlikesBothWays(
+      const ImageFeatures& other, double min_distance_px, double max_angle) const;
 };
 
 // What the check needs of every station: per camera (left, right) the

@@ -286,6 +286,78 @@ TEST(ImageFeatures, LookAlikesInAnotherImageAreCountedByPlace) {
   const std::vector<uint8_t> found = source.LookAlikesIn(other, 12, 0.3);
   EXPECT_EQ(found, (std::vector<uint8_t>{2, 1, 0}));
   EXPECT_EQ(source.LookAlikesIn(ImageFeatures(), 12, 0.3), (std::vector<uint8_t>{0, 0, 0}));
+  // The other way: other's two a's each have one look-alike here, its b's
+  // one (the source's single b).
+  EXPECT_EQ(other.LookAlikesIn(source, 12, 0.3), (std::vector<uint8_t>{1, 1, 1, 1}));
+  // Both ways from one product: the same as each way alone.
+  const auto both = source.LookAlikesBothWays(other, 12, 0.3);
+  EXPECT_EQ(both.first, found);
+  EXPECT_EQ(both.second, other.LookAlikesIn(source, 12, 0.3));
+  // Two a's far apart in the source too: other's a's see two places.
+  const ImageFeatures twice = image({{{10, 10}, a}, {{200, 150}, a}, {{50, 50}, b}});
+  const auto twice_both = twice.LookAlikesBothWays(other, 12, 0.3);
+  EXPECT_EQ(twice_both.first, (std::vector<uint8_t>{2, 2, 1}));
+  EXPECT_EQ(twice_both.second, (std::vector<uint8_t>{2, 2, 1, 1}));
+  EXPECT_EQ(twice_both.second, other.LookAlikesIn(twice, 12, 0.3));
+}
+
+// Every station's images compared with their partners' (each pair's product
+// computed once for both sides): the same marks as each image compared with
+// each of its partners alone.
+TEST(ImageFeatures, RepeatedAcrossStationsMarksBothSidesOfAComparison) {
+  std::mt19937 rng(5);
+  std::vector<std::array<uint8_t, 128>> pool;
+  for (int k = 0; k < 30; ++k) pool.push_back(RandomDescriptor(rng));
+  std::uniform_int_distribution<int> pick(0, 29);
+  std::uniform_real_distribution<float> at(0, 600);
+  StationImageEvidence evidence;
+  evidence.stations.resize(5);
+  for (auto& views : evidence.stations) {
+    for (auto& view : views) {
+      ImageFeatures& f = view.features;
+      for (int k = 0; k < 60; ++k) {
+        f.keypoints.emplace_back(at(rng), at(rng));
+        const auto& d = pool[static_cast<size_t>(pick(rng))];
+        double sq = 0;
+        for (uint8_t v : d) {
+          f.descriptors.push_back(v);
+          sq += v * v;
+        }
+        f.inverse_norms.push_back(static_cast<float>(1 / std::sqrt(sq)));
+      }
+      f.repeated.assign(f.keypoints.size(), 0);
+    }
+  }
+  // Not symmetric: 0 compares with 1 and 2, 1 with 0, 2 with 3, 4 with 0.
+  const std::vector<std::vector<size_t>> partners = {{1, 2}, {0}, {3}, {}, {0}};
+  ImageConsistencyOptions options;
+  options.repeat_compare_stations = 6;
+  StationImageEvidence expected = evidence;
+  for (size_t s = 0; s < partners.size(); ++s) {
+    for (int c : {0, 1}) {
+      ImageFeatures& f = expected.stations[s][c].features;
+      for (size_t t : partners[s]) {
+        const auto found = f.LookAlikesIn(evidence.stations[t][c].features,
+                                          options.repeat_min_distance_px,
+                                          options.max_repeat_angle);
+        for (size_t a = 0; a < found.size(); ++a) f.repeated[a] |= found[a] == 2 ? 1 : 0;
+      }
+    }
+  }
+  MarkRepeatedAcrossStations(partners, options, 2, &evidence);
+  size_t num_marked = 0;
+  for (size_t s = 0; s < partners.size(); ++s) {
+    for (int c : {0, 1}) {
+      EXPECT_EQ(evidence.stations[s][c].features.repeated, expected.stations[s][c].features.repeated)
+          << "station " << s << " camera " << c;
+      for (uint8_t r : evidence.stations[s][c].features.repeated) num_marked += r;
+    }
+  }
+  EXPECT_GT(num_marked, 50u);  // the pool of 30 descriptors repeats: many marks
+  // Station 3 compares with nobody: nothing marked.
+  for (int c : {0, 1}) {
+    for (uint8_t r : evidence.stations[3][c].features.repeated) EXPECT_EQ(r, 0);
+  }
 }
 
 // Panels 6 m apart, wider than a view 4 m from the wall and filling most of
