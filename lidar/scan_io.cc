@@ -8,10 +8,13 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace colmap_lidar {
@@ -134,6 +137,16 @@ size_t ParseCount(const std::string& path, std::string_view token, const std::st
   return static_cast<size_t>(value);
 }
 
+// a * b for counts from a header, or a failure naming `what` where the
+// product would not fit (a wrapped product could pass the checks after it).
+size_t CheckedProduct(const std::string& path, size_t a, size_t b, const std::string& what) {
+  if (a != 0 && b > std::numeric_limits<size_t>::max() / a) {
+    Fail(path, "malformed header: " + what + " (" + std::to_string(a) + " * " +
+                   std::to_string(b) + ") is too large");
+  }
+  return a * b;
+}
+
 enum class ScalarType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
 
 size_t ScalarSize(ScalarType type) {
@@ -224,7 +237,8 @@ XyziIndices FindXyzi(const std::string& path, const std::vector<Property>& prope
 
 // A list's element count, read as a double from the file.
 size_t ListCount(const std::string& path, double count) {
-  if (!(count >= 0) || count != std::floor(count)) {
+  // PLY's integer types hold at most 2^32 - 1.
+  if (!(count >= 0) || count != std::floor(count) || count > 4294967295.0) {
     Fail(path, "malformed list count " + std::to_string(count));
   }
   return static_cast<size_t>(count);
@@ -249,6 +263,30 @@ class DataCursor {
     return binary_ ? NextBinary(properties, values) : NextAscii(properties, values);
   }
 
+  // Binary data: how many records of `properties` the bytes left can hold
+  // at most (each needs its fixed part: every non-list value and every list's
+  // count), and whether that is exact (no lists). Ascii: no bound (max).
+  // Throws for a record that needs no bytes (it would be read forever).
+  std::pair<size_t, bool> MaxRecords(const std::vector<Property>& properties,
+                                     const std::string& element) const {
+    if (!binary_) return {std::numeric_limits<size_t>::max(), false};
+    size_t fixed = 0;
+    bool exact = true;
+    for (const Property& property : properties) {
+      const size_t bytes = property.is_list
+                               ? ScalarSize(property.list_count_type)
+                               : CheckedProduct(path_, property.count, ScalarSize(property.type),
+                                                "the count of " + property.name + " times its size");
+      exact = exact && !property.is_list;
+      if (fixed > std::numeric_limits<size_t>::max() - bytes) {
+        Fail(path_, "malformed header: the record of " + element + " is too large");
+      }
+      fixed += bytes;
+    }
+    if (fixed == 0) Fail(path_, "malformed header: the records of " + element + " hold no data");
+    return {(text_.size() - pos_) / fixed, exact};
+  }
+
  private:
   bool NextBinary(const std::vector<Property>& properties, double* values) {
     size_t pos = pos_;
@@ -262,8 +300,9 @@ class DataCursor {
         count = ListCount(path_, DecodeScalar(text_.data() + pos, property.list_count_type));
         pos += count_size;
       }
+      // The count checked against what is left before it is multiplied.
+      if (count > (text_.size() - pos) / ScalarSize(property.type)) return false;
       const size_t bytes = count * ScalarSize(property.type);
-      if (!has(bytes)) return false;
       if (!property.is_list) values[i] = DecodeScalar(text_.data() + pos, property.type);
       pos += bytes;
     }
@@ -322,6 +361,12 @@ class DataCursor {
 PointCloud ReadPoints(const std::string& path, DataCursor* data,
                       const std::vector<Property>& properties, size_t num_points) {
   const XyziIndices xyzi = FindXyzi(path, properties);
+  // A header's count is checked against the file before any record is read.
+  const auto [max_records, exact] = data->MaxRecords(properties, "the points");
+  if (num_points > max_records) {
+    Fail(path, "truncated: header says " + std::to_string(num_points) + " points, file holds " +
+                   (exact ? "" : "at most ") + std::to_string(max_records));
+  }
   std::vector<double> values(properties.size());
   PointCloud cloud;
   for (size_t i = 0; i < num_points; ++i) {
@@ -489,7 +534,7 @@ PointCloud ReadPcd(const std::string& path, ScanReadStats* stats) {
   const size_t width = single_count("WIDTH");
   const size_t height = single_count("HEIGHT");
   const size_t num_points = single_count("POINTS");
-  if (width * height != num_points) {
+  if (CheckedProduct(path, width, height, "WIDTH*HEIGHT") != num_points) {
     Fail(path, "header mismatch: POINTS " + std::to_string(num_points) + " but WIDTH*HEIGHT " +
                    std::to_string(width) + "*" + std::to_string(height));
   }
@@ -556,9 +601,22 @@ PointCloud ReadPly(const std::string& path, ScanReadStats* stats) {
                                    [](const PlyElement& e) { return e.name == "vertex"; });
   if (vertex == elements.end()) Fail(path, "no vertex element");
 
+  for (const PlyElement& element : elements) {
+    if (element.count > 0 && element.properties.empty()) {
+      Fail(path, "malformed header: element " + element.name + " has " +
+                     std::to_string(element.count) + " records but no properties");
+    }
+  }
+
   DataCursor cursor(path, text, lines.pos(), lines.line_number(), format != "ascii");
   // Elements are stored one after another: skip those before the vertices.
   for (auto element = elements.begin(); element != vertex; ++element) {
+    const auto [max_records, exact] = cursor.MaxRecords(element->properties, element->name);
+    if (element->count > max_records) {
+      Fail(path, "truncated: element " + element->name + " has " +
+                     std::to_string(element->count) + " records, the file holds " +
+                     (exact ? "" : "at most ") + std::to_string(max_records));
+    }
     std::vector<double> values(element->properties.size());
     for (size_t i = 0; i < element->count; ++i) {
       if (!cursor.Next(element->properties, values.data())) {

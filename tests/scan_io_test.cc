@@ -254,6 +254,61 @@ TEST(ScanIo, TruncatedAsciiPcdAndPlyFail) {
   ExpectScanFailure(dir.File("cut.ply"), file, "truncated: header says 3 points, file holds 2");
 }
 
+// Counts from a header are checked before any arithmetic with them: a
+// product that would wrap fails, and a binary file must hold the records
+// its header announces before they are read (a 300-byte file declaring 20 M
+// points with COUNTs whose byte size wrapped to 0 used to read 914 MB of
+// points out of nothing).
+TEST(ScanIo, HeaderCountsThatWouldOverflowOrOutgrowTheFileFail) {
+  test::TempDir dir;
+  // COUNT * SIZE wraps to 0 (2^62 * 4).
+  ExpectScanFailure(dir.File("wrap.pcd"),
+                    "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+                    "COUNT 4611686018427387904 4611686018427387904 4611686018427387904\n"
+                    "WIDTH 20000000\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 20000000\n"
+                    "DATA binary\n" + std::string(24, '\0'),
+                    "the count of x times its size (4611686018427387904 * 4) is too large");
+  // WIDTH * HEIGHT wraps to POINTS ((2^32 + 1) * 2^32 = 2^64 + 2^32).
+  ExpectScanFailure(dir.File("area.pcd"),
+                    "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+                    "WIDTH 4294967297\nHEIGHT 4294967296\nVIEWPOINT 0 0 0 1 0 0 0\n"
+                    "POINTS 4294967296\nDATA binary\n" + std::string(24, '\0'),
+                    "WIDTH*HEIGHT (4294967297 * 4294967296) is too large");
+  // Far more points than bytes: refused at once, not read point by point.
+  ExpectScanFailure(dir.File("many.pcd"),
+                    "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+                    "WIDTH 1000000000000\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
+                    "POINTS 1000000000000\nDATA binary\n" + std::string(24, '\0'),
+                    "truncated: header says 1000000000000 points, file holds 2");
+}
+
+// An element of no properties before the vertices (175 bytes announcing
+// 10^15 empty records kept the reader busy for minutes), and an element that
+// outgrows the file, fail at once.
+TEST(ScanIo, PlyElementsOfNoDataOrBeyondTheFileFail) {
+  test::TempDir dir;
+  std::string vertices;
+  for (float v : {1.f, 2.f, 3.f}) Append(&vertices, v);
+  const std::string vertex_header =
+      "element vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+  ExpectScanFailure(dir.File("empty.ply"),
+                    "ply\nformat binary_little_endian 1.0\nelement nothing 1000000000000000\n" +
+                        vertex_header + vertices,
+                    "element nothing has 1000000000000000 records but no properties");
+  ExpectScanFailure(dir.File("beyond.ply"),
+                    "ply\nformat binary_little_endian 1.0\nelement face 1000000000000\n"
+                    "property list uchar int vertex_indices\n" + vertex_header + vertices,
+                    "truncated: element face has 1000000000000 records, the file holds at most 12");
+  // A list count past the file ends the record, it is not multiplied out.
+  std::string list_data;
+  Append(&list_data, static_cast<uint32_t>(0xFFFFFFFFu));
+  ExpectScanFailure(dir.File("long_list.ply"),
+                    "ply\nformat binary_little_endian 1.0\nelement face 1\n"
+                    "property list uint double vertex_indices\n" + vertex_header + list_data +
+                        vertices,
+                    "truncated: element face ends after 0 of 1 records");
+}
+
 TEST(ScanIo, MalformedHeadersFail) {
   test::TempDir dir;
   ExpectScanFailure(dir.File("text.pcd"), "hello world\n", "unknown PCD header line 'hello world'");
