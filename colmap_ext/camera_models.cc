@@ -256,6 +256,10 @@ CameraModelId CameraModelNameToId(const std::string& model_name) {
                               "\" (COLMAP knows " + known + ")");
 }
 
+int CameraModelNumFocalLengths(CameraModelId model_id) {
+  return Info(model_id).num_focal_lengths;
+}
+
 int CameraModelNumParams(CameraModelId model_id) {
   return Info(model_id).num_params;
 }

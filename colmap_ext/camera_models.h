@@ -42,6 +42,9 @@ std::string CameraModelIdToName(CameraModelId model_id);
 CameraModelId CameraModelNameToId(const std::string& model_name);
 // Number of parameters of the model (e.g. 8 for OPENCV).
 int CameraModelNumParams(CameraModelId model_id);
+// Number of focal lengths, the model's first parameters (1 for SIMPLE_*
+// and RADIAL*, 2 for the others).
+int CameraModelNumFocalLengths(CameraModelId model_id);
 // True where this project implements the image <-> camera mappings:
 // SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, OPENCV_FISHEYE,
 // FULL_OPENCV.

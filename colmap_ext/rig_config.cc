@@ -29,6 +29,10 @@ std::vector<double> ReadNumbers(const json& object, const char* key, size_t size
   return numbers;
 }
 
+constexpr double kUnitQuaternionTolerance = 0.01;
+// A stereo pair closer than this has no usable depth.
+constexpr double kMinBaselineM = 1e-3;
+
 // Pose from a "<name>_rotation" [qw, qx, qy, qz] and "<name>_translation".
 Rigid3d ReadPose(const json& object, const std::string& name,
                  const std::string& where) {
@@ -39,6 +43,13 @@ Rigid3d ReadPose(const json& object, const std::string& name,
   if (object.contains(rot_key)) {
     const auto q = ReadNumbers(object, rot_key.c_str(), 4, where);
     params.head<4>() << q[0], q[1], q[2], q[3];
+    // Rounded unit quaternions pass (0.7071 ...); a near-zero or scaled one
+    // is a mistake that normalising would hide.
+    const double norm = params.head<4>().norm();
+    if (!(std::abs(norm - 1) <= kUnitQuaternionTolerance)) {
+      throw std::runtime_error(where + ": '" + rot_key + "' is not a unit quaternion (norm " +
+                               std::to_string(norm) + ")");
+    }
   }
   if (object.contains(trans_key)) {
     const auto t = ReadNumbers(object, trans_key.c_str(), 3, where);
@@ -118,12 +129,27 @@ RigConfig ParseRigConfig(const std::string& json_text, const std::string& source
           camera.camera_params = ReadNumbers(
               cam, "camera_params",
               static_cast<size_t>(CameraModelNumParams(*camera.camera_model_id)), where);
+          for (int f = 0; f < CameraModelNumFocalLengths(*camera.camera_model_id); ++f) {
+            if (!(camera.camera_params[static_cast<size_t>(f)] > 0)) {
+              throw std::runtime_error(where + ": 'camera_params' holds a focal length of " +
+                                       std::to_string(camera.camera_params[static_cast<size_t>(f)]) +
+                                       " (it must be positive)");
+            }
+          }
         }
       }
       config.cameras.push_back(std::move(camera));
     }
     if (rig.contains("lidar")) {
-      config.lidar_from_rig = ReadPose(rig["lidar"], "lidar_from_rig", source + ": lidar");
+      // Both parts of the extrinsic, given: a missing one is no identity.
+      const json& lidar = rig["lidar"];
+      if (!lidar.is_object() || !lidar.contains("lidar_from_rig_rotation") ||
+          !lidar.contains("lidar_from_rig_translation")) {
+        throw std::runtime_error(source + ": lidar: an object with 'lidar_from_rig_rotation' "
+                                 "[qw, qx, qy, qz] and 'lidar_from_rig_translation' [x, y, z] "
+                                 "is needed, got " + lidar.dump());
+      }
+      config.lidar_from_rig = ReadPose(lidar, "lidar_from_rig", source + ": lidar");
     }
   } catch (const json::exception& e) {
     throw std::runtime_error(source + ": " + e.what());
@@ -139,6 +165,16 @@ RigConfig ParseRigConfig(const std::string& json_text, const std::string& source
                                  config.cameras[i].image_prefix + "' is a prefix of '" +
                                  config.cameras[j].image_prefix + "'; images would be ambiguous");
       }
+    }
+  }
+  for (size_t i = 0; i < config.cameras.size(); ++i) {
+    const RigCameraConfig& camera = config.cameras[i];
+    const double baseline = camera.cam_from_rig.Inverse().translation.norm();
+    if (!camera.ref_sensor && !(baseline >= kMinBaselineM)) {
+      throw std::runtime_error(source + ": cameras[" + std::to_string(i) + "] ('" +
+                               camera.image_prefix + "') is " + std::to_string(baseline) +
+                               " m from the reference camera (cam_from_rig_translation " +
+                               "missing or zero?): a stereo baseline of at least 1 mm is needed");
     }
   }
   return config;

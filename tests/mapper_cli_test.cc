@@ -182,7 +182,8 @@ TEST(MapperCli, RelativeMotionsRefusesARigThatFitsNoImage) {
   const std::string db = MakeDatabase(dir);
   const std::string rig = dir.File("rig.json");
   test::WriteStringToFile(rig, R"([{"cameras": [{"image_prefix": "cam0/", "ref_sensor": true},
-                                                 {"image_prefix": "cam1/"}]}])");
+                                                 {"image_prefix": "cam1/",
+                                                  "cam_from_rig_translation": [-0.3, 0, 0]}]}])");
   ExpectFailure("relative_motions --database_path " + db + " --rig_config " + rig +
                     " --output_path " + dir.File("m.csv"),
                 "cam0/", "left/000001.png");

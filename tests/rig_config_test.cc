@@ -78,12 +78,60 @@ TEST(RigConfig, BadConfigsNameFileAndField) {
   ExpectParseError(
       R"([{"cameras": [{"image_prefix": "a/", "ref_sensor": true},
                        {"image_prefix": "b/", "cam_from_rig_rotation": [0, 0, 0, 0]}]}])",
-      "zero quaternion");
+      "not a unit quaternion");
   ExpectParseError(
       R"([{"cameras": [{"image_prefix": "cam", "ref_sensor": true},
                        {"image_prefix": "cam2/"}]}])",
       "ambiguous");
   EXPECT_THROW(ReadRigConfig("/nonexistent/rig.json"), std::runtime_error);
+}
+
+// Physically impossible or incomplete rigs are refused, not taken as the
+// identity (before, each of these was read without a word, and with the
+// identity for an extrinsic every pair was rejected with no hint why).
+TEST(RigConfig, IncompleteOrImpossibleRigsAreRefused) {
+  const std::string cameras =
+      R"("cameras": [{"image_prefix": "left/", "ref_sensor": true},
+                     {"image_prefix": "right/", "cam_from_rig_translation": [-0.4, 0, 0]}])";
+  auto rig = [&](const std::string& rest) { return "[{" + cameras + rest + "}]"; };
+  ExpectParseError(rig(R"(, "lidar": {})"), "'lidar_from_rig_rotation'");
+  ExpectParseError(rig(R"(, "lidar": "yes")"), "got \"yes\"");
+  ExpectParseError(rig(R"(, "lidar": {"lidar_from_rig_rotation": [1, 0, 0, 0]})"),
+                   "'lidar_from_rig_translation'");
+  ExpectParseError(
+      rig(R"(, "lidar": {"lidar_from_rig_rotation": [1e-9, 0, 0, 0],
+                         "lidar_from_rig_translation": [0, 0, 0]})"),
+      "'lidar_from_rig_rotation' is not a unit quaternion (norm 0.000000)");
+  ExpectParseError(
+      rig(R"(, "lidar": {"lidar_from_rig_rotation": [2, 0, 0, 0],
+                         "lidar_from_rig_translation": [0, 0, 0]})"),
+      "not a unit quaternion (norm 2.000000)");
+  // A rounded unit quaternion is fine.
+  const RigConfig rounded = ParseRigConfig(
+      rig(R"(, "lidar": {"lidar_from_rig_rotation": [0.7071, 0, 0.7071, 0],
+                         "lidar_from_rig_translation": [0, 0, 0.1]})"),
+      "my_rig.json");
+  ASSERT_TRUE(rounded.lidar_from_rig.has_value());
+  EXPECT_NEAR(rounded.lidar_from_rig->rotation.norm(), 1, 1e-12);
+  // No baseline: the right camera on the left one.
+  ExpectParseError(R"([{"cameras": [{"image_prefix": "left/", "ref_sensor": true},
+                                    {"image_prefix": "right/"}]}])",
+                   "cameras[1] ('right/') is 0.000000 m from the reference camera");
+  ExpectParseError(R"([{"cameras": [{"image_prefix": "left/", "ref_sensor": true},
+                                    {"image_prefix": "right/",
+                                     "cam_from_rig_translation": [0.0001, 0, 0]}]}])",
+                   "a stereo baseline of at least 1 mm is needed");
+  // Focal lengths must be positive, each of them.
+  for (const char* params : {"[0, 400, 320, 240]", "[400, -1, 320, 240]"}) {
+    ExpectParseError(std::string(R"([{"cameras": [{"image_prefix": "a/", "ref_sensor": true,
+                                     "camera_model_name": "PINHOLE", "camera_params": )") +
+                         params + "}]}]",
+                     "'camera_params' holds a focal length of");
+  }
+  ExpectParseError(R"([{"cameras": [{"image_prefix": "a/", "ref_sensor": true,
+                                     "camera_model_name": "SIMPLE_RADIAL",
+                                     "camera_params": [0, 320, 240, 0.01]}]}])",
+                   "focal length of 0.000000 (it must be positive)");
 }
 
 }  // namespace
