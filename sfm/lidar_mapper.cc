@@ -330,9 +330,8 @@ class LidarMapper {
         err_ << "error: " << error << "\n";
         return 2;
       }
-      if (fs::exists(paths_.output_path + "/0")) {
-        err_ << "error: " << paths_.output_path
-             << "/0 exists: the output folder already holds a model; choose another one\n";
+      if (!CheckOutputFolder(paths_.output_path, &error)) {
+        err_ << "error: " << error << "\n";
         return 1;
       }
       start_ = Clock::now();
@@ -1138,6 +1137,49 @@ class LidarMapper {
 
 }  // namespace
 
+bool CheckOutputFolder(const std::string& output_path, std::string* error) {
+  auto fail = [&](const std::string& message) {
+    if (error) *error = output_path + ": " + message;
+    return false;
+  };
+  std::error_code ec;
+  const fs::file_status status = fs::status(output_path, ec);
+  if (fs::exists(status)) {
+    if (!fs::is_directory(status)) return fail("exists and is not a folder");
+    // Anything a mapper run writes: numbered models (and their temporaries),
+    // the report. A stale OUT/1 beside a new OUT/0 would read as one run.
+    for (const fs::directory_entry& entry : fs::directory_iterator(output_path, ec)) {
+      std::string name = entry.path().filename().string();
+      if (name.size() > 9 && name.front() == '.' && name.substr(name.size() - 8) == ".writing") {
+        name = name.substr(1, name.size() - 9);
+      }
+      const bool numbered = !name.empty() && std::all_of(name.begin(), name.end(), [](char c) {
+        return c >= '0' && c <= '9';
+      });
+      if (numbered || name == "report.json") {
+        return fail("the output folder already holds a model or a report (" +
+                    entry.path().filename().string() + "); choose another one");
+      }
+    }
+    if (ec) return fail("cannot list the output folder: " + ec.message());
+  }
+  // Created now, and written to once, so that a folder that cannot take the
+  // output fails before the work instead of after it.
+  fs::create_directories(output_path, ec);
+  if (ec) return fail("cannot create the output folder: " + ec.message());
+  const std::string probe = output_path + "/.colmap_lidar_write_test";
+  {
+    std::ofstream out(probe);
+    out << "x";
+    if (!out.flush()) {
+      fs::remove(probe, ec);
+      return fail("cannot write into the output folder");
+    }
+  }
+  fs::remove(probe, ec);
+  return true;
+}
+
 bool LidarMapperPaths::Check(std::string* error) const {
   for (const auto& [what, path] : {std::pair<const char*, const std::string&>{
                                        "the database path", database_path},
@@ -1153,7 +1195,13 @@ bool LidarMapperPaths::Check(std::string* error) const {
 
 int RunLidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& options,
                    std::ostream& out, std::ostream& err) {
-  return LidarMapper(paths, options, out, err).Run();
+  std::error_code ec;
+  const bool existed = paths.output_path.empty() || fs::exists(paths.output_path, ec);
+  const int status = LidarMapper(paths, options, out, err).Run();
+  // A failed run leaves no empty output folder of its own making (remove
+  // takes a folder only when it is empty).
+  if (status != 0 && !existed) fs::remove(paths.output_path, ec);
+  return status;
 }
 
 }  // namespace colmap_lidar

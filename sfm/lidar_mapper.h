@@ -92,6 +92,11 @@ struct LidarMapperOptions {
   bool Check(std::string* error) const;
 };
 
+// Whether `output_path` can take a mapper run's output: a folder (created if
+// missing) that holds no numbered model and no report.json yet and can be
+// written into. Checked before any work; the message names the path.
+bool CheckOutputFolder(const std::string& output_path, std::string* error);
+
 // Runs the pipeline (a LidarMapper controller, one method per stage, in
 // lidar_mapper.cc). Returns 0 on success, 1 when an input cannot be used or
 // no model can be built (message naming the file or the reason on `err`), 2

@@ -267,6 +267,49 @@ TEST(LidarMapper, BadInputIsNamedAndNothingIsWritten) {
   EXPECT_EQ(test::ReadFileToString(in.paths.output_path + "/0/cameras.bin"), "mine");
 }
 
+// The output folder is judged before any work: a file in its place, or a
+// folder holding any earlier run's output (a report, a model of another
+// number), fails at once and is left as it was; a run that fails leaves no
+// empty folder of its own behind. Before, only OUT/0 was looked at: a stale
+// OUT/1 stayed beside the new OUT/0 and report.json was overwritten, and a
+// file in OUT's place failed after the whole computation.
+TEST(LidarMapper, TheOutputFolderIsJudgedBeforeTheWork) {
+  test::TempDir dir;
+  std::string error;
+  test::WriteStringToFile(dir.File("a_file"), "mine");
+  EXPECT_FALSE(CheckOutputFolder(dir.File("a_file"), &error));
+  EXPECT_THAT(error, HasSubstr("a_file: exists and is not a folder"));
+  EXPECT_EQ(test::ReadFileToString(dir.File("a_file")), "mine");
+  for (const std::string stale : {"report.json", "1", "12", ".3.writing"}) {
+    const std::string out = dir.File("out_" + std::to_string(stale.size()) + stale.substr(0, 1));
+    fs::create_directories(out);
+    test::WriteStringToFile(out + "/" + stale, "old");
+    EXPECT_FALSE(CheckOutputFolder(out, &error)) << stale;
+    EXPECT_THAT(error, HasSubstr("already holds a model or a report (" + stale + ")"));
+    EXPECT_EQ(test::ReadFileToString(out + "/" + stale), "old");
+  }
+  // Other files do not count; a missing folder is created; nothing is left
+  // of the write test.
+  fs::create_directories(dir.File("notes"));
+  test::WriteStringToFile(dir.File("notes/readme.txt"), "x");
+  EXPECT_TRUE(CheckOutputFolder(dir.File("notes"), &error)) << error;
+  EXPECT_TRUE(CheckOutputFolder(dir.File("new/deeper"), &error)) << error;
+  EXPECT_TRUE(fs::is_directory(dir.File("new/deeper")));
+  EXPECT_TRUE(fs::is_empty(dir.File("new/deeper")));
+  // Through the mapper: a missing database fails and takes away the folder
+  // it created, not one that was there.
+  LidarMapperPaths paths;
+  paths.database_path = dir.File("no.db");
+  paths.rig_config_path = dir.File("no_rig.json");
+  paths.output_path = dir.File("fresh");
+  std::ostringstream out, err;
+  EXPECT_EQ(RunLidarMapper(paths, LidarMapperOptions(), out, err), 1);
+  EXPECT_FALSE(fs::exists(dir.File("fresh")));
+  paths.output_path = dir.File("notes");
+  EXPECT_EQ(RunLidarMapper(paths, LidarMapperOptions(), out, err), 1);
+  EXPECT_TRUE(fs::exists(dir.File("notes/readme.txt")));
+}
+
 // The program: `colmap_lidar_mapper` with the flags, and a model COLMAP's
 // own model_analyzer counts as we wrote it.
 // The program itself on bad input: each case names the flag, file or folder
