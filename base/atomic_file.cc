@@ -28,6 +28,27 @@ void CheckNotAnInput(const std::string& output_path, const std::vector<std::stri
   }
 }
 
+void CheckCanWrite(const std::string& path, const std::string& what) {
+  const fs::path target(path);
+  std::error_code ec;
+  if (fs::is_directory(target, ec)) {
+    throw std::runtime_error(path + ": cannot write " + what + " (it is a folder)");
+  }
+  if (target.has_parent_path()) {
+    fs::create_directories(target.parent_path(), ec);
+    if (ec) {
+      throw std::runtime_error(path + ": cannot write " + what + " (" + ec.message() + ")");
+    }
+  }
+  const std::string temp = path + ".tmp";
+  const bool existed = fs::exists(temp, ec);
+  {
+    std::ofstream out(temp, std::ios::binary | std::ios::app);
+    if (!out) throw std::runtime_error(path + ": cannot write " + what);
+  }
+  if (!existed) fs::remove(temp, ec);
+}
+
 void WriteFileAtomically(const std::string& path, const std::string& what,
                          const std::function<void(std::ostream&)>& write_body,
                          const std::vector<std::string>& input_paths) {

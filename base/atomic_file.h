@@ -16,6 +16,12 @@ namespace colmap_lidar {
 // do not exist yet are compared as spelled, made absolute.
 void CheckNotAnInput(const std::string& output_path, const std::vector<std::string>& input_paths);
 
+// Throws std::runtime_error "PATH: cannot write WHAT (why)" unless a file
+// can be written at `path` now: not a folder, its parent folder created (or
+// there), PATH.tmp creatable (and removed again). For the outputs of a long
+// computation, checked before it starts.
+void CheckCanWrite(const std::string& path, const std::string& what);
+
 // Writes PATH.tmp with `write_body`, then renames it onto `path`; creates
 // the parent folder. On failure the temporary is removed and
 // std::runtime_error says "PATH: cannot write WHAT" (and why, where known).

@@ -372,6 +372,7 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
     // Before any work: the table must not replace what it is made from.
     CheckNotAnInput(paths.output_path,
                     {paths.database_path, paths.rig_config_path, paths.motions_path});
+    CheckCanWrite(paths.output_path, "the validation table");
     const RigConfig rig = ReadRigConfig(paths.rig_config_path);
     if (options.grid_check) {
       RequireLidarFromRig(rig, paths.rig_config_path, "the grid check needs it");
@@ -402,9 +403,11 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
     const StationPairsValidation checked = ValidateStationPairsWithScans(
         stations, *motions, rig.lidar_from_rig.value_or(Rigid3d()), options, &err,
         stereo ? &db : nullptr, stereo ? &*stereo : nullptr);
-    WritePairValidationCsv(paths.output_path, stations, checked.validations);
+    // The marks first: a table exists only for marks that were made (a
+    // locked or read-only database fails here, with no table written).
     const RejectionSummary marked = MarkRejectedPairsDegenerate(
         &db, stations, checked.validations, filter_options.reject_unvalidated);
+    WritePairValidationCsv(paths.output_path, stations, checked.validations);
     LogFilterPairsSummary(paths, filter_options, stations, checked, stereo.has_value(), marked,
                           out);
     return 0;

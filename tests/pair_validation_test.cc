@@ -521,6 +521,20 @@ TEST(FilterPairs, RejectsWrongMotionsMarksTheDatabaseAndWarnsAboutABrokenScan) {
   EXPECT_THAT(rows["000000,000001"], ::testing::EndsWith(",1,1.000000,1,1,nan,nan,1,"));
   const Database db = Database::Open(db_path, Database::Mode::kReadOnly);
   EXPECT_EQ(db.NumBackedUpTwoViewGeometries(), 8u);
+  // A table that cannot be written (its folder would be inside a file) fails
+  // before any work, and no mark is made; before, the whole validation ran
+  // and only then did the table fail.
+  EXPECT_THAT(r.err, HasSubstr("occupancy grids:"));
+  const std::string unwritable = dir.File("validation.csv") + "/again.csv";
+  const test::CommandResult again = test::RunCommand(
+      std::string(COLMAP_LIDAR_MAPPER_EXE) + " filter_pairs --database_path " + db_path +
+      " --rig_config " + dir.File("rig.json") + " --lidar_path " + lidar_dir +
+      " --motions_path " + dir.File("motions.csv") + " --output_path " + unwritable +
+      " --Validation.cycle_check 1 --Validation.min_success_rate 0.5 --num_threads 2");
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_THAT(again.err, HasSubstr(unwritable + ": cannot write the validation table"));
+  EXPECT_THAT(again.err, Not(HasSubstr("occupancy grids:")));
+  EXPECT_EQ(Database::Open(db_path, Database::Mode::kReadOnly).NumBackedUpTwoViewGeometries(), 8u);
 }
 
 TEST(FilterPairs, BadInputIsNamed) {
