@@ -331,26 +331,16 @@ void MarkRepeatedAcrossStations(const std::vector<std::vector<size_t>>& partners
     const ImageFeatures& b = evidence->stations[comparison.t][comparison.camera].features;
     found[k] = a.LookAlikesBothWays(b, options.repeat_min_distance_px, options.max_repeat_angle);
   });
-  std::vector<std::array<std::vector<uint8_t>, 2>> marks(n);
-  for (size_t s = 0; s < n; ++s) {
-    for (int c : {kLeftCamera, kRightCamera}) {
-      marks[s][c].assign(evidence->stations[s][c].features.keypoints.size(), 0);
-    }
-  }
-  auto mark = [](const std::vector<uint8_t>& look_alikes, std::vector<uint8_t>* marks_of) {
-    for (size_t a = 0; a < look_alikes.size(); ++a) (*marks_of)[a] |= look_alikes[a] == 2 ? 1 : 0;
+  // Marked after every product is done (they read no marks), in one thread.
+  auto mark = [&](const std::vector<uint8_t>& look_alikes, size_t station, int camera) {
+    std::vector<uint8_t>& repeated = evidence->stations[station][camera].features.repeated;
+    if (repeated.size() != look_alikes.size()) return;  // FindRepeated not run on it
+    for (size_t a = 0; a < look_alikes.size(); ++a) repeated[a] |= look_alikes[a] == 2 ? 1 : 0;
   };
   for (size_t k = 0; k < comparisons.size(); ++k) {
     const Comparison& comparison = comparisons[k];
-    if (comparison.for_s) mark(found[k].first, &marks[comparison.s][comparison.camera]);
-    if (comparison.for_t) mark(found[k].second, &marks[comparison.t][comparison.camera]);
-  }
-  for (size_t s = 0; s < n; ++s) {
-    for (int c : {kLeftCamera, kRightCamera}) {
-      ImageFeatures& features = evidence->stations[s][c].features;
-      if (features.repeated.size() != marks[s][c].size()) continue;
-      for (size_t a = 0; a < marks[s][c].size(); ++a) features.repeated[a] |= marks[s][c][a];
-    }
+    if (comparison.for_s) mark(found[k].first, comparison.s, comparison.camera);
+    if (comparison.for_t) mark(found[k].second, comparison.t, comparison.camera);
   }
 }
 

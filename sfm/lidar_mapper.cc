@@ -161,8 +161,9 @@ struct ModelPoints {
 // The scans' plane patches for the joint adjustment: a model's are read and
 // indexed for each round's association and freed before its solve (the
 // solver's memory and theirs are then never needed at once; reading them
-// again costs about 2% of the adjustment). A scan that cannot be read is
-// warned about once and leaves its station without LiDAR residuals.
+// again costs about 2 s a round per 100 stations, some 10% of the
+// adjustment: docs/BENCHMARKS.md, fourth round). A scan that cannot be read
+// is warned about once and leaves its station without LiDAR residuals.
 class ScanPlanesCache {
  public:
   ScanPlanesCache(const StationSet& stations, const ScanPlanesOptions& options)
@@ -1163,20 +1164,14 @@ bool CheckOutputFolder(const std::string& output_path, std::string* error) {
     }
     if (ec) return fail("cannot list the output folder: " + ec.message());
   }
-  // Created now, and written to once, so that a folder that cannot take the
-  // output fails before the work instead of after it.
-  fs::create_directories(output_path, ec);
-  if (ec) return fail("cannot create the output folder: " + ec.message());
-  const std::string probe = output_path + "/.colmap_lidar_write_test";
-  {
-    std::ofstream out(probe);
-    out << "x";
-    if (!out.flush()) {
-      fs::remove(probe, ec);
-      return fail("cannot write into the output folder");
-    }
+  // Created now, and written to once (the report's temporary), so that a
+  // folder that cannot take the output fails before the work, not after it.
+  try {
+    CheckCanWrite(output_path + "/report.json", "the mapper's report");
+  } catch (const std::runtime_error& e) {
+    if (error) *error = e.what();
+    return false;
   }
-  fs::remove(probe, ec);
   return true;
 }
 
