@@ -12,6 +12,12 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(COLMAP_LIDAR_BUILD_TESTS "Build the GoogleTest tests" ON)
+# AddressSanitizer + UndefinedBehaviorSanitizer over everything
+# (scripts/run_tests.sh --sanitize): any report fails the test that made it.
+option(COLMAP_LIDAR_SANITIZE "Build with ASan and UBSan" OFF)
+# libFuzzer targets (tests/fuzz) with ASan and UBSan; needs clang
+# (scripts/fuzz.sh configures it).
+option(COLMAP_LIDAR_FUZZ "Build the fuzz targets with libFuzzer (clang)" OFF)
 
 # --- Dependencies (all from Debian packages, see scripts/install_deps.sh) ---
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -37,6 +43,18 @@ find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
 find_program(COLMAP_EXECUTABLE colmap)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(COLMAP_LIDAR_SANITIZE OR COLMAP_LIDAR_FUZZ)
+  set(sanitizers -fsanitize=address,undefined -fno-sanitize-recover=undefined
+                 -fno-omit-frame-pointer)
+  add_compile_options(${sanitizers} -g)
+  add_link_options(${sanitizers})
+endif()
+if(COLMAP_LIDAR_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "COLMAP_LIDAR_FUZZ needs clang (CMAKE_CXX_COMPILER=clang++)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # One library per folder; each may use only the layers below it:
 #   base <- colmap_ext <- stereo_rig <- sfm <- eval <- tools

@@ -131,16 +131,23 @@ std::vector<T> ReadBlob(const Statement& stmt, int col, int64_t rows,
     throw DatabaseError(where + ": negative size " + std::to_string(rows) +
                         " x " + std::to_string(cols));
   }
-  const size_t count = static_cast<size_t>(rows) * static_cast<size_t>(cols);
+  // rows x cols x sizeof(T) checked before any use: a product that wraps
+  // would pass the size check with a small blob (issue 14, class 4).
+  size_t count = 0, expected_bytes = 0;
+  if (__builtin_mul_overflow(static_cast<size_t>(rows), static_cast<size_t>(cols), &count) ||
+      __builtin_mul_overflow(count, sizeof(T), &expected_bytes)) {
+    throw DatabaseError(where + ": size " + std::to_string(rows) + " x " +
+                        std::to_string(cols) + " overflows");
+  }
   const size_t bytes = stmt.Bytes(col);
   if (count == 0) return {};
   if (stmt.IsNull(col)) {
     throw DatabaseError(where + ": data is NULL but the row says " +
                         std::to_string(rows) + " x " + std::to_string(cols));
   }
-  if (bytes != count * sizeof(T)) {
+  if (bytes != expected_bytes) {
     throw DatabaseError(where + ": data has " + std::to_string(bytes) +
-                        " bytes, expected " + std::to_string(count * sizeof(T)) +
+                        " bytes, expected " + std::to_string(expected_bytes) +
                         " for " + std::to_string(rows) + " x " +
                         std::to_string(cols) + " values of " +
                         std::to_string(sizeof(T)) + " bytes");

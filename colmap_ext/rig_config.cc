@@ -1,6 +1,7 @@
 #include "colmap_ext/rig_config.h"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -89,7 +90,7 @@ RigConfig ParseRigConfig(const std::string& json_text, const std::string& source
   json root;
   try {
     root = json::parse(json_text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, or out_of_range for a number overflow
     throw std::runtime_error(source + ": not valid JSON: " + e.what());
   }
   if (!root.is_array() || root.size() != 1) {
@@ -181,6 +182,10 @@ RigConfig ParseRigConfig(const std::string& json_text, const std::string& source
 }
 
 RigConfig ReadRigConfig(const std::string& path) {
+  std::error_code error;
+  if (std::filesystem::is_directory(path, error)) {
+    throw std::runtime_error(path + ": is a folder; the rig config is a file (rig.json)");
+  }
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot open rig config");
   std::stringstream ss;

@@ -15,6 +15,8 @@ PACKAGES=(
   libflann-dev liblz4-dev libopengv-dev nlohmann-json3-dev libcli11-dev libstb-dev
   # tests
   libgtest-dev libgmock-dev
+  # fuzzing (scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes
+  clang libclang-rt-14-dev
   # benchmarks (peak memory; bench_mapper.sh reads the database with python3)
   time python3
   # GUI check of output models (colmap gui under a virtual X server)

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <set>
@@ -219,8 +220,22 @@ std::vector<RelativeMotionRecord> ReadRelativeMotionsCsv(const std::string& path
       throw std::runtime_error(where + "pair " + r.station_i + "-" + r.station_j +
                                " is listed twice");
     }
-    r.num_correspondences = static_cast<int>(number(3));
-    r.num_inliers = static_cast<int>(number(4));
+    // Counts: whole numbers an int holds (a cast of 3e10 is undefined).
+    auto count = [&](size_t k) {
+      const double value = number(k);
+      if (!(value >= 0 && value <= std::numeric_limits<int>::max()) || value != std::floor(value)) {
+        throw std::runtime_error(where + "field " + std::to_string(k + 1) + " '" + fields[k] +
+                                 "' is not a count (a whole number from 0 to " +
+                                 std::to_string(std::numeric_limits<int>::max()) + ")");
+      }
+      return static_cast<int>(value);
+    };
+    r.num_correspondences = count(3);
+    r.num_inliers = count(4);
+    if (r.num_inliers > r.num_correspondences) {
+      throw std::runtime_error(where + std::to_string(r.num_inliers) + " inliers of " +
+                               std::to_string(r.num_correspondences) + " correspondences");
+    }
     Eigen::Quaterniond q(number(5), number(6), number(7), number(8));
     if (std::abs(q.norm() - 1) > 0.01) {
       throw std::runtime_error(where + "quaternion of norm " + std::to_string(q.norm()) +

@@ -75,6 +75,9 @@ colmap_lidar_add_test(lidar_mapper_test
   SOURCES lidar_mapper_test.cc
   LIBS sfm eval datasets nlohmann_json::nlohmann_json)
 
+# Fuzz targets; as tests, each replays its seed corpus.
+add_subdirectory(fuzz)
+
 # The layering check itself: the tree passes, forbidden includes fail.
 add_test(NAME Layers.AForbiddenIncludeFailsTheCheck
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/check_layers_test.sh)

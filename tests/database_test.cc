@@ -397,6 +397,16 @@ TEST(Database, CorruptRowsGiveMessagesNamingTheRecord) {
 
   RawExec(path, "UPDATE keypoints SET cols = 3 WHERE image_id = 1");
   ExpectErrorMentions([&] { db.ReadKeypoints(1); }, {path, "keypoints", "image_id 1", "columns"});
+
+  // Issue 14, class 4: rows x cols x 4 bytes wrapped to 0, so an empty blob
+  // passed the size check and 2^62 matches were allocated (std::length_error).
+  RawExec(path, "UPDATE matches SET rows = 4611686018427387904, data = x'' "
+                "WHERE pair_id = 2147483649");
+  ExpectErrorMentions([&] { db.ReadMatches(1, 2); },
+                      {path, "matches", "2147483649", "4611686018427387904 x 2 overflows"});
+  RawExec(path, "UPDATE keypoints SET rows = 3074457345618258603, cols = 6, data = x'' "
+                "WHERE image_id = 1");
+  ExpectErrorMentions([&] { db.ReadKeypoints(1); }, {path, "keypoints", "overflows"});
 }
 
 }  // namespace

@@ -76,6 +76,16 @@ TEST(RelativeMotionsCsv, BrokenTablesAreNamedWithTheLine) {
               HasSubstr("station a is paired with itself"));
   EXPECT_THAT(error_of(kHeader + row + "b,a,4view,10,9,1,0,0,0,1,2,3\n"),
               HasSubstr("m.csv:3: pair b-a is listed twice"));
+  // Issue 14: counts out of an int's range were cast (undefined; found by
+  // csv_fuzzer), fractions and more inliers than correspondences taken.
+  EXPECT_THAT(error_of(kHeader + std::string("a,c,4view,27916900000,9,1,0,0,0,1,2,3\n")),
+              HasSubstr("m.csv:2: field 4 '27916900000' is not a count"));
+  EXPECT_THAT(error_of(kHeader + std::string("a,c,4view,10,-1,1,0,0,0,1,2,3\n")),
+              HasSubstr("field 5 '-1' is not a count"));
+  EXPECT_THAT(error_of(kHeader + std::string("a,c,4view,10,2.5,1,0,0,0,1,2,3\n")),
+              HasSubstr("field 5 '2.5' is not a count"));
+  EXPECT_THAT(error_of(kHeader + std::string("a,c,4view,10,11,1,0,0,0,1,2,3\n")),
+              HasSubstr("m.csv:2: 11 inliers of 10 correspondences"));
   EXPECT_THAT(error_of(kHeader + row), HasSubstr("no error"));
   EXPECT_THROW(ReadRelativeMotionsCsv(dir.File("absent.csv")), std::runtime_error);
   // A slightly unnormalised quaternion (rounded digits) is accepted, normalised.

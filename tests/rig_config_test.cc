@@ -89,6 +89,22 @@ TEST(RigConfig, BadConfigsNameFileAndField) {
 // Physically impossible or incomplete rigs are refused, not taken as the
 // identity (before, each of these was read without a word, and with the
 // identity for an extrinsic every pair was rejected with no hint why).
+// Issue 14, class 7: a number too large for a double was an uncaught
+// nlohmann out_of_range that named no file (found by rig_config_fuzzer); a
+// folder given as the rig was "not valid JSON".
+TEST(RigConfig, NumberOverflowAndAFolderAreNamedAsSuch) {
+  ExpectParseError("[88E888888888888888]", "number overflow");
+  test::TempDir dir;
+  try {
+    ReadRigConfig(dir.path());
+    ADD_FAILURE() << "a folder was read as a rig config";
+  } catch (const std::runtime_error& e) {
+    const std::string message = e.what();
+    EXPECT_EQ(message.rfind(dir.path(), 0), 0u) << message;
+    EXPECT_NE(message.find("is a folder"), std::string::npos) << message;
+  }
+}
+
 TEST(RigConfig, IncompleteOrImpossibleRigsAreRefused) {
   const std::string cameras =
       R"("cameras": [{"image_prefix": "left/", "ref_sensor": true},
