@@ -81,3 +81,13 @@ add_subdirectory(fuzz)
 # The layering check itself: the tree passes, forbidden includes fail.
 add_test(NAME Layers.AForbiddenIncludeFailsTheCheck
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/check_layers_test.sh)
+
+# Crash safety (issue 14): the mapper, filter_pairs and apply_rig killed with
+# SIGKILL at random points, 20 times each, leave the database as it was or
+# fully updated and no partial model (a few minutes). Needs the colmap and
+# sqlite3 programs; without them the script exits 77 and the test is skipped.
+add_test(NAME CrashSafety.KilledCommandsLeaveTheDatabaseWholeAndNoPartialModel
+         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/crash_safety_test.sh
+                 $<TARGET_FILE_DIR:colmap_lidar_mapper>)
+set_tests_properties(CrashSafety.KilledCommandsLeaveTheDatabaseWholeAndNoPartialModel
+                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
