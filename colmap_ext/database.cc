@@ -322,11 +322,27 @@ Database Database::Open(const std::string& path, Mode mode) {
   }
   Database database(path, db, mode);
   sqlite3_busy_timeout(db, 10000);
-  // The first read tells a non-SQLite file apart ("file is not a database").
+  // The first read tells a non-SQLite file apart ("file is not a database"),
+  // and a database locked by another writer or one in WAL mode that cannot
+  // be read here (issue 14, class 7: all three were "not a COLMAP database").
   try {
     database.UserVersion();
   } catch (const DatabaseError&) {
-    throw DatabaseError(path + ": not a COLMAP database: " + sqlite3_errmsg(db));
+    const int code = sqlite3_errcode(db) & 0xff;
+    const std::string why = sqlite3_errmsg(db);
+    if (code == SQLITE_BUSY || code == SQLITE_LOCKED) {
+      throw DatabaseError(path + ": the database is locked by another process (a COLMAP or "
+                          "colmap-lidar run still writing it?); try again when it has "
+                          "finished (" + why + ")");
+    }
+    if (code == SQLITE_CANTOPEN || code == SQLITE_READONLY) {
+      throw DatabaseError(path + ": cannot read the database: in WAL mode SQLite needs to "
+                          "create " + fs::path(path).filename().string() + "-shm (or -wal) "
+                          "beside it, and its folder is not writable; copy it to a writable "
+                          "folder or run `sqlite3 DB 'PRAGMA journal_mode=DELETE'` where it "
+                          "was made (" + why + ")");
+    }
+    throw DatabaseError(path + ": not a COLMAP database: " + why);
   }
   for (const auto& [table, columns] : RequiredSchema()) {
     if (!database.HasTable(table)) {

@@ -382,12 +382,30 @@ PointCloud ReadPoints(const std::string& path, DataCursor* data,
   return cloud;
 }
 
-// Throws unless `cloud` (read with `stats`) has points left.
+// Points closer together than this in every axis are one point.
+constexpr double kMinScanExtentM = 1e-3;
+
+// Throws unless `cloud` (read with `stats`) has points left, and they span
+// space: a scan whose points all coincide (a driver that wrote one value,
+// zeros) is no scan, where it used to pass and then agree with nothing
+// (issue 14, class 5).
 void RequireFinitePoints(const std::string& path, const PointCloud& cloud,
                          const ScanReadStats& stats) {
   if (cloud.points.empty()) {
     Fail(path, "no finite points (" + std::to_string(stats.num_records) + " records, " +
                    std::to_string(stats.num_non_finite) + " non-finite)");
+  }
+  Eigen::Vector3d low = cloud.points[0], high = cloud.points[0];
+  for (const Eigen::Vector3d& p : cloud.points) {
+    low = low.cwiseMin(p);
+    high = high.cwiseMax(p);
+  }
+  if ((high - low).maxCoeff() < kMinScanExtentM) {
+    std::ostringstream where;
+    where << "(" << low.x() << ", " << low.y() << ", " << low.z() << ")";
+    Fail(path, "all " + std::to_string(cloud.points.size()) + " finite points lie within 1 mm "
+               "of " + where.str() + "; a LiDAR scan spans space (was it written by a driver "
+               "that returned one value?)");
   }
 }
 

@@ -145,8 +145,10 @@ size_t SelectPairsIntoFile(const std::string& database_path, const std::string& 
                            const std::string& rig_config_path, const std::string& output_path,
                            const PairSelectionOptions& options, std::ostream& out,
                            std::ostream& err) {
-  // Before any work: the list must not replace what it is made from.
+  // Before any work: the list must not replace what it is made from, and
+  // must be writable.
   CheckNotAnInput(output_path, {database_path, rig_config_path});
+  CheckCanWrite(output_path, "the match list");
   const RigConfig rig = ReadRigConfig(rig_config_path);
   const Rigid3d& lidar_from_rig =
       RequireLidarFromRig(rig, rig_config_path, "the cameras' views of the scans need it");
@@ -178,31 +180,67 @@ void CheckScansForPairSelection(const std::string& lidar_path,
                       "the pair selection needs it" + std::string(instead));
 }
 
-// extract_and_match's work, throwing: features, then the mode's matching.
+// Where extract_and_match builds the database before it is complete.
+std::string PartialDatabasePath(const std::string& database_path) {
+  return database_path + ".partial";
+}
+
+// extract_and_match's work, throwing: features, then the mode's matching,
+// into DB.partial, renamed onto DB once matched, so that an interrupted run
+// leaves no database under the final name for `automatic` to take as
+// complete (issue 14, class 6); a DB.partial such a run left is ours and is
+// removed first.
 void ExtractAndMatch(const std::string& dataset_path, const std::string& database_path,
                      const ExtractAndMatchOptions& options, std::ostream& out,
                      std::ostream& err) {
   const std::string lidar_path = dataset_path + "/lidar";
   const std::string rig_config_path = dataset_path + "/rig.json";
   const std::string match_list_path = database_path + ".pairs.txt";
+  if (std::filesystem::exists(database_path)) {
+    throw std::runtime_error(database_path + ": exists; colmap-lidar does not add to an "
+                             "existing database (remove it or choose another path)");
+  }
+  const std::string partial_path = PartialDatabasePath(database_path);
   if (options.pair_selection == PairSelectionMode::kScans) {
     CheckScansForPairSelection(lidar_path, rig_config_path);
-    CheckNotAnInput(match_list_path, {database_path, rig_config_path});
+    CheckNotAnInput(match_list_path, {database_path, partial_path, rig_config_path});
+    CheckCanWrite(match_list_path, "the match list");
   }
-  RunColmapFeatureExtraction(dataset_path, database_path, options.colmap, &err);
+  CheckCanWrite(database_path, "the database");
+  for (const std::string suffix : {"", "-journal", "-wal", "-shm"}) {
+    if (std::filesystem::exists(partial_path + suffix)) {
+      out << "removing " << partial_path + suffix
+          << ", left by an interrupted extract_and_match\n";
+      std::filesystem::remove(partial_path + suffix);
+    }
+  }
+  RunColmapFeatureExtraction(dataset_path, partial_path, options.colmap, &err);
   switch (options.pair_selection) {
     case PairSelectionMode::kScans:
       out << "pair selection from the scans of " << lidar_path << "\n" << std::flush;
-      SelectPairsIntoFile(database_path, lidar_path, rig_config_path, match_list_path,
+      SelectPairsIntoFile(partial_path, lidar_path, rig_config_path, match_list_path,
                           options.selection, out, err);
-      RunColmapMatchesImporter(database_path, match_list_path, options.colmap, &err);
+      RunColmapMatchesImporter(partial_path, match_list_path, options.colmap, &err);
       break;
     case PairSelectionMode::kExhaustive:
-      RunColmapExhaustiveMatching(database_path, options.colmap, &err);
+      RunColmapExhaustiveMatching(partial_path, options.colmap, &err);
       break;
     case PairSelectionMode::kNone:
       out << "no matching (--pair_selection none)\n";
       break;
+  }
+  std::error_code error;
+  std::filesystem::rename(partial_path, database_path, error);
+  if (error) {
+    throw std::runtime_error(partial_path + ": cannot rename the finished database onto " +
+                             database_path + " (" + error.message() + ")");
+  }
+  // COLMAP's logs (named after the database it was given) follow it.
+  for (const char* program : {"feature_extractor", "exhaustive_matcher", "matches_importer"}) {
+    const std::string log = "." + std::string(program) + ".log";
+    if (std::filesystem::exists(partial_path + log)) {
+      std::filesystem::rename(partial_path + log, database_path + log, error);
+    }
   }
 }
 
@@ -244,8 +282,10 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
                        std::ostream& out, std::ostream& err) {
   try {
     if (!OptionsPass(options, err)) return 2;
-    // Before any work: the table must not replace what it is made from.
+    // Before any work: the table must not replace what it is made from, and
+    // must be writable.
     CheckNotAnInput(output_path, {database_path, rig_config_path});
+    CheckCanWrite(output_path, "the relative-motion table");
     const RigConfig rig = ReadRigConfig(rig_config_path);
     const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
     const StationSet stations = ReadStations(db, rig, rig_config_path, "", err);

@@ -14,6 +14,7 @@
 #include <sstream>
 #include <ostream>
 #include <stdexcept>
+#include <tuple>
 
 #include "base/csv.h"
 #include "base/parallel.h"
@@ -119,6 +120,25 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
       if (id) keypoints[*id] = db.ReadKeypoints(*id);
     }
   }
+  // Every inlier match of the station images names a keypoint the image has
+  // (else a missing keypoints row surfaced as a bare vector::_M_range_check
+  // from a worker thread; issue 14, class 7).
+  for (const TwoViewGeometryRow& row : rows) {
+    const auto k1 = keypoints.find(row.image_id1), k2 = keypoints.find(row.image_id2);
+    if (k1 == keypoints.end() || k2 == keypoints.end()) continue;
+    for (const FeatureMatch& m : row.geometry.inlier_matches) {
+      for (const auto& [idx, image_keypoints, image_id] :
+           {std::tuple{m.point2D_idx1, &k1->second, row.image_id1},
+            std::tuple{m.point2D_idx2, &k2->second, row.image_id2}}) {
+        if (idx < image_keypoints->size()) continue;
+        throw std::runtime_error(
+            db.path() + ": two_view_geometries: pair_id " + std::to_string(row.pair_id) +
+            ": a match refers to keypoint " + std::to_string(idx) + " of image_id " +
+            std::to_string(image_id) + ", which has " + std::to_string(image_keypoints->size()) +
+            (image_keypoints->empty() ? " (no keypoints row)" : " keypoints"));
+      }
+    }
+  }
   if (log) {
     *log << "[relative_motions] " << candidates.size() << " candidate station pairs of "
          << stations.stations.size() << " stations (at least " << options.min_num_matches
@@ -141,7 +161,7 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
       StationCorrespondence correspondence;
       for (int v = 0; v < kNumStationViews; ++v) {
         if (!track.point2D_idx[v]) continue;
-        const Keypoint& k = keypoints.at(*image_ids[v]).at(*track.point2D_idx[v]);
+        const Keypoint& k = keypoints.at(*image_ids[v])[*track.point2D_idx[v]];  // checked above
         correspondence.pixels[v] = Eigen::Vector2d(k.x, k.y);
       }
       correspondences.push_back(correspondence);

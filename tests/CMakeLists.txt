@@ -90,4 +90,4 @@ add_test(NAME CrashSafety.KilledCommandsLeaveTheDatabaseWholeAndNoPartialModel
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/crash_safety_test.sh
                  $<TARGET_FILE_DIR:colmap_lidar_mapper>)
 set_tests_properties(CrashSafety.KilledCommandsLeaveTheDatabaseWholeAndNoPartialModel
-                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 COST 1000)

@@ -2,7 +2,9 @@
 #include "base/rigid3.h"
 
 #include <sqlite3.h>
+#include <unistd.h>
 
+#include <filesystem>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -371,6 +373,33 @@ TEST(Database, BadFilesGiveMessagesNamingFileAndProblem) {
   ExpectErrorMentions([&] { Database::Open(old_schema); }, {old_schema, "config"});
 
   ExpectErrorMentions([&] { Database::Create(text); }, {text, "exists"});
+}
+
+// Issue 14, class 7: a database locked by another writer was "not a COLMAP
+// database". (A WAL database in a read-only folder gets its own message too;
+// root reads any folder, so that case is checked only when not root.)
+TEST(Database, ALockedDatabaseIsNamedAsLockedNotAsForeign) {
+  TempDir dir;
+  const std::string path = dir.File("db.db");
+  Database::Create(path);
+  sqlite3* writer = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &writer), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(writer, "BEGIN EXCLUSIVE", nullptr, nullptr, nullptr), SQLITE_OK);
+  ExpectErrorMentions([&] { Database::Open(path); }, {path, "locked by another process"});
+  sqlite3_exec(writer, "COMMIT", nullptr, nullptr, nullptr);
+  sqlite3_close(writer);
+  EXPECT_NO_THROW(Database::Open(path));
+
+  if (geteuid() == 0) return;
+  const std::string folder = dir.File("ro");
+  std::filesystem::create_directory(folder);
+  const std::string wal = folder + "/wal.db";
+  Database::Create(wal);
+  RawExec(wal, "PRAGMA journal_mode=WAL");
+  std::filesystem::permissions(folder, std::filesystem::perms::owner_read |
+                                           std::filesystem::perms::owner_exec);
+  ExpectErrorMentions([&] { Database::Open(wal); }, {wal, "WAL mode", "not writable"});
+  std::filesystem::permissions(folder, std::filesystem::perms::owner_all);
 }
 
 TEST(Database, CorruptRowsGiveMessagesNamingTheRecord) {

@@ -478,6 +478,42 @@ TEST(Automatic, PairSelectionFromScansNeedsTheScansAndSaysHowToDoWithout) {
   EXPECT_FALSE(std::filesystem::exists(dataset + "/database.db.pairs.txt"));
 }
 
+// Issue 14, class 6: extract_and_match killed during COLMAP's extraction
+// left DATASET/database.db half-made, which `automatic` then took as a
+// finished database and extract_and_match refused. The database is now built
+// as database.db.partial and renamed once matched; the next run removes the
+// partial one and makes it whole.
+TEST(ExtractAndMatch, AKilledRunLeavesNoDatabaseAndTheNextRunMakesItWhole) {
+  const std::string colmap = test::ColmapExecutable();
+  if (colmap.empty()) GTEST_SKIP() << "colmap is not installed";
+  TempDir dir;
+  const std::string dataset = dir.File("dataset");
+  const std::string tools = COLMAP_LIDAR_TOOLS_DIR;
+  ASSERT_EQ(test::RunCommand(tools + "/colmap_lidar_synth --output_path " + dataset +
+                             " --num_stations 3 --trajectory corridor --seed 9 --width 640"
+                             " --height 480 --lidar_motor_steps 2 --num_threads 2").exit_code, 0);
+  const std::string database = dataset + "/database.db";
+  const std::string command = std::string(test::kColmapEnv) + COLMAP_LIDAR_MAPPER_EXE +
+                              " extract_and_match --pair_selection exhaustive"
+                              " --max_num_features 500 --num_threads 1 --dataset_path " + dataset;
+  // Killed (with COLMAP, its child) as soon as the database file exists.
+  const test::CommandResult killed = test::RunCommand(
+      "setsid env " + command + " > /dev/null 2>&1 & pid=$!; "
+      "for i in $(seq 1 1000); do [ -e " + database + " ] || [ -e " + database + ".partial ] && "
+      "break; sleep 0.02; done; kill -9 -$pid; wait $pid; echo killed");
+  ASSERT_THAT(killed.out, HasSubstr("killed"));
+  EXPECT_FALSE(std::filesystem::exists(database));
+  EXPECT_TRUE(std::filesystem::exists(database + ".partial"));
+  const test::CommandResult again = test::RunCommand(command);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_THAT(again.out, HasSubstr("removing " + database + ".partial"));
+  EXPECT_FALSE(std::filesystem::exists(database + ".partial"));
+  const auto counts = nlohmann::json::parse(again.out.substr(again.out.find('{')));
+  EXPECT_EQ(counts["num_images"], 6);
+  EXPECT_EQ(counts["num_matched_pairs"], 15);
+  EXPECT_TRUE(std::filesystem::exists(database + ".feature_extractor.log"));
+}
+
 // lidar_from_rig starts 5 cm / 2 degrees off (rig.json) and comes back
 // within 1 cm / 0.2 degrees. On a corridor the stations barely turn, so the
 // LiDAR residuals alone leave the extrinsic loose (hand-eye calibration needs

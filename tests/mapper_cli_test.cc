@@ -227,6 +227,60 @@ TEST(MapperCli, AnOutputPathThatIsAnInputIsRefusedAndTheInputKept) {
   EXPECT_FALSE(std::filesystem::exists(db + ".tmp"));
 }
 
+// Issue 14, class 6: an output that cannot be written (its folder would be
+// inside a file) is found before any work: before the database is even
+// opened, so a missing database is not what is reported. Before, both
+// commands read the database and computed everything, then failed on writing.
+TEST(MapperCli, AnUnwritableOutputIsRefusedBeforeAnyWork) {
+  TempDir dir;
+  const std::string rig = dir.File("rig.json");
+  test::WriteStringToFile(rig, R"([{"cameras": [{"image_prefix": "left/", "ref_sensor": true},
+                                                 {"image_prefix": "right/"}]}])");
+  test::WriteStringToFile(dir.File("a_file"), "x");
+  const std::string inside_a_file = dir.File("a_file") + "/out.csv";
+  const std::string no_db = dir.File("none.db");
+  ExpectFailure("relative_motions --database_path " + no_db + " --rig_config " + rig +
+                    " --output_path " + inside_a_file,
+                inside_a_file, "cannot write the relative-motion table");
+  ExpectFailure("select_pairs --database_path " + no_db + " --rig_config " + rig +
+                    " --lidar_path " + dir.File(".") + " --output_path " + inside_a_file,
+                inside_a_file, "cannot write the match list");
+  ExpectFailure("relative_motions --database_path " + no_db + " --rig_config " + rig +
+                    " --output_path " + dir.File("."),
+                dir.File("."), "(it is a folder)");
+}
+
+// Issue 14, class 7: a match whose image has no keypoints row (or fewer
+// keypoints than the match's index) was a bare "vector::_M_range_check" out
+// of a worker thread; now the database, the pair and the image are named.
+TEST(MapperCli, AMatchToAMissingKeypointNamesThePairAndTheImage) {
+  TempDir dir;
+  const std::string path = dir.File("database.db");
+  {
+    Database db = Database::Create(path);
+    const uint32_t camera =
+        db.WriteCamera(Camera::FromFocalLength(CameraModelId::kPinhole, 500, 640, 480));
+    for (const char* name : {"left/1.png", "right/1.png", "left/2.png", "right/2.png"}) {
+      const uint32_t id = db.WriteImage({0, name, camera});
+      if (id != 3) db.WriteKeypoints(id, std::vector<Keypoint>(100));
+    }
+    TwoViewGeometry g;
+    g.config = static_cast<int>(TwoViewGeometryConfig::kCalibrated);
+    g.inlier_matches = FeatureMatches(60);
+    for (uint32_t i = 1; i <= 4; ++i) {
+      for (uint32_t j = i + 1; j <= 4; ++j) db.WriteTwoViewGeometry(i, j, g);
+    }
+  }
+  const std::string rig = dir.File("rig.json");
+  test::WriteStringToFile(rig, R"([{"cameras": [{"image_prefix": "left/", "ref_sensor": true},
+      {"image_prefix": "right/", "cam_from_rig_translation": [-0.4, 0, 0],
+       "cam_from_rig_rotation": [1, 0, 0, 0]}]}])");
+  ExpectFailure("relative_motions --database_path " + path + " --rig_config " + rig +
+                    " --output_path " + dir.File("m.csv"),
+                path, "refers to keypoint 0 of image_id 3, which has 0 (no keypoints row)");
+  EXPECT_FALSE(std::filesystem::exists(dir.File("m.csv")));
+}
+
 TEST(MapperCli, ApplyRigWritesIntrinsicsAndRestoreDatabaseUndoesIt) {
   TempDir dir;
   const std::string db = MakeDatabase(dir);

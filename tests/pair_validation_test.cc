@@ -202,7 +202,7 @@ TEST(StationGrids, UnusableScansAreLeftOutWithAWarningNamingTheFile) {
   nan_cloud.points.assign(10, Eigen::Vector3d::Constant(std::nan("")));
   WritePcd(dir.File("nan.pcd"), nan_cloud, PcdEncoding::kAscii);
   PointCloud far_cloud;
-  far_cloud.points.assign(10, Eigen::Vector3d(100, 0, 0));
+  for (int k = 0; k < 10; ++k) far_cloud.points.emplace_back(100, 0.1 * k, 0);
   WritePly(dir.File("far.ply"), far_cloud);
   const std::vector<std::string> paths = {dir.File("good.pcd"), dir.File("truncated.pcd"),
                                           dir.File("header.pcd"), dir.File("nan.pcd"),

@@ -377,6 +377,19 @@ TEST(ScanIo, ScansWithoutFinitePointsFail) {
   ExpectFailure([&] { ReadScan(dir.File("nan.pcd"), &stats); }, dir.File("nan.pcd"),
                 "no finite points (2 records, 2 non-finite)");
   EXPECT_EQ(stats.num_non_finite, 2u);
+
+  // Issue 14, class 5: points that all coincide were a scan (of zeros, say).
+  PointCloud one_place;
+  one_place.points.assign(500, Eigen::Vector3d(2, 0, 1));
+  one_place.points[7].x() += 0.0005;
+  WritePly(dir.File("one.ply"), one_place);
+  ExpectFailure([&] { ReadScan(dir.File("one.ply")); }, dir.File("one.ply"),
+                "all 500 finite points lie within 1 mm of (2, 0, 1)");
+  ExpectScanFailure(dir.File("zeros.bin"), std::string(16 * 40, '\0'),
+                    "all 40 finite points lie within 1 mm of (0, 0, 0)");
+  one_place.points[7].x() += 0.002;
+  WritePly(dir.File("two.ply"), one_place);
+  EXPECT_EQ(ReadScan(dir.File("two.ply")).size(), 500u);
 }
 
 TEST(ScanIo, UnsupportedEncodingsFail) {
