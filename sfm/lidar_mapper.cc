@@ -1151,12 +1151,19 @@ bool CheckOutputFolder(const std::string& output_path, std::string* error) {
     // the report. A stale OUT/1 beside a new OUT/0 would read as one run.
     for (const fs::directory_entry& entry : fs::directory_iterator(output_path, ec)) {
       std::string name = entry.path().filename().string();
+      bool temporary = false;
       if (name.size() > 9 && name.front() == '.' && name.substr(name.size() - 8) == ".writing") {
         name = name.substr(1, name.size() - 9);
+        temporary = true;
       }
       const bool numbered = !name.empty() && std::all_of(name.begin(), name.end(), [](char c) {
         return c >= '0' && c <= '9';
       });
+      if (numbered && temporary) {
+        return fail("the output folder holds " + entry.path().filename().string() +
+                    ", the unfinished model of an interrupted run (any model beside it may "
+                    "lack its report); remove the folder or choose another one");
+      }
       if (numbered || name == "report.json") {
         return fail("the output folder already holds a model or a report (" +
                     entry.path().filename().string() + "); choose another one");

@@ -285,7 +285,10 @@ TEST(LidarMapper, TheOutputFolderIsJudgedBeforeTheWork) {
     fs::create_directories(out);
     test::WriteStringToFile(out + "/" + stale, "old");
     EXPECT_FALSE(CheckOutputFolder(out, &error)) << stale;
-    EXPECT_THAT(error, HasSubstr("already holds a model or a report (" + stale + ")"));
+    EXPECT_THAT(error, HasSubstr(stale.front() == '.'
+                                     ? "holds " + stale + ", the unfinished model of an "
+                                       "interrupted run"
+                                     : "already holds a model or a report (" + stale + ")"));
     EXPECT_EQ(test::ReadFileToString(out + "/" + stale), "old");
   }
   // Other files do not count; a missing folder is created; nothing is left
@@ -376,6 +379,18 @@ TEST(LidarMapper, ProgramRunsAndColmapReadsTheModel) {
   EXPECT_THAT(text, HasSubstr("Points: " + std::to_string(model.points3D.size())));
 }
 
+// A generated corridor dataset for the tests that run COLMAP on it:
+// DIR/dataset, `args` added to colmap_lidar_synth's; its path.
+std::string MakeCorridorDataset(const TempDir& dir, const std::string& args) {
+  const std::string dataset = dir.File("dataset");
+  const std::string tools = COLMAP_LIDAR_TOOLS_DIR;
+  const test::CommandResult r = test::RunCommand(
+      tools + "/colmap_lidar_synth --output_path " + dataset + " --trajectory corridor " + args +
+      " --num_threads 2");
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return dataset;
+}
+
 // `automatic` on a generated dataset, through COLMAP's real extraction and
 // the matching of the pairs chosen from the scans (the default): only the
 // listed pairs matched, every image registered, metric, at the true poses.
@@ -383,11 +398,9 @@ TEST(Automatic, ColmapMatchingThenThePipelineOnAGeneratedDataset) {
   const std::string colmap = test::ColmapExecutable();
   if (colmap.empty()) GTEST_SKIP() << "colmap is not installed";
   TempDir dir;
-  const std::string dataset = dir.File("dataset");
-  const std::string tools = COLMAP_LIDAR_TOOLS_DIR;
-  ASSERT_EQ(test::RunCommand(tools + "/colmap_lidar_synth --output_path " + dataset +
-                             " --num_stations 6 --trajectory corridor --seed 11 --width 640"
-                             " --height 480 --num_threads 2").exit_code, 0);
+  const std::string dataset =
+      MakeCorridorDataset(dir, "--num_stations 6 --seed 11 --width 640 --height 480");
+  if (HasFailure()) return;
   const std::string command = std::string(test::kColmapEnv) + COLMAP_LIDAR_MAPPER_EXE +
                               " automatic --dataset_path " + dataset +
                               " --max_num_features 1500 --num_threads 2";
@@ -449,11 +462,10 @@ TEST(Automatic, PairSelectionFromScansNeedsTheScansAndSaysHowToDoWithout) {
   const std::string colmap = test::ColmapExecutable();
   if (colmap.empty()) GTEST_SKIP() << "colmap is not installed";
   TempDir dir;
-  const std::string dataset = dir.File("dataset");
-  const std::string tools = COLMAP_LIDAR_TOOLS_DIR;
-  ASSERT_EQ(test::RunCommand(tools + "/colmap_lidar_synth --output_path " + dataset +
-                             " --num_stations 3 --trajectory corridor --seed 4 --width 256"
-                             " --height 192 --lidar_motor_steps 2 --num_threads 2").exit_code, 0);
+  const std::string dataset =
+      MakeCorridorDataset(dir, "--num_stations 3 --seed 4 --width 256 --height 192"
+                               " --lidar_motor_steps 2");
+  if (HasFailure()) return;
   std::filesystem::rename(dataset + "/lidar", dir.File("scans"));
   const std::string mapper = std::string(test::kColmapEnv) + COLMAP_LIDAR_MAPPER_EXE;
   test::CommandResult r =
@@ -487,11 +499,10 @@ TEST(ExtractAndMatch, AKilledRunLeavesNoDatabaseAndTheNextRunMakesItWhole) {
   const std::string colmap = test::ColmapExecutable();
   if (colmap.empty()) GTEST_SKIP() << "colmap is not installed";
   TempDir dir;
-  const std::string dataset = dir.File("dataset");
-  const std::string tools = COLMAP_LIDAR_TOOLS_DIR;
-  ASSERT_EQ(test::RunCommand(tools + "/colmap_lidar_synth --output_path " + dataset +
-                             " --num_stations 3 --trajectory corridor --seed 9 --width 640"
-                             " --height 480 --lidar_motor_steps 2 --num_threads 2").exit_code, 0);
+  const std::string dataset =
+      MakeCorridorDataset(dir, "--num_stations 3 --seed 9 --width 640 --height 480"
+                               " --lidar_motor_steps 2");
+  if (HasFailure()) return;
   const std::string database = dataset + "/database.db";
   const std::string command = std::string(test::kColmapEnv) + COLMAP_LIDAR_MAPPER_EXE +
                               " extract_and_match --pair_selection exhaustive"
