@@ -28,6 +28,19 @@ void CheckNotAnInput(const std::string& output_path, const std::vector<std::stri
   }
 }
 
+void CheckReplaceable(const std::string& path, const std::string& what,
+                      const std::function<bool(std::istream&)>& is_ours) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec) || fs::file_size(path, ec) == 0 || ec) return;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": exists and cannot be read; it is kept");
+  if (!is_ours(in)) {
+    throw std::runtime_error(path + ": exists and is not " + what +
+                             " that colmap-lidar wrote; it is kept: remove it or give another "
+                             "output path");
+  }
+}
+
 void CheckCanWrite(const std::string& path, const std::string& what) {
   const fs::path target(path);
   std::error_code ec;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <functional>
+#include <istream>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -15,6 +16,14 @@ namespace colmap_lidar {
 // `input_paths` (the same file, through any spelling or link). Paths that
 // do not exist yet are compared as spelled, made absolute.
 void CheckNotAnInput(const std::string& output_path, const std::vector<std::string>& input_paths);
+
+// Throws std::runtime_error "PATH: exists and is not WHAT ...; it is kept"
+// when a non-empty file at `path` is not one `is_ours` recognises (reading
+// it from the start) as an earlier output of the same kind: a run replaces
+// what a run made, never another file the user named by mistake. An absent
+// or empty file passes.
+void CheckReplaceable(const std::string& path, const std::string& what,
+                      const std::function<bool(std::istream&)>& is_ours);
 
 // Throws std::runtime_error "PATH: cannot write WHAT (why)" unless a file
 // can be written at `path` now: not a folder, its parent folder created (or

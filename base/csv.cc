@@ -64,8 +64,19 @@ double CsvNumber(const std::string& path, const CsvRow& row, size_t k) {
   return value;
 }
 
+void CheckCsvTableReplaceable(const std::string& path, const std::string& what,
+                              const std::string& header) {
+  CheckReplaceable(path, "the " + what, [&](std::istream& in) {
+    std::string first;
+    std::getline(in, first);
+    if (!first.empty() && first.back() == '\r') first.pop_back();
+    return first == header;
+  });
+}
+
 void WriteCsvTable(const std::string& path, const std::string& what, const std::string& header,
                    const std::vector<std::vector<std::string>>& rows) {
+  CheckCsvTableReplaceable(path, what, header);
   const size_t num_fields = SplitFields(header).size();
   for (size_t r = 0; r < rows.size(); ++r) {
     const std::string where = "the " + what + ": row " + std::to_string(r + 1) + ": ";

@@ -25,11 +25,17 @@ std::vector<CsvRow> ReadCsvTable(const std::string& path, const std::string& hea
 // "PATH:LINE: field K+1 'TEXT' is not a finite number".
 double CsvNumber(const std::string& path, const CsvRow& row, size_t k);
 
+// CheckReplaceable for a table: a file at `path` may be replaced only if its
+// first line is `header` (a WHAT this project wrote). Throws
+// std::runtime_error "PATH: exists and is not the WHAT ...; it is kept".
+void CheckCsvTableReplaceable(const std::string& path, const std::string& what,
+                              const std::string& header);
+
 // Writes `header` and then each row, its fields joined by commas, through
 // WriteFileAtomically(path, "the " + what). Every row must have as many
 // fields as the header and no field a comma, a double quote or a line break
 // (the reader does not unquote); else std::invalid_argument "the WHAT: row
-// N: ..." and nothing is written.
+// N: ..." and nothing is written. CheckCsvTableReplaceable first.
 void WriteCsvTable(const std::string& path, const std::string& what, const std::string& header,
                    const std::vector<std::vector<std::string>>& rows);
 

@@ -149,6 +149,7 @@ size_t SelectPairsIntoFile(const std::string& database_path, const std::string& 
   // must be writable.
   CheckNotAnInput(output_path, {database_path, rig_config_path});
   CheckCanWrite(output_path, "the match list");
+  CheckMatchListReplaceable(output_path);
   const RigConfig rig = ReadRigConfig(rig_config_path);
   const Rigid3d& lidar_from_rig =
       RequireLidarFromRig(rig, rig_config_path, "the cameras' views of the scans need it");
@@ -205,6 +206,7 @@ void ExtractAndMatch(const std::string& dataset_path, const std::string& databas
     CheckScansForPairSelection(lidar_path, rig_config_path);
     CheckNotAnInput(match_list_path, {database_path, partial_path, rig_config_path});
     CheckCanWrite(match_list_path, "the match list");
+    CheckMatchListReplaceable(match_list_path);
   }
   CheckCanWrite(database_path, "the database");
   for (const std::string suffix : {"", "-journal", "-wal", "-shm"}) {
@@ -286,6 +288,7 @@ int RunRelativeMotions(const std::string& database_path, const std::string& rig_
     // must be writable.
     CheckNotAnInput(output_path, {database_path, rig_config_path});
     CheckCanWrite(output_path, "the relative-motion table");
+    CheckRelativeMotionsCsvReplaceable(output_path);
     const RigConfig rig = ReadRigConfig(rig_config_path);
     const Database db = Database::Open(database_path, Database::Mode::kReadOnly);
     const StationSet stations = ReadStations(db, rig, rig_config_path, "", err);
@@ -413,6 +416,7 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
     CheckNotAnInput(paths.output_path,
                     {paths.database_path, paths.rig_config_path, paths.motions_path});
     CheckCanWrite(paths.output_path, "the validation table");
+    CheckPairValidationCsvReplaceable(paths.output_path);
     const RigConfig rig = ReadRigConfig(paths.rig_config_path);
     if (options.grid_check) {
       RequireLidarFromRig(rig, paths.rig_config_path, "the grid check needs it");

@@ -427,10 +427,26 @@ size_t WriteImagePairs(const std::string& path, const StationSet& stations,
                                   "' holds white space, which COLMAP's match list cannot carry");
     }
   }
+  CheckMatchListReplaceable(path);
   WriteFileAtomically(path, "the match list", [&](std::ostream& out) {
     for (const auto& [a, b] : lines) out << a << " " << b << "\n";
   });
   return lines.size();
+}
+
+void CheckMatchListReplaceable(const std::string& path) {
+  // A match list has no header: every line is two names and one space.
+  CheckReplaceable(path, "a match list (NAME1 NAME2 lines)", [](std::istream& in) {
+    std::string line;
+    while (std::getline(in, line)) {
+      const size_t space = line.find(' ');
+      if (space == 0 || space == std::string::npos || space + 1 == line.size() ||
+          line.find_first_of(" \t\r", space + 1) != std::string::npos) {
+        return false;
+      }
+    }
+    return true;
+  });
 }
 
 }  // namespace colmap_lidar

@@ -109,6 +109,9 @@ PairSelection SelectStationPairs(const StationSet& stations, const StereoRig& st
 // image, then per selected station pair left-left and right-right, and with
 // `cross_side_pairs` left-right and right-left too. Returns the number of
 // lines.
+// Before the work: a file at `path` that is not a match list (a line that is
+// not two names and one space) is refused, not replaced (CheckReplaceable).
+void CheckMatchListReplaceable(const std::string& path);
 size_t WriteImagePairs(const std::string& path, const StationSet& stations,
                        const std::map<uint32_t, std::string>& image_names,
                        const PairSelection& selection, bool cross_side_pairs);

@@ -376,10 +376,11 @@ void WritePairValidationCsv(const std::string& path, const StationSet& stations,
                     number(v.image.checked, v.image.conflict_rate), flag(v.image_valid),
                     v.RejectedBy()});
   }
-  WriteCsvTable(path, "validation table",
-                "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
-                "image_distinct_rate,image_conflict_rate,image_valid,rejected_by",
-                rows);
+  WriteCsvTable(path, "validation table", kPairValidationCsvHeader, rows);
+}
+
+void CheckPairValidationCsvReplaceable(const std::string& path) {
+  CheckCsvTableReplaceable(path, "validation table", kPairValidationCsvHeader);
 }
 
 }  // namespace colmap_lidar

@@ -191,6 +191,12 @@ RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSe
 // and r_s with 6 decimals ("nan" where not computed), flags 0/1, rejected_by
 // one of grid, image, cycle or empty. Written through a temporary
 // file renamed into place.
+inline constexpr const char* kPairValidationCsvHeader =
+    "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
+    "image_distinct_rate,image_conflict_rate,image_valid,rejected_by";
+// Before the work: a file at `path` that is not a validation table (its
+// first line not that header) is refused, not replaced (CheckReplaceable).
+void CheckPairValidationCsvReplaceable(const std::string& path);
 void WritePairValidationCsv(const std::string& path, const StationSet& stations,
                             const std::vector<PairValidation>& validations);
 

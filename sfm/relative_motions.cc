@@ -221,6 +221,10 @@ void WriteRelativeMotionsCsv(const std::string& path, const StationSet& stations
   WriteCsvTable(path, "relative-motion table", kRelativeMotionsHeader, rows);
 }
 
+void CheckRelativeMotionsCsvReplaceable(const std::string& path) {
+  CheckCsvTableReplaceable(path, "relative-motion table", kRelativeMotionsHeader);
+}
+
 std::vector<RelativeMotionRecord> ReadRelativeMotionsCsv(const std::string& path) {
   std::vector<RelativeMotionRecord> records;
   std::set<std::pair<std::string, std::string>> seen;

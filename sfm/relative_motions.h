@@ -66,6 +66,10 @@ RelativeMotionsResult SolveRelativeMotions(const Database& db, const StationSet&
 void WriteRelativeMotionsCsv(const std::string& path, const StationSet& stations,
                              const std::vector<StationPairMotion>& motions);
 
+// Before the work: a file at `path` that is not a relative-motion table (its
+// first line not that header) is refused, not replaced (CheckReplaceable).
+void CheckRelativeMotionsCsvReplaceable(const std::string& path);
+
 // One row of that CSV, as read back.
 struct RelativeMotionRecord {
   std::string station_i;  // station names

@@ -250,6 +250,47 @@ TEST(MapperCli, AnUnwritableOutputIsRefusedBeforeAnyWork) {
                 dir.File("."), "(it is a folder)");
 }
 
+// Issue 14, class 1: an output path naming a file that is not the command's
+// kind of output (the user's notes, say) is refused and the file kept; a
+// table or match list an earlier run wrote is replaced as before. Before,
+// any file there was replaced.
+TEST(MapperCli, AFileNoRunWroteIsNotReplaced) {
+  TempDir dir;
+  const std::string rig = dir.File("rig.json");
+  test::WriteStringToFile(rig, R"([{"cameras": [{"image_prefix": "left/", "ref_sensor": true},
+                                                 {"image_prefix": "right/",
+      "cam_from_rig_translation": [-0.4, 0, 0], "cam_from_rig_rotation": [1, 0, 0, 0]}]}])");
+  const std::string notes = dir.File("notes.txt");
+  test::WriteStringToFile(notes, "notes of the survey, day 2\n");
+  const std::string no_db = dir.File("none.db");
+  ExpectFailure("relative_motions --database_path " + no_db + " --rig_config " + rig +
+                    " --output_path " + notes,
+                notes, "exists and is not the relative-motion table that colmap-lidar wrote");
+  ExpectFailure("select_pairs --database_path " + no_db + " --rig_config " + rig +
+                    " --lidar_path " + dir.File(".") + " --output_path " + notes,
+                notes, "is not a match list");
+  ExpectFailure("filter_pairs --database_path " + no_db + " --rig_config " + rig +
+                    " --lidar_path " + dir.File(".") + " --motions_path " + dir.File("m.csv") +
+                    " --output_path " + notes,
+                notes, "is not the validation table");
+  EXPECT_EQ(test::ReadFileToString(notes), "notes of the survey, day 2\n");
+  // An earlier run's table passes the check (and fails on the missing
+  // database, as it should); so does an empty file.
+  const std::string old_table = dir.File("old.csv");
+  test::WriteStringToFile(old_table, "station_i,station_j,view_type,num_correspondences,"
+                                     "num_inliers,qw,qx,qy,qz,tx,ty,tz\r\na,b,4view,1,1,1,0,0,0,0,0,0\n");
+  test::WriteStringToFile(dir.File("empty.txt"), "");
+  for (const std::string& out : {old_table, dir.File("empty.txt")}) {
+    ExpectFailure("relative_motions --database_path " + no_db + " --rig_config " + rig +
+                      " --output_path " + out,
+                  no_db, "does not exist");
+  }
+  test::WriteStringToFile(dir.File("pairs.txt"), "left/1.png right/1.png\nleft/1.png left/2.png\n");
+  ExpectFailure("select_pairs --database_path " + no_db + " --rig_config " + rig +
+                    " --lidar_path " + dir.File(".") + " --output_path " + dir.File("pairs.txt"),
+                rig, "no \"lidar\" object");  // the next check: the list passed
+}
+
 // Issue 14, class 7: a match whose image has no keypoints row (or fewer
 // keypoints than the match's index) was a bare "vector::_M_range_check" out
 // of a worker thread; now the database, the pair and the image are named.
