@@ -1,5 +1,13 @@
 include(GoogleTest)
 
+# Per-test time limit: 900 s, four times that under the sanitizers (ASan
+# makes the end-to-end tests and the scan registrations 5-10x slower).
+if(COLMAP_LIDAR_SANITIZE)
+  set(colmap_lidar_test_timeout 3600)
+else()
+  set(colmap_lidar_test_timeout 900)
+endif()
+
 # colmap_lidar_add_test(NAME SOURCES ... LIBS ...)
 function(colmap_lidar_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
@@ -12,7 +20,7 @@ function(colmap_lidar_add_test name)
     COLMAP_LIDAR_TOOLS_DIR="$<TARGET_FILE_DIR:colmap_lidar_mapper>")
   add_dependencies(${name} colmap_lidar_mapper colmap_lidar_synth colmap_lidar_eval
                    colmap_lidar_match_report colmap_lidar_convert_kitti)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${colmap_lidar_test_timeout})
 endfunction()
 
 # Helpers shared by the tests: temporary folders, running programs.
@@ -86,8 +94,18 @@ add_test(NAME Layers.AForbiddenIncludeFailsTheCheck
 # SIGKILL at random points, 20 times each, leave the database as it was or
 # fully updated and no partial model (a few minutes). Needs the colmap and
 # sqlite3 programs; without them the script exits 77 and the test is skipped.
+# Under the sanitizers (scripts/run_tests.sh --sanitize) every run of the
+# programs is several times slower: 5 kills each there, for the sanitizers'
+# sake; the 20 of the issue run in the normal build.
+if(COLMAP_LIDAR_SANITIZE)
+  set(crash_safety_kills 5)
+  set(crash_safety_timeout 2400)
+else()
+  set(crash_safety_kills 20)
+  set(crash_safety_timeout 900)
+endif()
 add_test(NAME CrashSafety.KilledCommandsLeaveTheDatabaseWholeAndNoPartialModel
          COMMAND bash ${PROJECT_SOURCE_DIR}/tests/crash_safety_test.sh
-                 $<TARGET_FILE_DIR:colmap_lidar_mapper>)
+                 $<TARGET_FILE_DIR:colmap_lidar_mapper> ${crash_safety_kills})
 set_tests_properties(CrashSafety.KilledCommandsLeaveTheDatabaseWholeAndNoPartialModel
-                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 COST 1000)
+                     PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT ${crash_safety_timeout} COST 1000)
