@@ -72,6 +72,13 @@ bool ColmapMatchingOptions::Check(std::string* error) const {
   return true;
 }
 
+void RequireNoDatabase(const std::string& database_path) {
+  if (fs::exists(database_path)) {
+    throw std::runtime_error(database_path + ": exists; colmap-lidar does not add to an "
+                             "existing database (remove it or choose another path)");
+  }
+}
+
 void RunColmapFeatureExtraction(const std::string& dataset_path,
                                 const std::string& database_path,
                                 const ColmapMatchingOptions& options, std::ostream* log) {
@@ -82,10 +89,7 @@ void RunColmapFeatureExtraction(const std::string& dataset_path,
   if (!fs::is_directory(images)) {
     throw std::runtime_error(images.string() + ": no images folder in the dataset");
   }
-  if (fs::exists(database_path)) {
-    throw std::runtime_error(database_path + ": exists; colmap-lidar does not add to an "
-                             "existing database (remove it or choose another path)");
-  }
+  RequireNoDatabase(database_path);
   const RigCameraConfig& ref = rig.RefCamera();
   std::string intrinsics;
   if (ref.camera_model_id && !ref.camera_params.empty()) {

@@ -17,7 +17,11 @@ struct ColmapMatchingOptions {
   bool Check(std::string* error) const;
 };
 
-// Creates `database_path` (which must not exist) from DATASET/images with one
+// Throws std::runtime_error "PATH: exists; colmap-lidar does not add to an
+// existing database ..." if a file is at `database_path`.
+void RequireNoDatabase(const std::string& database_path);
+
+// Creates `database_path` (which must not exist: RequireNoDatabase) from DATASET/images with one
 // camera per folder (left/, right/) and sets each camera's model and
 // parameters from DATASET/rig.json where it gives them. COLMAP's output goes
 // to <database>.feature_extractor.log beside the database. Throws

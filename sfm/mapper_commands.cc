@@ -197,10 +197,7 @@ void ExtractAndMatch(const std::string& dataset_path, const std::string& databas
   const std::string lidar_path = dataset_path + "/lidar";
   const std::string rig_config_path = dataset_path + "/rig.json";
   const std::string match_list_path = database_path + ".pairs.txt";
-  if (std::filesystem::exists(database_path)) {
-    throw std::runtime_error(database_path + ": exists; colmap-lidar does not add to an "
-                             "existing database (remove it or choose another path)");
-  }
+  RequireNoDatabase(database_path);
   const std::string partial_path = PartialDatabasePath(database_path);
   if (options.pair_selection == PairSelectionMode::kScans) {
     CheckScansForPairSelection(lidar_path, rig_config_path);

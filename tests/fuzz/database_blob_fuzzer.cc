@@ -19,7 +19,9 @@ struct Fixture {
   sqlite3* raw = nullptr;
 };
 
-void Exec(sqlite3* db, const char* sql);
+void Exec(sqlite3* db, const char* sql) {
+  if (sqlite3_exec(db, sql, nullptr, nullptr, nullptr) != SQLITE_OK) std::abort();
+}
 
 Fixture& TheFixture() {
   static Fixture fixture = [] {
@@ -46,10 +48,6 @@ Fixture& TheFixture() {
     return f;
   }();
   return fixture;
-}
-
-void Exec(sqlite3* db, const char* sql) {
-  if (sqlite3_exec(db, sql, nullptr, nullptr, nullptr) != SQLITE_OK) std::abort();
 }
 
 void BindBlobOrNull(sqlite3_stmt* stmt, int i, const std::string& bytes, bool null_if_empty) {
