@@ -129,6 +129,12 @@ mkdir -p "$scene"
 "$mapper" relative_motions --database_path "$scene/matched.db" --rig_config "$dataset/rig.json" \
   --output_path "$scene/motions.csv" --num_threads 2 > "$scene/motions.log" 2>&1 ||
   { tail -20 "$scene/motions.log"; die "relative_motions failed"; }
+# One solved station pair taken out of the table, so that filter_pairs
+# --reject_unvalidated has image pairs to mark whatever COLMAP's threaded
+# matching gave (once every pair was solved and validated, and the full run
+# marked nothing).
+(($(wc -l < "$scene/motions.csv") >= 3)) || die "relative_motions solved fewer than 2 pairs"
+sed -i '$d' "$scene/motions.csv"
 # The pristine files: one SQLite file each (COLMAP's are in WAL mode), the
 # WAL checkpointed into it. apply_rig's needs database cameras that differ
 # from the rig's: PINHOLE [fx, fy, cx, cy] becomes SIMPLE_PINHOLE [fy, cx,
