@@ -12,10 +12,16 @@ namespace colmap_lidar {
 
 namespace {
 
+// Every field, an empty last one too ("a,b," is three fields: the
+// validation table's rejected_by is empty for a valid pair).
 std::vector<std::string> SplitFields(const std::string& line) {
   std::vector<std::string> fields;
-  std::stringstream ss(line);
-  for (std::string field; std::getline(ss, field, ',');) fields.push_back(field);
+  size_t start = 0;
+  for (size_t comma = line.find(','); comma != std::string::npos; comma = line.find(',', start)) {
+    fields.push_back(line.substr(start, comma - start));
+    start = comma + 1;
+  }
+  fields.push_back(line.substr(start));
   return fields;
 }
 

@@ -33,6 +33,23 @@ TEST(Csv, RowsComeWithTheirLineNumbersWhateverTheLineEndings) {
   EXPECT_DOUBLE_EQ(CsvNumber(path, rows[1], 2), -1e-3);
 }
 
+// An empty last field is a field: the validation table leaves rejected_by
+// empty for a valid pair ("...,1,"), and reading it back must not call the
+// row short (it did: 11 fields, expected 12).
+TEST(Csv, AnEmptyLastFieldIsAField) {
+  test::TempDir dir;
+  const std::string path = dir.File("t.csv");
+  test::WriteStringToFile(path, "a,b,by\n1,2,\n3,4,grid\n,,\n");
+  const std::vector<CsvRow> rows = ReadCsvTable(path, "a,b,by", "test table");
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_EQ(rows[0].fields, (std::vector<std::string>{"1", "2", ""}));
+  EXPECT_EQ(rows[1].fields, (std::vector<std::string>{"3", "4", "grid"}));
+  EXPECT_EQ(rows[2].fields, (std::vector<std::string>{"", "", ""}));
+  test::WriteStringToFile(path, "a,b,by\n1,2\n");
+  EXPECT_THAT(ErrorOf([&] { ReadCsvTable(path, "a,b,by", "test table"); }),
+              HasSubstr(path + ":2: 2 fields, expected 3"));
+}
+
 TEST(Csv, BadTablesAreNamedWithTheFileAndTheLine) {
   test::TempDir dir;
   const std::string path = dir.File("t.csv");
