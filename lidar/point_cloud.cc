@@ -40,16 +40,25 @@ PointCloud ReadKittiScan(const std::string& path, ScanReadStats* stats) {
 
 size_t RemoveNonFinitePoints(PointCloud* cloud) {
   const bool has_intensity = cloud->intensities.size() == cloud->points.size();
+  const bool has_colors = cloud->has_colors();
   size_t kept = 0;
   for (size_t i = 0; i < cloud->points.size(); ++i) {
     if (!cloud->points[i].allFinite()) continue;
     cloud->points[kept] = cloud->points[i];
     if (has_intensity) cloud->intensities[kept] = cloud->intensities[i];
+    if (has_colors) {
+      cloud->colors[kept] = cloud->colors[i];
+      cloud->seen[kept] = cloud->seen[i];
+    }
     ++kept;
   }
   const size_t removed = cloud->points.size() - kept;
   cloud->points.resize(kept);
   if (has_intensity) cloud->intensities.resize(kept);
+  if (has_colors) {
+    cloud->colors.resize(kept);
+    cloud->seen.resize(kept);
+  }
   return removed;
 }
 
@@ -57,6 +66,8 @@ PointCloud TransformPointCloud(const PointCloud& cloud,
                                const Eigen::Isometry3d& target_from_source) {
   PointCloud out;
   out.intensities = cloud.intensities;
+  out.colors = cloud.colors;
+  out.seen = cloud.seen;
   out.points.reserve(cloud.points.size());
   for (const Eigen::Vector3d& p : cloud.points) out.points.push_back(target_from_source * p);
   return out;

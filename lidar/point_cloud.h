@@ -2,6 +2,7 @@
 // COLMAP's formats: poses are Eigen::Isometry3d, named target_from_source.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -10,10 +11,18 @@
 
 namespace colmap_lidar {
 
+using Rgb = Eigen::Matrix<uint8_t, 3, 1>;
+
 struct PointCloud {
   std::vector<Eigen::Vector3d> points;  // metres, in the frame of the scan
   std::vector<float> intensities;       // empty or one per point
+  // Empty or one per point each: the colour (red, green, blue) and whether
+  // an image gave it (1), or no image sees the point (0: its colour is its
+  // intensity as grey, or mid grey).
+  std::vector<Rgb> colors;
+  std::vector<uint8_t> seen;
   size_t size() const { return points.size(); }
+  bool has_colors() const { return colors.size() == points.size() && seen.size() == points.size(); }
 };
 
 struct ScanReadStats {

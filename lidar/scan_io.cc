@@ -218,6 +218,7 @@ constexpr size_t kAbsent = static_cast<size_t>(-1);
 struct XyziIndices {
   size_t x, y, z;
   size_t intensity;  // kAbsent if the file has none
+  size_t red, green, blue, seen;  // kAbsent unless the file has all four
 };
 
 XyziIndices FindXyzi(const std::string& path, const std::vector<Property>& properties) {
@@ -232,7 +233,13 @@ XyziIndices FindXyzi(const std::string& path, const std::vector<Property>& prope
     if (index == kAbsent) Fail(path, "no " + name + " field (x, y and z are required)");
     return index;
   };
-  return {require("x"), require("y"), require("z"), find("intensity")};
+  XyziIndices indices{require("x"), require("y"), require("z"), find("intensity"),
+                      find("red"), find("green"), find("blue"), find("seen")};
+  if (indices.red == kAbsent || indices.green == kAbsent || indices.blue == kAbsent ||
+      indices.seen == kAbsent) {
+    indices.red = indices.green = indices.blue = indices.seen = kAbsent;
+  }
+  return indices;
 }
 
 // A list's element count, read as a double from the file.
@@ -378,6 +385,14 @@ PointCloud ReadPoints(const std::string& path, DataCursor* data,
     if (xyzi.intensity != kAbsent) {
       cloud.intensities.push_back(static_cast<float>(values[xyzi.intensity]));
     }
+    if (xyzi.red != kAbsent) {
+      const auto byte = [&](size_t index) {
+        const double v = values[index];
+        return static_cast<uint8_t>(v >= 0 && v <= 255 ? v : (v > 255 ? 255 : 0));
+      };
+      cloud.colors.emplace_back(byte(xyzi.red), byte(xyzi.green), byte(xyzi.blue));
+      cloud.seen.push_back(values[xyzi.seen] != 0 ? 1 : 0);
+    }
   }
   return cloud;
 }
@@ -481,16 +496,52 @@ void WritePcd(const std::string& path, const PointCloud& cloud, PcdEncoding enco
   });
 }
 
+// x y z intensity (float32), red green blue seen (uint8) per point.
+void WriteXyziRgbBinary(std::ostream& out, const PointCloud& cloud) {
+  std::string record(4 * sizeof(float) + 4, '\0');
+  for (size_t i = 0; i < cloud.points.size(); ++i) {
+    const float xyzi[4] = {static_cast<float>(cloud.points[i].x()),
+                           static_cast<float>(cloud.points[i].y()),
+                           static_cast<float>(cloud.points[i].z()), IntensityOrZero(cloud, i)};
+    std::memcpy(record.data(), xyzi, sizeof(xyzi));
+    for (int c = 0; c < 3; ++c) record[sizeof(xyzi) + c] = static_cast<char>(cloud.colors[i][c]);
+    record[sizeof(xyzi) + 3] = static_cast<char>(cloud.seen[i]);
+    out.write(record.data(), static_cast<std::streamsize>(record.size()));
+  }
+}
+
+void WriteXyziRgbAscii(std::ostream& out, const PointCloud& cloud) {
+  char line[160];
+  for (size_t i = 0; i < cloud.points.size(); ++i) {
+    std::snprintf(line, sizeof(line), "%.9g %.9g %.9g %.9g %d %d %d %d\n",
+                  static_cast<float>(cloud.points[i].x()), static_cast<float>(cloud.points[i].y()),
+                  static_cast<float>(cloud.points[i].z()), IntensityOrZero(cloud, i),
+                  cloud.colors[i][0], cloud.colors[i][1], cloud.colors[i][2], cloud.seen[i]);
+    out << line;
+  }
+}
+
 void WritePly(const std::string& path, const PointCloud& cloud, bool binary) {
+  const bool colors = cloud.has_colors();
   WriteThroughTempFile(path, "PLY", [&](std::ostream& out) {
     out << "ply\nformat " << (binary ? "binary_little_endian" : "ascii") << " 1.0\n"
-        << "comment colmap-lidar scan\nelement vertex " << cloud.points.size() << "\n"
+        << "comment colmap-lidar scan\n";
+    if (colors) {
+      out << "comment red green blue: the colour of the nearest image that sees the point; "
+             "seen 0: no image sees it (its intensity as grey)\n";
+    }
+    out << "element vertex " << cloud.points.size() << "\n"
         << "property float x\nproperty float y\nproperty float z\n"
-        << "property float intensity\nend_header\n";
+        << "property float intensity\n";
+    if (colors) {
+      out << "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+          << "property uchar seen\n";
+    }
+    out << "end_header\n";
     if (binary) {
-      WriteXyziBinary(out, cloud);
+      colors ? WriteXyziRgbBinary(out, cloud) : WriteXyziBinary(out, cloud);
     } else {
-      WriteXyziAscii(out, cloud);
+      colors ? WriteXyziRgbAscii(out, cloud) : WriteXyziAscii(out, cloud);
     }
   });
 }

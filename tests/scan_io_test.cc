@@ -203,6 +203,36 @@ TEST(ScanIo, PlyRoundTripBinaryAndAscii) {
   }
 }
 
+// A coloured cloud (the mapper's merged cloud): red green blue and seen
+// after intensity, read back as written, binary and ascii; the header
+// declares them as uchar; the binary record is 20 bytes (4 floats, 4 uchar).
+TEST(ScanIo, PlyColoursAndSeenFlagRoundTrip) {
+  test::TempDir dir;
+  PointCloud cloud = ExampleCloud();
+  cloud.colors = {Rgb(255, 0, 7), Rgb(1, 128, 254), Rgb(128, 128, 128)};
+  cloud.seen = {1, 1, 0};
+  for (const bool binary : {true, false}) {
+    const std::string path = dir.File(binary ? "binary.ply" : "ascii.ply");
+    WritePly(path, cloud, binary);
+    const std::string text = test::ReadFileToString(path);
+    EXPECT_NE(text.find("property float intensity\nproperty uchar red\nproperty uchar green\n"
+                        "property uchar blue\nproperty uchar seen\nend_header\n"),
+              std::string::npos);
+    if (binary) EXPECT_EQ(text.size() - (text.find("end_header\n") + 11), 3u * 20);
+    const PointCloud read = ReadPly(path);
+    ExpectCloudsEqualAsFloat(cloud, read);
+    ASSERT_TRUE(read.has_colors());
+    for (size_t i = 0; i < 3; ++i) {
+      EXPECT_EQ(read.colors[i], cloud.colors[i]) << i;
+      EXPECT_EQ(read.seen[i], cloud.seen[i]) << i;
+    }
+  }
+  // Without colours nothing changes: no colour properties.
+  WritePly(dir.File("plain.ply"), ExampleCloud());
+  EXPECT_EQ(test::ReadFileToString(dir.File("plain.ply")).find("red"), std::string::npos);
+  EXPECT_FALSE(ReadPly(dir.File("plain.ply")).has_colors());
+}
+
 TEST(ScanIo, WritersWriteIntensityZeroForCloudsWithoutIntensities) {
   test::TempDir dir;
   PointCloud cloud = ExampleCloud();
