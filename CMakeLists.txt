@@ -74,6 +74,7 @@ add_subdirectory(stereo_rig)
 add_subdirectory(sfm)
 add_subdirectory(eval)
 add_subdirectory(datasets)
+add_subdirectory(report)
 add_subdirectory(tools)
 
 if(COLMAP_LIDAR_BUILD_TESTS)

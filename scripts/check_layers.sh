@@ -17,7 +17,7 @@ if [[ ! -d "$root/base" || ! -d "$root/colmap_ext" ]]; then
 fi
 
 # The layers, bottom up, and what each may include (itself included).
-layers="base colmap_ext lidar stereo_rig sfm eval datasets tools"
+layers="base colmap_ext lidar stereo_rig sfm eval datasets report tools"
 allowed_for() {
   case "$1" in
     base) echo "base" ;;
@@ -27,7 +27,8 @@ allowed_for() {
     sfm) echo "base colmap_ext lidar stereo_rig sfm" ;;
     eval) echo "base colmap_ext lidar stereo_rig sfm eval" ;;
     datasets) echo "base colmap_ext lidar datasets" ;;
-    tools) echo "base colmap_ext lidar stereo_rig sfm eval datasets tools" ;;
+    report) echo "base colmap_ext lidar stereo_rig sfm eval report" ;;
+    tools) echo "base colmap_ext lidar stereo_rig sfm eval datasets report tools" ;;
   esac
 }
 

@@ -29,7 +29,7 @@ echo "[1/4] colmap_lidar_synth: 12-station corridor into $dataset"
 
 echo "[2/4] colmap_lidar_mapper automatic (COLMAP extraction + matching, then the pipeline)"
 "$bin/colmap_lidar_mapper" automatic --dataset_path "$dataset" --output_path "$out/sparse" \
-  --max_num_features 2000 2> "$out/mapper.log"
+  --max_num_features 2000 --ground_truth_path "$dataset/ground_truth" 2> "$out/mapper.log"
 
 echo "[3/4] the model against the ground truth"
 "$bin/colmap_lidar_eval" --model_path "$out/sparse/0" --ground_truth_path "$dataset/ground_truth" \
@@ -40,4 +40,5 @@ QT_QPA_PLATFORM=offscreen colmap model_analyzer --path "$out/sparse/0" 2>&1 \
   | grep -E "Cameras|Images|Points|Mean reprojection" || true
 echo
 echo "Done: model $out/sparse/0 (COLMAP binary model, lidar_cloud.ply, rig.json),"
-echo "      report $out/sparse/report.json, evaluation $out/eval.json, log $out/mapper.log"
+echo "      report $out/sparse/report.html (open it in a browser; the numbers in report.json),"
+echo "      evaluation $out/eval.json, log $out/mapper.log"

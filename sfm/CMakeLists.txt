@@ -4,6 +4,7 @@
 # triangulation, the joint bundle adjustment and its rounds, and the
 # subcommands of colmap_lidar_mapper as functions.
 add_library(sfm
+  cloud_colors.cc
   cycle_check.cc
   descriptor_cosines.cc
   global_poses.cc

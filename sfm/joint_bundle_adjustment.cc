@@ -70,9 +70,17 @@ void CheckIndices(const JointBundleProblem& problem) {
   }
 }
 
-ResidualStats StatsOf(std::vector<double> values) {
+ResidualStats StatsOf(std::vector<double> values, double unit) {
   ResidualStats stats;
   stats.count = values.size();
+  stats.histogram_edges.push_back(0);
+  for (int k = 0; k <= 20; ++k) stats.histogram_edges.push_back(unit * std::pow(2.0, k / 2.0));
+  stats.histogram_counts.assign(stats.histogram_edges.size(), 0);
+  for (double v : values) {
+    const auto above = std::upper_bound(stats.histogram_edges.begin(), stats.histogram_edges.end(),
+                                        std::abs(v));
+    ++stats.histogram_counts[static_cast<size_t>(above - stats.histogram_edges.begin()) - 1];
+  }
   if (values.empty()) return stats;
   double sum_sq = 0;
   for (double& v : values) {
@@ -135,8 +143,8 @@ std::vector<double> JointResiduals(const JointBundleProblem& problem) {
 }
 
 JointBundleStats ComputeJointBundleStats(const JointBundleProblem& problem) {
-  return {StatsOf(CameraResiduals(problem)), StatsOf(LidarResiduals(problem)),
-          StatsOf(JointResiduals(problem))};
+  return {StatsOf(CameraResiduals(problem), 0.05), StatsOf(LidarResiduals(problem), 0.001),
+          StatsOf(JointResiduals(problem), 0.001)};
 }
 
 JointBundleSummary SolveJointBundle(JointBundleProblem* problem,

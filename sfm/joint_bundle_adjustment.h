@@ -107,11 +107,18 @@ struct JointBundleOptions {
   bool Check(std::string* error) const;
 };
 
-// RMS and median of one kind of residual (pixels or metres, unweighted).
+// RMS and median of one kind of residual (pixels or metres, unweighted),
+// and a histogram of their magnitudes on fixed edges, so that two states
+// (before and after the adjustment) can be drawn on the same axis: edge 0
+// is 0, edge k > 0 is unit * 2^((k - 1) / 2) (unit 0.05 px for the camera,
+// 1 mm for the planes), up to 2^10 units; counts[k] holds the residuals in
+// [edge k, edge k + 1), the last one everything from its edge up.
 struct ResidualStats {
   size_t count = 0;
   double rms = 0;
   double median = 0;
+  std::vector<double> histogram_edges;
+  std::vector<size_t> histogram_counts;
 };
 
 struct JointBundleStats {

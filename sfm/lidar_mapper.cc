@@ -15,13 +15,14 @@
 #include <unordered_set>
 
 #include <nlohmann/json.hpp>
-#include <stb_image.h>
 
 #include "base/atomic_file.h"
 #include "base/parallel.h"
+#include "base/recording_stream.h"
 #include "lidar/cell_key.h"
 #include "lidar/scan_io.h"
 #include "colmap_ext/rig_config.h"
+#include "sfm/cloud_colors.h"
 #include "stereo_rig/stations.h"
 
 namespace colmap_lidar {
@@ -67,49 +68,6 @@ Json PairValidationToJson(const PairValidation& v, const StationSet& stations) {
           {"image_reason", v.image.reason},
           {"success_rate", number(v.cycle_checked, v.cycle.success_rate)}};
 }
-
-// Colours of keypoints from the images, loaded lazily; grey where an image
-// cannot be read (one warning per image).
-class ImageColors {
- public:
-  ImageColors(std::string image_path, std::ostream& err)
-      : image_path_(std::move(image_path)), err_(err) {}
-  Eigen::Matrix<uint8_t, 3, 1> At(const std::string& name, const Eigen::Vector2d& pixel) {
-    Eigen::Matrix<uint8_t, 3, 1> grey(128, 128, 128);
-    if (image_path_.empty()) return grey;
-    auto it = images_.find(name);
-    if (it == images_.end()) {
-      Loaded loaded;
-      int channels = 0;
-      unsigned char* data = stbi_load((image_path_ + "/" + name).c_str(), &loaded.width,
-                                      &loaded.height, &channels, 3);
-      if (data == nullptr) {
-        err_ << "warning: " << image_path_ << "/" << name
-             << ": cannot read the image; its points are grey\n";
-      } else {
-        loaded.rgb.assign(data, data + static_cast<size_t>(loaded.width) * loaded.height * 3);
-        stbi_image_free(data);
-      }
-      it = images_.emplace(name, std::move(loaded)).first;
-    }
-    const Loaded& image = it->second;
-    // COLMAP's convention: the centre of the top-left pixel is (0.5, 0.5).
-    const int x = static_cast<int>(std::floor(pixel.x()));
-    const int y = static_cast<int>(std::floor(pixel.y()));
-    if (image.rgb.empty() || x < 0 || y < 0 || x >= image.width || y >= image.height) return grey;
-    const size_t offset = (static_cast<size_t>(y) * image.width + x) * 3;
-    return {image.rgb[offset], image.rgb[offset + 1], image.rgb[offset + 2]};
-  }
-
- private:
-  struct Loaded {
-    int width = 0, height = 0;
-    std::vector<unsigned char> rgb;
-  };
-  std::string image_path_;
-  std::ostream& err_;
-  std::map<std::string, Loaded> images_;
-};
 
 // The scans of `stations` merged into the world frame of the component,
 // one point per voxel of side `voxel` (the first to land in it).
@@ -224,9 +182,15 @@ class ModelScanPlanes : public ScanPlanesSource {
   std::ostream& err_;
 };
 
-Json StatsJson(const JointBundleStats& stats) {
-  auto one = [](const ResidualStats& r) {
-    return Json{{"count", r.count}, {"rms", r.rms}, {"median", r.median}};
+// The residuals' counts, RMS and median; with their histograms when asked
+// (report.html draws those before and after the adjustment).
+Json StatsJson(const JointBundleStats& stats, bool with_histograms = false) {
+  auto one = [with_histograms](const ResidualStats& r) {
+    Json json{{"count", r.count}, {"rms", r.rms}, {"median", r.median}};
+    if (with_histograms) {
+      json["histogram"] = {{"edges", r.histogram_edges}, {"counts", r.histogram_counts}};
+    }
+    return json;
   };
   return {{"camera_px", one(stats.camera)}, {"lidar_m", one(stats.lidar)},
           {"joint_m", one(stats.joint)}};
@@ -309,7 +273,16 @@ struct MapperPass {
 // Stage 6's outcome for one model: what was written and its checks.
 struct WrittenModel {
   std::string path;
+  // Each station of the model (name order) and where its rig is: the centre
+  // of its left camera (of its right one when only that image is in).
+  struct StationCenter {
+    std::string name, image_name;  // the image whose centre it is
+    Eigen::Vector3d center;
+  };
+  std::vector<StationCenter> station_centers;
   size_t num_images = 0, num_points3D = 0, num_observations = 0, num_lidar_points = 0;
+  size_t num_lidar_points_seen = 0;  // coloured from an image
+  bool cloud_colored = false;
   double mean_reprojection_error_px = 0;
   std::vector<PairValidation> lidar_contradictions;
   size_t num_scan_pairs_checked = 0;
@@ -322,7 +295,7 @@ class LidarMapper {
  public:
   LidarMapper(const LidarMapperPaths& paths, const LidarMapperOptions& options, std::ostream& out,
               std::ostream& err)
-      : paths_(paths), options_(options), out_(out), err_(err) {}
+      : paths_(paths), options_(options), out_(out), err_(err, "warning: ") {}
 
   int Run() {
     try {
@@ -839,8 +812,11 @@ class LidarMapper {
       CheckModelAgainstScans(c, &written);
       CheckModelAgainstImages(c, &written);
       out_ << "      " << written.path << ": " << written.num_images << " images, "
-           << written.num_points3D << " points, " << written.num_lidar_points
-           << " LiDAR points\n";
+           << written.num_points3D << " points, " << written.num_lidar_points << " LiDAR points";
+      if (written.cloud_colored) {
+        out_ << " (" << written.num_lidar_points_seen << " coloured from the images)";
+      }
+      out_ << "\n";
       written_.push_back(std::move(written));
     }
     output_time_ = {log.name(), log.Done(std::to_string(p.models.size()) + " model(s) written")};
@@ -848,14 +824,18 @@ class LidarMapper {
 
   WrittenModel WriteModel(size_t c, ImageColors* colors) {
     const MapperPass& p = last();
-    const SparseModel model = SparseModelOf(p.points[c], colors);
+    SparseModel model = SparseModelOf(p.points[c], colors);
+    if (options_.rigs_and_frames) AddRigAndFrames(c, &model);
     WrittenModel written;
     written.path = paths_.output_path + "/" + std::to_string(c);
     const std::string temp_path = paths_.output_path + "/." + std::to_string(c) + ".writing";
     fs::remove_all(temp_path);
     WriteSparseModel(model, temp_path, options_.format);
-    const PointCloud cloud = MergeScans(p.models[c].stations, stations_, p.models[c].rig_from_world,
-                                        p.lidar_from_rig[c], options_.cloud_voxel_size, err_);
+    PointCloud cloud = MergeScans(p.models[c].stations, stations_, p.models[c].rig_from_world,
+                                  p.lidar_from_rig[c], options_.cloud_voxel_size, err_);
+    if (!cloud.points.empty() && !colors->empty_path()) {
+      written.num_lidar_points_seen = ColorCloud(c, model, colors, &cloud);
+    }
     if (!cloud.points.empty()) WritePly(temp_path + "/lidar_cloud.ply", cloud);
     RigConfig model_rig = rig_;
     if (rig_.lidar_from_rig) model_rig.lidar_from_rig = p.lidar_from_rig[c];
@@ -874,7 +854,92 @@ class LidarMapper {
     written.mean_reprojection_error_px =
         model.points3D.empty() ? 0.0 : error_sum / model.points3D.size();
     written.num_lidar_points = cloud.points.size();
+    written.cloud_colored = cloud.has_colors();
+    std::map<int, WrittenModel::StationCenter> center_of_station;
+    for (const auto& [id, image] : model.images) {
+      const StationImage& where = stations_.station_of_image.at(id);
+      if (where.camera == kLeftCamera || !center_of_station.count(where.station_index)) {
+        center_of_station[where.station_index] = {StationName(where.station_index), image.name,
+                                                  image.cam_from_world.Inverse().translation};
+      }
+    }
+    for (const auto& [s, center] : center_of_station) written.station_centers.push_back(center);
     return written;
+  }
+
+  // The merged cloud of model c coloured from its images (the nearest
+  // station whose image sees a point gives its colour); returns how many
+  // points an image sees.
+  size_t ColorCloud(size_t c, const SparseModel& model, ImageColors* colors, PointCloud* cloud) {
+    const MapperPass& p = last();
+    std::map<int, ColoringStation> by_station;
+    for (const auto& [id, image] : model.images) {
+      const StationImage& where = stations_.station_of_image.at(id);
+      ColoringStation& station = by_station[where.station_index];
+      ColoringView view{image.name, model.cameras.at(image.camera_id), image.cam_from_world};
+      if (where.camera == kLeftCamera) {
+        station.center = image.cam_from_world.Inverse().translation;
+        station.views.insert(station.views.begin(), view);
+      } else {
+        if (station.views.empty()) station.center = image.cam_from_world.Inverse().translation;
+        station.views.push_back(view);
+      }
+      const Station& s = stations_.stations[static_cast<size_t>(where.station_index)];
+      if (s.has_scan()) {
+        station.scan_path = s.lidar_path;
+        station.world_from_lidar =
+            (p.lidar_from_rig[c] *
+             p.models[c].rig_from_world[static_cast<size_t>(where.station_index)])
+                .Inverse();
+      }
+    }
+    std::vector<ColoringStation> list;
+    for (auto& [s, station] : by_station) list.push_back(std::move(station));
+    CloudColoringOptions coloring;
+    coloring.num_threads = options_.num_threads;
+    const CloudColoringStats stats = ColorCloudFromImages(list, coloring, colors, cloud, err_);
+    return stats.num_seen;
+  }
+
+  // COLMAP 3.12's rig and frames of model c: rig 1 is the stereo pair (the
+  // left camera the reference, the rig frame its frame), frame k + 1 the
+  // k-th station of the model with its images. A station with only its
+  // right image in the model takes its rig pose from that image.
+  void AddRigAndFrames(size_t c, SparseModel* model) const {
+    const MapperPass& p = last();
+    const ModelPoints& mp = p.points[c];
+    std::optional<uint32_t> left_camera, right_camera;
+    std::map<int, std::vector<uint32_t>> images_of_station;
+    for (uint32_t id : mp.image_ids) {
+      const StationImage& where = stations_.station_of_image.at(id);
+      const uint32_t camera_id = model->images.at(id).camera_id;
+      (where.camera == kLeftCamera ? left_camera : right_camera) = camera_id;
+      images_of_station[where.station_index].push_back(id);
+    }
+    if (left_camera && right_camera && *left_camera == *right_camera) {
+      throw std::runtime_error(
+          paths_.database_path + ": database camera " + std::to_string(*left_camera) +
+          " is used by left and right images; a rig (--Output.rigs_and_frames 1) needs each side "
+          "to have its own camera (apply_rig)");
+    }
+    Rig rig;
+    rig.rig_id = 1;
+    rig.ref_camera_id = left_camera.value_or(right_camera.value_or(0));
+    if (left_camera && right_camera) rig.sensors.push_back({*right_camera, true, p.right_from_left[c]});
+    model->rigs = {rig};
+    uint32_t frame_id = 1;
+    for (const auto& [station, image_ids] : images_of_station) {
+      Frame frame;
+      frame.frame_id = frame_id++;
+      frame.rig_id = rig.rig_id;
+      frame.image_ids = image_ids;
+      const StationImage& first = stations_.station_of_image.at(image_ids.front());
+      const Rigid3d& cam_from_world = model->images.at(image_ids.front()).cam_from_world;
+      frame.rig_from_world = first.camera == kLeftCamera || !left_camera
+                                 ? cam_from_world
+                                 : p.right_from_left[c].Inverse() * cam_from_world;
+      model->frames.push_back(std::move(frame));
+    }
   }
 
   // A model's images, cameras and points in COLMAP's form, each point
@@ -1010,6 +1075,9 @@ class LidarMapper {
     Json models = Json::array();
     for (size_t c = 0; c < written_.size(); ++c) models.push_back(ModelReport(c));
     report["models"] = models;
+    report["final_validation"] = ValidationReport(last());
+    report["stations_in_no_model"] = last().stations_in_no_model;
+    report["warnings"] = err_.lines();
     report["total_seconds"] = SecondsSince(start_);
     const std::string report_path = paths_.output_path + "/report.json";
     WriteFileAtomically(report_path, "the report",
@@ -1066,8 +1134,8 @@ class LidarMapper {
     const Rigid3d change = a.lidar_from_rig_after * a.lidar_from_rig_before.Inverse();
     return {{"num_stations", a.num_stations},
             {"num_points", a.num_points},
-            {"residuals_before", StatsJson(a.refinement.initial)},
-            {"residuals_after", StatsJson(a.refinement.final)},
+            {"residuals_before", StatsJson(a.refinement.initial, true)},
+            {"residuals_after", StatsJson(a.refinement.final, true)},
             {"rounds", rounds},
             {"lidar_from_rig_before", a.lidar_from_rig_before.ToParams()},
             {"lidar_from_rig_after", a.lidar_from_rig_after.ToParams()},
@@ -1087,7 +1155,24 @@ class LidarMapper {
     for (const PairValidation& v : w.lidar_contradictions) {
       contradictions.push_back(PairValidationToJson(v, stations_));
     }
+    Json stations = Json::array();
+    for (const WrittenModel::StationCenter& s : w.station_centers) {
+      stations.push_back({{"name", s.name},
+                          {"image", s.image_name},
+                          {"center", {s.center.x(), s.center.y(), s.center.z()}}});
+    }
+    const std::vector<PoseGraphEdge>& edges = last().graph_edges;
+    auto pairs = [&](const std::vector<size_t>& indices) {
+      Json list = Json::array();
+      for (size_t e : indices) {
+        list.push_back({StationName(edges[e].station_i), StationName(edges[e].station_j)});
+      }
+      return list;
+    };
     return {{"path", w.path},
+            {"stations", stations},
+            {"pose_graph_edges", pairs(model.edges)},
+            {"pose_graph_edges_left_out", pairs(model.inconsistent_edges)},
             {"lidar_contradictions",
              {{"num_station_pairs_checked", w.num_scan_pairs_checked},
               {"num_contradicting", w.lidar_contradictions.size()},
@@ -1101,6 +1186,8 @@ class LidarMapper {
             {"num_observations", w.num_observations},
             {"mean_reprojection_error_px", w.mean_reprojection_error_px},
             {"num_lidar_points", w.num_lidar_points},
+            {"num_lidar_points_colored_from_images",
+             w.cloud_colored ? Json(w.num_lidar_points_seen) : Json()},
             {"pose_graph_initial_cost", model.initial_cost},
             {"pose_graph_final_cost", model.final_cost}};
   }
@@ -1108,7 +1195,7 @@ class LidarMapper {
   const LidarMapperPaths& paths_;
   const LidarMapperOptions& options_;
   std::ostream& out_;
-  std::ostream& err_;
+  RecordingStream err_;  // the caller's error stream; its warnings go into the report too
   Clock::time_point start_;
   // The inputs (stage 1).
   RigConfig rig_;

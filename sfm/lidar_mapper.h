@@ -69,6 +69,11 @@ struct LidarMapperOptions {
   }();
   ModelFormat format = ModelFormat::kBinary;
   double cloud_voxel_size = 0.05;  // metres, merged LiDAR cloud; 0 = every point
+  // OUT/k also gets COLMAP 3.12's rigs.bin and frames.bin (rigs.txt and
+  // frames.txt for TXT): the stereo rig (the left camera its reference, the
+  // right one at its refined cam_from_rig) and one frame per station at its
+  // rig_from_world. COLMAP 3.8 reads the folder as before (it ignores them).
+  bool rigs_and_frames = false;
   // A finished model contradicts its own LiDAR where two of its stations
   // within the grid's range have scans with r_c at most this one way (a
   // warning and report.json's lidar_contradictions). Below the 0.6 of the

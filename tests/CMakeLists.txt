@@ -36,6 +36,7 @@ target_link_libraries(test_support PUBLIC GTest::gtest GTest::gmock)
 # (lidar_mapper_test).
 colmap_lidar_add_test(base_test
   SOURCES rigid3_test.cc parallel_test.cc union_find_test.cc csv_test.cc rays_test.cc
+          recording_stream_test.cc
   LIBS base)
 
 colmap_lidar_add_test(colmap_ext_test
@@ -56,6 +57,7 @@ colmap_lidar_add_test(sfm_test
           descriptor_cosines_test.cc
           cycle_check_test.cc global_poses_test.cc triangulation_test.cc
           joint_bundle_adjustment_test.cc joint_refinement_test.cc pair_selection_test.cc
+          cloud_colors_test.cc
   LIBS sfm datasets)
 
 colmap_lidar_add_test(eval_test
@@ -109,3 +111,8 @@ add_test(NAME CrashSafety.KilledCommandsLeaveTheDatabaseWholeAndNoPartialModel
                  $<TARGET_FILE_DIR:colmap_lidar_mapper> ${crash_safety_kills})
 set_tests_properties(CrashSafety.KilledCommandsLeaveTheDatabaseWholeAndNoPartialModel
                      PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT ${crash_safety_timeout} COST 1000)
+
+# report.html of the mapper and of filter_pairs.
+colmap_lidar_add_test(report_test
+  SOURCES report_test.cc
+  LIBS report nlohmann_json::nlohmann_json)

@@ -19,14 +19,16 @@
 #     (.dump, sorted, and user_version) equals the pristine database or the
 #     reference;
 #   - filter_pairs: a validation table exists only next to a marked database,
-#     and equals the reference table;
+#     and equals the reference table; its validation.html only beside it,
+#     whole (ending in </html>);
 #   - mapper: the output folder holds no model or complete ones: every
 #     numbered folder has the reference's files, colmap_lidar_mapper
 #     model_info reads it with the reference's cameras, images and keypoints,
 #     colmap model_analyzer exits 0, its lidar_cloud.ply is as long as its
 #     header says and its rig.json is whole; report.json only with every
-#     model; nothing but the mapper's temporaries (.N.writing...,
-#     report.json.tmp) beside them;
+#     model, report.html only with report.json and whole; nothing but the
+#     mapper's temporaries (.N.writing..., report.json.tmp, report.html.tmp)
+#     beside them;
 #   - the command run again on what the kill left either works (the database
 #     reaches the reference, the mapper writes a complete model) or refuses
 #     with an "error:" message (printed), and never crashes.
@@ -175,6 +177,11 @@ json_ok() {
 }
 
 # A binary PLY of float properties is as long as its header says.
+# A report.html that was written whole: it ends with its closing tag.
+html_ok() {
+  [[ $(tail -c 8 "$1") == "</html>" ]]
+}
+
 ply_ok() {
   local file=$1 offset header n props size
   offset=$(grep -abo -m1 'end_header' "$file" | head -1 | cut -d: -f1) || return 1
@@ -183,9 +190,12 @@ ply_ok() {
   n=$(head -c "$header" "$file" | sed -n 's/^element vertex \([0-9]*\)$/\1/p')
   props=$(head -c "$header" "$file" | grep -ac '^property ' || true)
   size=$(stat -c %s "$file")
-  if [[ -n $n ]] && (($(head -c "$header" "$file" | grep -ac '^property float ' || true) == props)) &&
+  local floats uchars
+  floats=$(head -c "$header" "$file" | grep -ac '^property float ' || true)
+  uchars=$(head -c "$header" "$file" | grep -ac '^property uchar ' || true)
+  if [[ -n $n ]] && ((floats + uchars == props)) &&
     (($(head -c "$header" "$file" | grep -c '^element ') == 1)); then
-    ((size == header + n * props * 4))
+    ((size == header + n * (floats * 4 + uchars)))
   else
     [[ -n $n ]] && ((size > header))
   fi
@@ -230,7 +240,7 @@ declare -a ref_files ref_cameras ref_images ref_points2D ref_points3D
 # models, no report.json yet), out_temps to the temporaries left; returns 1
 # (with out_error) when it is anything else.
 check_output() {
-  local out=$1 entry name k m f models=() has_report=0 n_expected
+  local out=$1 entry name k m f models=() has_report=0 has_html=0 n_expected
   out_state=none out_temps=0 out_error="" out_notes=""
   [[ -e $out ]] || return 0
   [[ -d $out ]] || { out_error="$out is not a folder"; return 1; }
@@ -243,7 +253,9 @@ check_output() {
       models+=("$name")
     elif [[ $name == report.json ]]; then
       has_report=1
-    elif [[ $name == report.json.tmp || $name =~ ^\.[0-9]+\.writing$ || $name =~ ^\.[0-9]+\.writing\.tmp- ]]; then
+    elif [[ $name == report.html ]]; then
+      has_html=1
+    elif [[ $name == report.json.tmp || $name == report.html.tmp || $name =~ ^\.[0-9]+\.writing$ || $name =~ ^\.[0-9]+\.writing\.tmp- ]]; then
       out_temps=$((out_temps + 1))
     else
       out_error="unexpected entry $name in the output folder"
@@ -293,6 +305,10 @@ check_output() {
       return 1
     fi
   done
+  if ((has_html)); then
+    ((has_report)) || { out_error="report.html without report.json"; return 1; }
+    html_ok "$out/report.html" || { out_error="report.html is not whole"; return 1; }
+  fi
   if ((has_report)); then
     ((n_expected == ref_models)) ||
       { out_error="report.json beside $n_expected of the $ref_models models"; return 1; }
@@ -518,9 +534,17 @@ kill_runs() {
       elif ((status == 0)); then
         what="finished without the validation table"
       fi
+      if [[ -z $what && -e $r/validation.html ]]; then
+        if [[ ! -e $r/validation.csv ]]; then
+          what="validation.html without the validation table"
+        elif ! html_ok "$r/validation.html"; then
+          what="validation.html is not whole"
+        fi
+      fi
       local leftover
       leftover=$(find "$r" -mindepth 1 -maxdepth 1 -printf '%f\n' | grep -v -x -e db -e db_killed \
-        -e db_ro -e ro_info.json -e ro_info.err -e out.log -e err.log -e validation.csv -e validation.csv.tmp || true)
+        -e db_ro -e ro_info.json -e ro_info.err -e out.log -e err.log -e validation.csv -e validation.csv.tmp \
+        -e validation.html -e validation.html.tmp || true)
       [[ -z $what && -n $leftover ]] && what="unexpected files: $leftover"
     fi
     if [[ -z $what && $cmd == mapper ]]; then

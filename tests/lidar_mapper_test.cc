@@ -379,6 +379,84 @@ TEST(LidarMapper, ProgramRunsAndColmapReadsTheModel) {
   EXPECT_THAT(text, HasSubstr("Points: " + std::to_string(model.points3D.size())));
 }
 
+// --Output.rigs_and_frames 1: one stereo rig (the left camera its reference,
+// the right one at the refined right_from_left, near the truth) and one
+// frame per station whose poses give every image's pose; binary and text;
+// COLMAP 3.8 still reads the folder.
+TEST(LidarMapper, RigsAndFramesDescribeTheStereoRigAndOneFramePerStation) {
+  TempDir dir;
+  const GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 11, 6);
+  WriteSparseModel(in.truth, dir.File("ground_truth"), ModelFormat::kText);
+  for (const std::string type : {"BIN", "TXT"}) {
+    SCOPED_TRACE(type);
+    const std::string output = dir.File("out_" + type);
+    const test::CommandResult r = test::RunCommand(
+        std::string(COLMAP_LIDAR_MAPPER_EXE) + " --database_path " + in.paths.database_path +
+        " --lidar_path " + in.paths.lidar_path + " --rig_config " + in.paths.rig_config_path +
+        " --output_path " + output + " --num_threads 2 --Output.rigs_and_frames 1 --Output.type " +
+        type + " --ground_truth_path " + dir.File("ground_truth"));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    // The run's report.html: one top view, the trajectory over the truth.
+    EXPECT_THAT(r.out, HasSubstr("report: " + output + "/report.html"));
+    const std::string html = test::ReadFileToString(output + "/report.html");
+    EXPECT_EQ(html.rfind("<!DOCTYPE html>\n<!-- colmap-lidar report -->\n", 0), 0u);
+    EXPECT_THAT(html, HasSubstr("<figure class=\"model\">"));
+    EXPECT_THAT(html, HasSubstr("<figure class=\"trajectory\">"));
+    EXPECT_THAT(html, HasSubstr("over the ground truth (dashed) after the robust similarity"));
+    const auto report = nlohmann::json::parse(test::ReadFileToString(output + "/report.json"));
+    EXPECT_EQ(report["models"][0]["stations"].size(), 6u);
+    EXPECT_GE(report["models"][0]["pose_graph_edges"].size(), 5u);
+    const std::string ext = type == "BIN" ? ".bin" : ".txt";
+    EXPECT_TRUE(fs::exists(output + "/0/rigs" + ext));
+    EXPECT_TRUE(fs::exists(output + "/0/frames" + ext));
+    const SparseModel model = ReadSparseModel(output + "/0");
+    ASSERT_EQ(model.rigs.size(), 1u);
+    const Rig& rig = model.rigs.front();
+    ASSERT_EQ(rig.sensors.size(), 1u);
+    std::set<uint32_t> left_cameras, right_cameras;
+    for (const auto& [id, image] : model.images) {
+      (image.name.rfind("left/", 0) == 0 ? left_cameras : right_cameras).insert(image.camera_id);
+    }
+    EXPECT_EQ(left_cameras, std::set<uint32_t>{rig.ref_camera_id});
+    EXPECT_EQ(right_cameras, std::set<uint32_t>{rig.sensors[0].camera_id});
+    const Rigid3d right_from_left = rig.sensors[0].sensor_from_rig;
+    EXPECT_LT((right_from_left.translation - in.world.right_from_left.translation).norm(), 1e-3);
+    EXPECT_LT(RotationDistanceDeg(right_from_left.rotation, in.world.right_from_left.rotation),
+              0.05);
+    ASSERT_EQ(model.frames.size(), 6u);
+    std::set<uint32_t> framed;
+    for (const Frame& frame : model.frames) {
+      EXPECT_EQ(frame.rig_id, rig.rig_id);
+      ASSERT_EQ(frame.image_ids.size(), 2u);
+      for (uint32_t id : frame.image_ids) {
+        framed.insert(id);
+        const Image& image = model.images.at(id);
+        const Rigid3d expected = image.camera_id == rig.ref_camera_id
+                                     ? frame.rig_from_world
+                                     : right_from_left * frame.rig_from_world;
+        EXPECT_LT((image.cam_from_world.translation - expected.translation).norm(), 1e-6)
+            << image.name;
+        EXPECT_LT(RotationDistanceDeg(image.cam_from_world.rotation, expected.rotation), 1e-4)
+            << image.name;
+      }
+      // A frame holds one station: its left and right image.
+      const Image& a = model.images.at(frame.image_ids[0]);
+      const Image& b = model.images.at(frame.image_ids[1]);
+      EXPECT_EQ(a.name.substr(a.name.find('/')), b.name.substr(b.name.find('/')));
+    }
+    EXPECT_EQ(framed.size(), model.images.size());
+    const std::string colmap = test::ColmapExecutable();
+    if (colmap.empty()) {
+      GTEST_SKIP() << "colmap is not installed; the model was read back only by our reader";
+    }
+    const test::CommandResult analyzer = test::RunCommand(
+        std::string(test::kColmapEnv) + colmap + " model_analyzer --path " + output + "/0");
+    ASSERT_EQ(analyzer.exit_code, 0) << analyzer.err;
+    EXPECT_THAT(analyzer.out + analyzer.err,
+                HasSubstr("Registered images: " + std::to_string(model.images.size())));
+  }
+}
+
 // A generated corridor dataset for the tests that run COLMAP on it:
 // DIR/dataset, `args` added to colmap_lidar_synth's; its path.
 std::string MakeCorridorDataset(const TempDir& dir, const std::string& args) {

@@ -672,6 +672,85 @@ TEST(SparseModel, RigsAndFramesRoundTripWithExpectedSizes) {
                         std::to_string(model.images.at(7).camera_id) + " 7\n"));
 }
 
+// A stereo rig by hand, in COLMAP 3.12's layout (rigs.bin: rig_id u32,
+// num_sensors u32, the reference sensor's type i32 and id u32, per other
+// sensor type, id, has_pose u8 and sensor_from_rig qw qx qy qz tx ty tz;
+// frames.bin: frame_id u32, rig_id u32, rig_from_world, num data u32, per
+// datum sensor type i32, sensor id u32, data id u64), and its text twins.
+TEST(SparseModel, RigAndFrameBytesMatchHandWrittenLayout) {
+  SparseModel model;
+  for (uint32_t id : {1u, 2u}) {
+    Camera camera;
+    camera.camera_id = id;
+    camera.model_id = CameraModelId::kPinhole;
+    camera.width = 640;
+    camera.height = 480;
+    camera.params = {500.0, 500.0, 320.0, 240.0};
+    model.cameras[id] = camera;
+    Image image;
+    image.image_id = id;
+    image.camera_id = id;
+    image.name = id == 1 ? "left/0.png" : "right/0.png";
+    image.cam_from_world.translation = Eigen::Vector3d(id == 1 ? 0.0 : -0.5, 0, 2);
+    model.images[id] = image;
+  }
+  Rig rig;
+  rig.rig_id = 1;
+  rig.ref_camera_id = 1;
+  RigSensor right;
+  right.camera_id = 2;
+  right.sensor_from_rig.translation.x() = -0.5;
+  rig.sensors.push_back(right);
+  model.rigs.push_back(rig);
+  Frame frame;
+  frame.frame_id = 1;
+  frame.rig_id = 1;
+  frame.rig_from_world.translation.z() = 2;
+  frame.image_ids = {1, 2};
+  model.frames.push_back(frame);
+
+  test::TempDir dir;
+  WriteSparseModel(model, dir.File("bin"));
+  const std::string identity_rotation =
+      Hex("00 00 00 00 00 00 f0 3f 00 00 00 00 00 00 00 00"
+          " 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00 00");  // qw 1, qx qy qz 0
+  const std::string zero = Hex("00 00 00 00 00 00 00 00");
+  EXPECT_EQ(test::ReadFileToString(dir.File("bin/rigs.bin")),
+            Hex("01 00 00 00 00 00 00 00"     // 1 rig
+                " 01 00 00 00"                // rig_id 1
+                " 02 00 00 00"                // 2 sensors
+                " 00 00 00 00 01 00 00 00"    // reference: CAMERA 1
+                " 00 00 00 00 02 00 00 00"    // CAMERA 2
+                " 01") +                      // has a pose
+                identity_rotation +
+                Hex("00 00 00 00 00 00 e0 bf") + zero + zero);  // t = (-0.5, 0, 0)
+  EXPECT_EQ(test::ReadFileToString(dir.File("bin/frames.bin")),
+            Hex("01 00 00 00 00 00 00 00"     // 1 frame
+                " 01 00 00 00"                // frame_id 1
+                " 01 00 00 00") +             // rig_id 1
+                identity_rotation + zero + zero +
+                Hex("00 00 00 00 00 00 00 40"  // tz 2
+                    " 02 00 00 00"             // 2 data
+                    " 00 00 00 00 01 00 00 00 01 00 00 00 00 00 00 00"    // CAMERA 1, image 1
+                    " 00 00 00 00 02 00 00 00 02 00 00 00 00 00 00 00"));  // CAMERA 2, image 2
+  ExpectModelsEqual(model, ReadSparseModel(dir.File("bin")));
+
+  WriteSparseModel(model, dir.File("txt"), ModelFormat::kText);
+  EXPECT_EQ(test::ReadFileToString(dir.File("txt/rigs.txt")),
+            "# Rig calib list with one line of data per calib:\n"
+            "#   RIG_ID, NUM_SENSORS, REF_SENSOR_TYPE, REF_SENSOR_ID, SENSORS[] as (SENSOR_TYPE, "
+            "SENSOR_ID, HAS_POSE, [QW, QX, QY, QZ, TX, TY, TZ])\n"
+            "# Number of rigs: 1\n"
+            "1 2 CAMERA 1 CAMERA 2 1 1 0 0 0 -0.5 0 0\n");
+  EXPECT_EQ(test::ReadFileToString(dir.File("txt/frames.txt")),
+            "# Frame list with one line of data per frame:\n"
+            "#   FRAME_ID, RIG_ID, RIG_FROM_WORLD[QW, QX, QY, QZ, TX, TY, TZ], NUM_DATA_IDS, "
+            "DATA_IDS[] as (SENSOR_TYPE, SENSOR_ID, DATA_ID)\n"
+            "# Number of frames: 1\n"
+            "1 1 1 0 0 0 0 0 2 2 CAMERA 1 1 CAMERA 2 2\n");
+  ExpectModelsEqual(model, ReadSparseModel(dir.File("txt")));
+}
+
 TEST(SparseModel, CheckConsistencyNamesTheFirstProblem) {
   const SparseModel good = RandomModel(17);
   const auto error_of = [](const SparseModel& model) {

@@ -2,7 +2,7 @@
 # functions (no algorithm lives here).
 
 add_executable(colmap_lidar_mapper colmap_lidar_mapper_main.cc)
-target_link_libraries(colmap_lidar_mapper PRIVATE sfm CLI11::CLI11)
+target_link_libraries(colmap_lidar_mapper PRIVATE report sfm CLI11::CLI11)
 
 add_executable(colmap_lidar_synth colmap_lidar_synth_main.cc)
 target_link_libraries(colmap_lidar_synth PRIVATE datasets CLI11::CLI11)

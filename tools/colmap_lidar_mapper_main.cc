@@ -1,6 +1,7 @@
 // colmap_lidar_mapper: the command line of colmap-lidar. Thin: each command
 // registers its flag tables (tools/mapper_flags.h) and, when it is the one
-// given, calls one library function (sfm/mapper_commands.h, sfm/lidar_mapper.h).
+// given, calls one library function (sfm/mapper_commands.h, sfm/lidar_mapper.h,
+// report/report_commands.h for the commands that end in report.html).
 #include <functional>
 #include <iostream>
 #include <memory>
@@ -8,6 +9,7 @@
 #include <vector>
 
 #include "base/allocator.h"
+#include "report/report_commands.h"
 #include "sfm/lidar_mapper.h"
 #include "sfm/mapper_commands.h"
 #include "tools/cli.h"
@@ -41,6 +43,7 @@ void ApplyMapperValues(const cl::MapperFlagValues& values, cl::LidarMapperOption
 // Without subcommand: the whole pipeline. Its options also serve `automatic`.
 struct MapperState {
   cl::LidarMapperPaths paths;
+  std::string ground_truth_path;
   cl::LidarMapperOptions options;
   cl::MapperFlagValues values;
   std::unique_ptr<cl::DeprecatedFlags> old;
@@ -57,6 +60,9 @@ Command MapperCommand(CLI::App* app, std::shared_ptr<MapperState> m) {
       {"--output_path", &m->paths.output_path,
        "folder for the models OUT/0, OUT/1, ... and report.json"},
       {"--num_threads", &m->options.num_threads, "threads, -1 = all cores"},
+      {"--ground_truth_path", &m->ground_truth_path,
+       "DATASET/ground_truth (images.txt of the true poses): report.html draws each model's "
+       "trajectory over the true one"},
   });
   cl::AddFlags(app, cl::RelativeMotionFlags(m->options.motions));
   cl::AddFlags(app, cl::ValidationFlags(m->options.validation, m->values));
@@ -72,7 +78,8 @@ Command MapperCommand(CLI::App* app, std::shared_ptr<MapperState> m) {
                 return 2;
               }
             }
-            return cl::RunLidarMapper(m->paths, m->options, std::cout, std::cerr);
+            return cl::RunMapperWithReport(m->paths, m->options, m->ground_truth_path,
+                                           std::cout, std::cerr);
           }};
 }
 
@@ -196,7 +203,8 @@ Command FilterPairsCommand(CLI::App* parent) {
       "Validate the relative motions with the LiDAR scans (occupancy-grid consistency r_c "
       "both ways), the images through the scans' depth and, with --Validation.cycle_check 1, "
       "triplet cycle checks with a success rate per pair; mark every image pair of a rejected "
-      "station pair DEGENERATE in the database (originals kept) and write the validation CSV");
+      "station pair DEGENERATE in the database (originals kept) and write the validation CSV "
+      "and its HTML report (VALIDATION.html beside VALIDATION.csv)");
   struct State {
     cl::FilterPairsPaths paths;
     cl::FilterPairsOptions options;
@@ -232,7 +240,7 @@ Command FilterPairsCommand(CLI::App* parent) {
                            "--Validation.grid_check 0)\n";
               return 2;
             }
-            return cl::RunFilterPairs(s->paths, s->options, std::cout, std::cerr);
+            return cl::RunFilterPairsWithReport(s->paths, s->options, std::cout, std::cerr);
           }};
 }
 
@@ -251,14 +259,17 @@ Command AutomaticCommand(CLI::App* parent, std::shared_ptr<MapperState> m) {
       cl::Required("--dataset_path", &s->dataset_path, "dataset folder (images/, lidar/, rig.json)"),
       {"--output_path", &s->output_path, "model folder; default DATASET/sparse"},
       {"--num_threads", &m->options.num_threads, "threads, -1 = all cores"},
+      {"--ground_truth_path", &m->ground_truth_path,
+       "DATASET/ground_truth: report.html draws each model's trajectory over the true one"},
   });
   cl::AddFlags(app, cl::ExtractAndMatchFlags(s->matching.colmap, s->pair_selection));
   cl::AddFlags(app, cl::PairSelectionFlags(s->matching.selection));
   return {app, [s, m] {
             s->matching.colmap.num_threads = m->options.num_threads;
             s->matching.selection.num_threads = m->options.num_threads;
-            return cl::RunAutomatic(s->dataset_path, s->output_path, s->Options(), m->options,
-                                    std::cout, std::cerr);
+            return cl::RunAutomaticWithReport(s->dataset_path, s->output_path, s->Options(),
+                                              m->options, m->ground_truth_path, std::cout,
+                                              std::cerr);
           }};
 }
 
@@ -269,6 +280,18 @@ Command DatabaseCommand(CLI::App* parent, const char* name, const char* descript
   auto database_path = std::make_shared<std::string>();
   cl::AddFlags(app, {cl::Required("--database_path", database_path.get(), "COLMAP database (SQLite)")});
   return {app, [database_path, run] { return run(*database_path); }};
+}
+
+Command ReportCommand(CLI::App* parent) {
+  CLI::App* app = parent->add_subcommand(
+      "report", "Render OUT/report.html again from OUT/report.json and the models of a run");
+  auto paths = std::make_shared<std::pair<std::string, std::string>>();
+  cl::AddFlags(app, {cl::Required("--output_path", &paths->first, "the run's output folder"),
+                     {"--ground_truth_path", &paths->second,
+                      "DATASET/ground_truth: each model's trajectory over the true one"}});
+  return {app, [paths] {
+            return cl::RunReport(paths->first, paths->second, std::cout, std::cerr);
+          }};
 }
 
 Command ApplyRigCommand(CLI::App* parent) {
@@ -303,6 +326,7 @@ int main(int argc, char** argv) {
       FilterPairsCommand(&app),
       AutomaticCommand(&app, mapper),
       ApplyRigCommand(&app),
+      ReportCommand(&app),
       DatabaseCommand(&app, "restore_database",
                       "Put back every row colmap-lidar changed (two_view_geometries, cameras) "
                       "and drop the saved copies",

@@ -210,6 +210,9 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
       {"--Output.type", &values.output_type, "BIN or TXT", false, {"BIN", "TXT"}},
       {"--Output.cloud_voxel_size", &m.cloud_voxel_size,
        "voxel of the merged LiDAR cloud, m (0 = every point)"},
+      {"--Output.rigs_and_frames", &m.rigs_and_frames,
+       "1: each model also gets rigs.bin and frames.bin (COLMAP 3.12+; rigs.txt and frames.txt "
+       "for TXT): the stereo rig and one frame per station"},
   };
 }
 
