@@ -107,6 +107,42 @@ std::string ModelFolder(const std::string& output_path, const Json& model, size_
   return listed;
 }
 
+// The coloured cloud as the first station's left camera faces it
+// (orthographic, the nearest point of each cell), the points in front of
+// that camera only; the stations not behind it drawn where they stand.
+std::string FrontView(const SparseModel& sparse, const std::vector<ReportStation>& stations,
+                      const PointCloud& cloud) {
+  const ReportStation& first = stations.front();
+  const Image* camera = nullptr;
+  for (const auto& [id, image] : sparse.images) {
+    if (image.name == first.image) camera = &image;
+  }
+  if (camera == nullptr) return "";
+  const Eigen::Matrix3d world_from_cam = camera->cam_from_world.rotation.toRotationMatrix().transpose();
+  const Eigen::Vector3d center = camera->cam_from_world.Inverse().translation;
+  const Eigen::Vector3d forward = world_from_cam.col(2);
+  PointCloud in_front;
+  for (size_t i = 0; i < cloud.points.size(); ++i) {
+    if ((cloud.points[i] - center).dot(forward) < 0.5) continue;
+    in_front.points.push_back(cloud.points[i]);
+    in_front.colors.push_back(cloud.colors[i]);
+    in_front.seen.push_back(cloud.seen[i]);
+  }
+  TopView view;
+  view.up = -forward;                // towards the viewer: the nearest point wins
+  view.right = world_from_cam.col(0);
+  for (const ReportStation& s : stations) {
+    if ((s.center - center).dot(forward) > -0.5) view.stations.push_back({s.name, s.center, -1});
+  }
+  view.cloud = &in_front;
+  std::ostringstream html;
+  html << "<figure class=\"front\">" << TopViewSvg(view)
+       << "<figcaption>The coloured cloud as station " << HtmlEscape(first.name)
+       << "'s left camera faces it (orthographic, the nearest point of each cell; points no image "
+          "sees are grey).</figcaption></figure>\n";
+  return html.str();
+}
+
 // The section of one model: its top view, and with ground truth the
 // trajectory over the true one and the stations' errors.
 std::string ModelSection(const std::string& output_path, const Json& report, const Json& model,
@@ -162,11 +198,17 @@ std::string ModelSection(const std::string& output_path, const Json& report, con
   html << "<h2 id=\"model-" << k << "\">Model " << k << "</h2>\n<figure class=\"model\">"
        << TopViewSvg(view) << "<figcaption>Top view of model " << k << " (" << HtmlEscape(folder)
        << "): " << stations.size() << " stations, " << model.value("num_images", 0) << " images, "
-       << model.value("num_points3D", 0) << " points, " << cloud.size() << " LiDAR points"
-       << (cloud.has_colors() ? " coloured from the images" : "") << "; "
+       << model.value("num_points3D", 0) << " points, " << cloud.size() << " LiDAR points";
+  if (cloud.has_colors()) {
+    size_t seen = 0;
+    for (uint8_t s : cloud.seen) seen += s;
+    html << " (" << seen << " seen by an image and coloured from it, the others grey)";
+  }
+  html << "; "
        << model.value("pose_graph_edges", Json::array()).size()
        << " station pairs in the pose graph, " << num_drawn_rejected
        << " rejected pairs between its stations.</figcaption></figure>\n";
+  if (cloud.has_colors() && !stations.empty()) html << FrontView(sparse, stations, cloud);
   const Json lidar_contradictions = model.value("lidar_contradictions", Json::object());
   const Json image_contradictions = model.value("image_contradictions", Json::object());
   html << "<p>Checks of the finished model: " << lidar_contradictions.value("num_contradicting", 0)
@@ -224,7 +266,8 @@ std::string ModelSection(const std::string& output_path, const Json& report, con
        << "<figcaption>Model " << k << " over the ground truth (dashed) after the " << alignment
        << ": " << num << " stations, position error RMSE "
        << FormatNumber(std::sqrt(sum_sq / static_cast<double>(num))) << " m, max "
-       << FormatNumber(max_error) << " m; a red segment joins each station to its true place"
+       << FormatNumber(max_error) << " m; stations coloured by their error from green (0) to red ("
+       << FormatNumber(kErrorColorScaleM) << " m or more), a red segment joins each to its true place"
        << (e.similarity ? "; scale error " + FormatNumber(e.similarity->scale_error) : "")
        << ".</figcaption></figure>\n<details><summary>Error of each station</summary><table>"
        << "<tr><th>station</th><th>position error, m</th></tr>" << rows.str()

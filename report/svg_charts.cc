@@ -52,7 +52,7 @@ std::string Text(double x, double y, const std::string& text, const std::string&
 }  // namespace
 
 std::string BarChartSvg(const std::vector<Bar>& bars, const std::string& unit) {
-  const double label_w = 330, bar_w = 360, row_h = 22;
+  const double label_w = 470, bar_w = 330, row_h = 22;
   double max_value = 0;
   for (const Bar& b : bars) max_value = std::max(max_value, b.value);
   const double height = row_h * static_cast<double>(bars.size()) + 10;
@@ -62,7 +62,10 @@ std::string BarChartSvg(const std::vector<Bar>& bars, const std::string& unit) {
   for (size_t i = 0; i < bars.size(); ++i) {
     const double y = 5 + row_h * static_cast<double>(i);
     const double w = max_value > 0 ? bar_w * bars[i].value / max_value : 0;
-    svg << Text(label_w - 6, y + 15, bars[i].label, " text-anchor=\"end\"") << "<rect x=\""
+    std::string label = bars[i].label;
+    if (label.size() > 72) label = label.substr(0, 69) + "...";
+    svg << "<g><title>" << HtmlEscape(bars[i].label) << "</title>"
+        << Text(label_w - 6, y + 15, label, " text-anchor=\"end\"") << "</g><rect x=\""
         << Px(label_w) << "\" y=\"" << Px(y + 3) << "\" width=\"" << Px(std::max(w, 1.0))
         << "\" height=\"" << Px(row_h - 6) << "\" fill=\"#4a78b5\"/>"
         << Text(label_w + w + 6, y + 15, FormatNumber(bars[i].value) + " " + unit);
@@ -200,15 +203,47 @@ std::string TopViewSvg(const TopView& view) {
     return Eigen::Vector2d((q.x() - low.x()) * scale, (high.y() - q.y()) * scale);
   };
 
+  // The legend below the view, in as many rows as its entries need.
+  struct LegendEntry {
+    std::string label, color;
+    bool dashed;
+    double x = 0, y = 0;
+  };
+  std::vector<LegendEntry> legend;
+  {
+    std::set<EdgeKind> kinds;
+    for (const TopViewEdge& e : view.edges) {
+      if (e.a < view.stations.size() && e.b < view.stations.size()) kinds.insert(e.kind);
+    }
+    for (EdgeKind kind : kinds) {
+      legend.push_back({EdgeKindLabel(kind), EdgeKindColor(kind), kind != EdgeKind::kPoseGraph});
+    }
+    if (!view.reference.empty()) legend.push_back({"ground truth", "#000", true});
+    double x = 6, y = height + 16;
+    for (LegendEntry& entry : legend) {
+      const double w = 30 + 5.6 * static_cast<double>(entry.label.size());
+      if (x > 6 && x + w > width) {
+        x = 6;
+        y += 16;
+      }
+      entry.x = x;
+      entry.y = y;
+      x += w;
+    }
+  }
+  const double legend_bottom = legend.empty() ? height + 8 : legend.back().y + 8;
+
   std::ostringstream svg;
   svg << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << Px(width) << "\" height=\""
-      << Px(height + 24) << "\" font-family=\"sans-serif\" font-size=\"10\">"
+      << Px(legend_bottom) << "\" font-family=\"sans-serif\" font-size=\"10\">"
       << "<rect width=\"" << Px(width) << "\" height=\"" << Px(height)
       << "\" fill=\"#fbfbf8\" stroke=\"#999\"/>";
 
-  // The cloud, as cells: the highest point of a cell gives its colour.
+  // The cloud, as cells: the highest point of a cell gives its colour (the
+  // highest one an image saw, where the cloud is coloured and any was).
   if (view.cloud != nullptr && !view.cloud->points.empty()) {
     const PointCloud& cloud = *view.cloud;
+    const bool colors = cloud.has_colors();
     const int cell = std::max(1, view.cloud_cell_px);
     const int cols = static_cast<int>(width) / cell + 1;
     const int rows = static_cast<int>(height) / cell + 1;
@@ -219,9 +254,11 @@ std::string TopViewSvg(const TopView& view) {
       if (!(px.x() >= 0 && px.y() >= 0 && px.x() < width && px.y() < height)) continue;
       const int64_t key = static_cast<int64_t>(px.y() / cell) * cols + static_cast<int64_t>(px.x() / cell);
       const double h = cloud.points[i].dot(view.up);
-      auto [it, inserted] = top.try_emplace(key, h, i);
-      if (!inserted && h > it->second.first) it->second = {h, i};
       heights.push_back(h);
+      // Seen points rank above every unseen one.
+      const double rank = h + (colors && cloud.seen[i] ? 1e6 : 0.0);
+      auto [it, inserted] = top.try_emplace(key, rank, i);
+      if (!inserted && rank > it->second.first) it->second = {rank, i};
     }
     double h_low = 0, h_high = 1;
     if (!heights.empty()) {
@@ -229,14 +266,14 @@ std::string TopViewSvg(const TopView& view) {
       h_low = heights[heights.size() / 20];
       h_high = heights[heights.size() - 1 - heights.size() / 20];
     }
-    const bool colors = cloud.has_colors();
     std::map<int, std::string> paths;  // quantised colour -> path data
     for (const auto& [key, entry] : top) {
       Rgb color;
       if (colors) {
         color = cloud.colors[entry.second];
       } else {
-        const double t = h_high > h_low ? std::clamp((entry.first - h_low) / (h_high - h_low), 0.0, 1.0) : 0.5;
+        const double h = cloud.points[entry.second].dot(view.up);
+        const double t = h_high > h_low ? std::clamp((h - h_low) / (h_high - h_low), 0.0, 1.0) : 0.5;
         const auto g = static_cast<uint8_t>(200 - 150 * t);
         color = Rgb(g, g, g);
       }
@@ -270,12 +307,10 @@ std::string TopViewSvg(const TopView& view) {
   }
 
   // Edges: the pose graph's first, the rejected ones over them.
-  std::set<EdgeKind> kinds;
   for (int pass = 0; pass < 2; ++pass) {
     for (const TopViewEdge& e : view.edges) {
       if ((e.kind == EdgeKind::kPoseGraph) != (pass == 0)) continue;
       if (e.a >= view.stations.size() || e.b >= view.stations.size()) continue;
-      kinds.insert(e.kind);
       const Eigen::Vector2d a = to_px(view.stations[e.a].center), b = to_px(view.stations[e.b].center);
       const bool graph = e.kind == EdgeKind::kPoseGraph;
       svg << "<line x1=\"" << Px(a.x()) << "\" y1=\"" << Px(a.y()) << "\" x2=\"" << Px(b.x())
@@ -286,20 +321,17 @@ std::string TopViewSvg(const TopView& view) {
     }
   }
 
-  // Stations, labelled (every k-th when they are many).
+  // Stations, with their names where there is room.
   bool any_error = false;
-  double max_error = 0;
-  for (const TopViewStation& s : view.stations) {
-    any_error = any_error || s.error_m >= 0;
-    max_error = std::max(max_error, s.error_m);
-  }
-  const size_t label_every = std::max<size_t>(1, (view.stations.size() + 59) / 60);
+  for (const TopViewStation& s : view.stations) any_error = any_error || s.error_m >= 0;
+  // A label only where it overlaps none drawn before.
+  std::vector<Eigen::Vector2d> labelled;
   for (size_t i = 0; i < view.stations.size(); ++i) {
     const TopViewStation& s = view.stations[i];
     const Eigen::Vector2d p = to_px(s.center);
     std::string fill = "#0d47a1";
     if (any_error && s.error_m >= 0) {
-      const double t = max_error > 0 ? std::clamp(s.error_m / max_error, 0.0, 1.0) : 0.0;
+      const double t = std::clamp(s.error_m / kErrorColorScaleM, 0.0, 1.0);
       char color[8];
       std::snprintf(color, sizeof(color), "#%02x%02x30", static_cast<int>(40 + 215 * t),
                     static_cast<int>(160 - 120 * t));
@@ -308,24 +340,23 @@ std::string TopViewSvg(const TopView& view) {
     svg << "<circle cx=\"" << Px(p.x()) << "\" cy=\"" << Px(p.y()) << "\" r=\"4\" fill=\"" << fill
         << "\" stroke=\"#fff\" stroke-width=\"1\"><title>" << HtmlEscape(s.name)
         << (s.error_m >= 0 ? ": error " + FormatNumber(s.error_m) + " m" : "") << "</title></circle>";
-    if (i % label_every == 0 || i + 1 == view.stations.size()) {
-      svg << Text(p.x() + 5, p.y() - 5, s.name, " fill=\"#0d47a1\"");
+    bool room = true;
+    for (const Eigen::Vector2d& q : labelled) {
+      room = room && (std::abs(q.x() - p.x()) > 6.5 * static_cast<double>(s.name.size()) ||
+                      std::abs(q.y() - p.y()) > 12);
+    }
+    if (room) {
+      labelled.push_back(p);
+      svg << Text(p.x() + 5, p.y() - 5, s.name,
+                  " fill=\"#0d47a1\" stroke=\"#fff\" stroke-width=\"3\" paint-order=\"stroke\"");
     }
   }
 
   // Legend and scale bar.
-  double x = 6;
-  const double y = height + 16;
-  for (EdgeKind kind : kinds) {
-    svg << "<line x1=\"" << Px(x) << "\" y1=\"" << Px(y - 4) << "\" x2=\"" << Px(x + 18)
-        << "\" y2=\"" << Px(y - 4) << "\" stroke=\"" << EdgeKindColor(kind)
-        << "\" stroke-width=\"2\"/>" << Text(x + 22, y, EdgeKindLabel(kind));
-    x += 30 + 5.6 * static_cast<double>(EdgeKindLabel(kind).size());
-  }
-  if (!view.reference.empty()) {
-    svg << "<line x1=\"" << Px(x) << "\" y1=\"" << Px(y - 4) << "\" x2=\"" << Px(x + 18)
-        << "\" y2=\"" << Px(y - 4) << "\" stroke=\"#000\" stroke-dasharray=\"5 3\"/>"
-        << Text(x + 22, y, "ground truth");
+  for (const LegendEntry& e : legend) {
+    svg << "<line x1=\"" << Px(e.x) << "\" y1=\"" << Px(e.y - 4) << "\" x2=\"" << Px(e.x + 18)
+        << "\" y2=\"" << Px(e.y - 4) << "\" stroke=\"" << e.color << "\" stroke-width=\"2\""
+        << (e.dashed ? " stroke-dasharray=\"5 3\"" : "") << "/>" << Text(e.x + 22, e.y, e.label);
   }
   double bar_m = std::pow(10.0, std::floor(std::log10(std::max(extent.x() / 5, 1e-3))));
   const double bar_px = bar_m * scale;

@@ -42,6 +42,10 @@ std::string EdgeKindLabel(EdgeKind kind);
 // The kind of the reason a validation gives ("grid", "image", "cycle").
 EdgeKind EdgeKindOfReason(const std::string& reason);
 
+// Stations with an error are drawn green (0) to red (this many metres or
+// more: colmap_lidar_eval's default threshold of a wrong registration).
+inline constexpr double kErrorColorScaleM = 0.25;
+
 struct TopViewStation {
   std::string name;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
