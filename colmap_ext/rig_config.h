@@ -4,10 +4,18 @@
 // [x, y, z] in metres, each camera with optional camera_model_name and
 // camera_params), extended by a "lidar" object in the rig:
 //   "lidar": {"lidar_from_rig_rotation": [qw, qx, qy, qz],
-//             "lidar_from_rig_translation": [x, y, z]}
+//             "lidar_from_rig_translation": [x, y, z],
+//             "lidar_from_rig_sigma": [rotation_deg, translation_m]}
+// The optional sigma is the calibration's uncertainty, per axis; or
+// "lidar_from_rig_covariance": 36 numbers, the 6x6 covariance (row-major)
+// of e = [rotation vector of R R_given^T (rad); t - t_given (m)], R and t
+// those of lidar_from_rig (symmetric positive definite). Neither: the
+// mapper's documented default (sfm/joint_bundle_adjustment.h).
+
 // The rig frame is the reference (left) camera's frame.
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
 #include <vector>
@@ -29,6 +37,9 @@ struct RigCameraConfig {
 struct RigConfig {
   std::vector<RigCameraConfig> cameras;
   std::optional<Rigid3d> lidar_from_rig;
+  // How well the extrinsic is known (at most one of them; see above).
+  std::optional<std::array<double, 2>> lidar_from_rig_sigma;  // rotation deg, translation m
+  std::optional<std::array<double, 36>> lidar_from_rig_covariance;
 
   // The reference camera; throws std::runtime_error if there is none.
   const RigCameraConfig& RefCamera() const;

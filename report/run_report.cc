@@ -343,6 +343,29 @@ std::string AdjustmentSection(const Json& report) {
          << Cell(PoseTable(a.value("right_from_left_after", Json())))
          << Cell(NumberOrDash(a.value("right_from_left_change_deg", Json())) + " deg")
          << "</tr></table>\n";
+    const Json observability = a.value("lidar_from_rig_observability", Json());
+    if (observability.is_object()) {
+      auto triple = [&](const char* key, double scale) {
+        std::string text;
+        for (const Json& v : observability.value(key, Json::array())) {
+          text += (text.empty() ? "" : ", ") + FormatNumber(v.get<double>() * scale, 2);
+        }
+        return text;
+      };
+      html << "<p class=\"extrinsic\">lidar_from_rig: " << observability.value("num_directions_observed", 0)
+           << " of 6 directions observed and refined; standard deviations: rotation "
+           << triple("sigma_rotation_deg", 1) << " deg, translation "
+           << triple("sigma_translation_m", 1000) << " mm.";
+      for (const Json& h : observability.value("held", Json::array())) {
+        html << " Held at the given value: " << HtmlEscape(h.get<std::string>()) << ".";
+      }
+      for (const Json& p : observability.value("pulled_beyond_the_calibration", Json::array())) {
+        html << " <b>The observations pulled it " << FormatNumber(p.value("sigmas", 0.0), 2)
+             << " sigmas of the calibration along "
+             << HtmlEscape(p.value("direction", std::string())) << "</b>: held there.";
+      }
+      html << "</p>\n";
+    }
   }
   return html.str();
 }

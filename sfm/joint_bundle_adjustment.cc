@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <map>
 #include <set>
 #include <stdexcept>
 #include <thread>
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include "base/parallel.h"
@@ -147,122 +150,444 @@ JointBundleStats ComputeJointBundleStats(const JointBundleProblem& problem) {
           StatsOf(JointResiduals(problem), 0.001)};
 }
 
+namespace {
+
+// The joint bundle adjustment as a Ceres problem: every residual block of
+// the problem's observations, the manifolds, the gauge. Refines the problem
+// in place when solved (the right camera's rotation through its own copy).
+class CeresBundle {
+ public:
+  CeresBundle(JointBundleProblem* problem, const JointBundleOptions& options)
+      : problem_(problem),
+        camera_loss_(options.camera_huber_px / options.camera_sigma_px),
+        lidar_loss_(options.lidar_huber_m / options.lidar_sigma_m),
+        joint_loss_(options.joint_huber_m / options.joint_sigma_m),
+        ceres_problem_(ProblemOptions()),
+        right_center_in_rig_(problem->right_from_left.Inverse().translation),
+        right_rotation_(problem->right_from_left.rotation) {
+    CheckIndices(*problem);
+    for (const BundleCameraObservation& o : problem->camera) points_.insert(o.point);
+    Rigid3d& lidar = problem->lidar_from_rig;
+    // The LiDAR takes part when it has a residual; only then is the right
+    // camera's rotation refined (without a metric depth its turn about the
+    // vertical is all but a change of scale).
+    lidar_used_ =
+        (options.use_lidar && !problem->lidar.empty()) ||
+        (options.use_joint && std::any_of(problem->joint.begin(), problem->joint.end(),
+                                          [this](const JointPlaneObservation& o) {
+                                            return points_.count(o.point) > 0;
+                                          }));
+    refine_right_ = options.refine_right_from_left_rotation && lidar_used_ &&
+                    std::any_of(problem->camera.begin(), problem->camera.end(),
+                                [](const BundleCameraObservation& o) { return o.right; });
+    for (const BundleCameraObservation& o : problem->camera) {
+      Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
+      if (o.right && refine_right_) {
+        ceres_problem_.AddResidualBlock(
+            new RightCameraReprojectionCost(right_center_in_rig_, o.xy, o.focal_px,
+                                            options.camera_sigma_px),
+            &camera_loss_, pose.rotation.coeffs().data(), pose.translation.data(),
+            problem->points_in_world[o.point].data(), right_rotation_.coeffs().data());
+      } else if (!o.right) {
+        // The rig's frame is the left camera's.
+        ceres_problem_.AddResidualBlock(
+            new RigCameraReprojectionCost(o.xy, o.focal_px, options.camera_sigma_px),
+            &camera_loss_, pose.rotation.coeffs().data(), pose.translation.data(),
+            problem->points_in_world[o.point].data());
+      } else {
+        ceres_problem_.AddResidualBlock(
+            new ReprojectionCost(CamFromRig(*problem, o.right), o.xy, o.focal_px,
+                                 options.camera_sigma_px),
+            &camera_loss_, pose.rotation.coeffs().data(), pose.translation.data(),
+            problem->points_in_world[o.point].data());
+      }
+      stations_.insert(o.station);
+    }
+    if (options.use_lidar) {
+      for (const LidarPlaneObservation& o : problem->lidar) {
+        Rigid3d& a = problem->rig_from_world[static_cast<size_t>(o.station_a)];
+        Rigid3d& b = problem->rig_from_world[static_cast<size_t>(o.station_b)];
+        ceres_problem_.AddResidualBlock(
+            new LidarPointToPlaneCost(o.point_in_lidar_a, o.plane_center_in_lidar_b,
+                                      o.plane_normal_in_lidar_b, options.lidar_sigma_m),
+            &lidar_loss_, a.rotation.coeffs().data(), a.translation.data(),
+            b.rotation.coeffs().data(), b.translation.data(), lidar.rotation.coeffs().data(),
+            lidar.translation.data());
+        stations_.insert(o.station_a);
+        stations_.insert(o.station_b);
+      }
+    }
+    if (options.use_joint) {
+      for (const JointPlaneObservation& o : problem->joint) {
+        // A point no camera sees would be held by its planes alone.
+        if (points_.count(o.point) == 0) continue;
+        Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
+        ceres_problem_.AddResidualBlock(
+            new TwoRowJointPointToPlaneCost(o.plane_center_in_lidar, o.plane_normal_in_lidar,
+                                            options.joint_sigma_m),
+            &joint_loss_, problem->points_in_world[o.point].data(),
+            pose.rotation.coeffs().data(), pose.translation.data(),
+            lidar.rotation.coeffs().data(), lidar.translation.data());
+        stations_.insert(o.station);
+      }
+    }
+    if (stations_.count(problem->fixed_station) == 0) {
+      throw std::invalid_argument("joint bundle adjustment: the fixed station " +
+                                  std::to_string(problem->fixed_station) +
+                                  " has no observation");
+    }
+    for (int station : stations_) {
+      Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(station)];
+      ceres_problem_.SetManifold(pose.rotation.coeffs().data(),
+                                 new ceres::EigenQuaternionManifold());
+    }
+    Rigid3d& fixed = problem->rig_from_world[static_cast<size_t>(problem->fixed_station)];
+    ceres_problem_.SetParameterBlockConstant(fixed.rotation.coeffs().data());
+    ceres_problem_.SetParameterBlockConstant(fixed.translation.data());
+    if (lidar_used_) {
+      ceres_problem_.SetManifold(lidar.rotation.coeffs().data(),
+                                 new ceres::EigenQuaternionManifold());
+      if (!options.refine_lidar_from_rig) {
+        ceres_problem_.SetParameterBlockConstant(lidar.rotation.coeffs().data());
+        ceres_problem_.SetParameterBlockConstant(lidar.translation.data());
+      }
+    }
+    if (refine_right_) {
+      ceres_problem_.SetManifold(right_rotation_.coeffs().data(),
+                                 new ceres::EigenQuaternionManifold());
+    }
+  }
+
+  ceres::Problem& ceres_problem() { return ceres_problem_; }
+  bool lidar_used() const { return lidar_used_; }
+  bool refine_right() const { return refine_right_; }
+  const std::set<int>& stations() const { return stations_; }
+  const std::set<size_t>& points() const { return points_; }
+  double* right_rotation() { return right_rotation_.coeffs().data(); }
+
+  // After a solve: unit quaternions, the right camera back into the problem.
+  void WriteBack() {
+    for (int station : stations_) {
+      problem_->rig_from_world[static_cast<size_t>(station)].rotation.normalize();
+    }
+    problem_->lidar_from_rig.rotation.normalize();
+    if (refine_right_) {
+      right_rotation_.normalize();
+      problem_->right_from_left =
+          Rigid3d(right_rotation_, -(right_rotation_ * right_center_in_rig_));
+    }
+  }
+
+ private:
+  static ceres::Problem::Options ProblemOptions() {
+    ceres::Problem::Options options;
+    // One Huber loss per kind of residual, shared by its blocks; they
+    // outlive the problem. The residual blocks take the analytic cost
+    // functions of stereo_rig/residuals.h; the problem owns those.
+    options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    return options;
+  }
+
+  JointBundleProblem* problem_;
+  // Huber on the whitened residual: the scale in sigmas.
+  ceres::HuberLoss camera_loss_, lidar_loss_, joint_loss_;
+  ceres::Problem ceres_problem_;
+  Eigen::Vector3d right_center_in_rig_;
+  Eigen::Quaterniond right_rotation_;
+  std::set<int> stations_;
+  std::set<size_t> points_;
+  bool lidar_used_ = false, refine_right_ = false;
+};
+
+// e(lidar_from_rig) = [rotation vector of R R_given^T; t - t_given], whitened
+// and projected: residual = rows * e (rows: 6 columns). The prior of the
+// extrinsic and the hold of its unobserved directions.
+struct ExtrinsicPriorError {
+  ExtrinsicPriorError(const Rigid3d& given, Eigen::MatrixXd rows)
+      : given_rotation(given.rotation), given_translation(given.translation),
+        rows(std::move(rows)) {}
+  template <typename T>
+  bool operator()(T const* const* parameters, T* residuals) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> q(parameters[0]);
+    const T* translation = parameters[1];
+    const Eigen::Quaternion<T> dq = q * given_rotation.inverse().cast<T>();
+    const T wxyz[4] = {dq.w(), dq.x(), dq.y(), dq.z()};
+    Eigen::Matrix<T, 6, 1> e;
+    ceres::QuaternionToAngleAxis(wxyz, e.data());
+    for (int k = 0; k < 3; ++k) e[3 + k] = translation[k] - T(given_translation[k]);
+    for (int r = 0; r < rows.rows(); ++r) {
+      residuals[r] = T(0);
+      for (int c = 0; c < 6; ++c) residuals[r] += T(rows(r, c)) * e[c];
+    }
+    return true;
+  }
+  Eigen::Quaterniond given_rotation;
+  Eigen::Vector3d given_translation;
+  Eigen::MatrixXd rows;
+};
+
+// The whitening of a 6x6 information matrix P (P = W^T W, W = P^(1/2)).
+Eigen::Matrix<double, 6, 6> SqrtOf(const Matrix6d& p) {
+  Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(p);
+  return eigen.eigenvectors() *
+         eigen.eigenvalues().cwiseMax(0).cwiseSqrt().asDiagonal() *
+         eigen.eigenvectors().transpose();
+}
+
+}  // namespace
+
+Matrix6d ExtrinsicPrior::Information() const {
+  Matrix6d information = Matrix6d::Zero();
+  const double r = sigma_rotation_deg * M_PI / 180, t = sigma_translation_m;
+  information.diagonal() << 1 / (r * r), 1 / (r * r), 1 / (r * r), 1 / (t * t), 1 / (t * t),
+      1 / (t * t);
+  return covariance ? Matrix6d(covariance->inverse()) : information;
+}
+
+bool ExtrinsicPrior::Check(std::string* error) const {
+  if (covariance) {
+    Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(*covariance);
+    if (!covariance->allFinite() || !((*covariance - covariance->transpose()).norm() <=
+                                      1e-9 * covariance->norm()) ||
+        !(eigen.eigenvalues().minCoeff() > 0)) {
+      if (error) *error = "the extrinsic's covariance must be symmetric positive definite";
+      return false;
+    }
+    return true;
+  }
+  if (!(sigma_rotation_deg > 0 && sigma_translation_m > 0) ||
+      !std::isfinite(sigma_rotation_deg) || !std::isfinite(sigma_translation_m)) {
+    if (error) *error = "the extrinsic's sigmas must be positive";
+    return false;
+  }
+  return true;
+}
+
+ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& problem,
+                                                      const JointBundleOptions& options) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  ExtrinsicObservability result;
+  JointBundleProblem copy = problem;
+  JointBundleOptions free = options;
+  free.refine_lidar_from_rig = true;
+  CeresBundle bundle(&copy, free);
+  if (!bundle.lidar_used()) return result;
+  // The Jacobian of every residual (loss applied) over the free blocks:
+  // the points first, then the poses, the right camera, the extrinsic.
+  std::vector<double*> blocks;
+  std::vector<size_t> point_of_block;
+  for (size_t p : bundle.points()) blocks.push_back(copy.points_in_world[p].data());
+  const size_t num_point_columns = 3 * blocks.size();
+  for (int station : bundle.stations()) {
+    if (station == copy.fixed_station) continue;
+    Rigid3d& pose = copy.rig_from_world[static_cast<size_t>(station)];
+    blocks.push_back(pose.rotation.coeffs().data());
+    blocks.push_back(pose.translation.data());
+  }
+  if (bundle.refine_right()) blocks.push_back(bundle.right_rotation());
+  blocks.push_back(copy.lidar_from_rig.rotation.coeffs().data());
+  blocks.push_back(copy.lidar_from_rig.translation.data());
+  const size_t m = 3 * (blocks.size() - bundle.points().size());  // every free block has 3 columns
+  if (m > 6 * 400 + 9) {
+    result.reason = "more than 400 stations: not estimated";
+    return result;
+  }
+  ceres::Problem::EvaluateOptions evaluate;
+  evaluate.parameter_blocks = blocks;
+  // The geometry's information (the sigmas', not the Huber weights of
+  // residuals that are large because the state is not yet adjusted).
+  evaluate.apply_loss_function = false;
+  evaluate.num_threads = EffectiveNumThreads(options.num_threads);
+  ceres::CRSMatrix jacobian;
+  bundle.ceres_problem().Evaluate(evaluate, nullptr, nullptr, nullptr, &jacobian);
+
+  // Normal equations over the poses and the extrinsic, the points
+  // eliminated (each point's 3x3 block, Schur complement).
+  Eigen::MatrixXd reduced = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(m),
+                                                  static_cast<Eigen::Index>(m));
+  const size_t num_points = num_point_columns / 3;
+  std::vector<std::vector<int>> rows_of_point(num_points);
+  for (int row = 0; row < jacobian.num_rows; ++row) {
+    int point = -1;
+    for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
+      const int col = jacobian.cols[k];
+      if (static_cast<size_t>(col) < num_point_columns) {
+        point = col / 3;
+      } else {
+        for (int k2 = jacobian.rows[row]; k2 < jacobian.rows[row + 1]; ++k2) {
+          const int col2 = jacobian.cols[k2];
+          if (static_cast<size_t>(col2) < num_point_columns) continue;
+          reduced(col - static_cast<int>(num_point_columns),
+                  col2 - static_cast<int>(num_point_columns)) +=
+              jacobian.values[k] * jacobian.values[k2];
+        }
+      }
+    }
+    if (point >= 0) rows_of_point[static_cast<size_t>(point)].push_back(row);
+  }
+  for (size_t p = 0; p < num_points; ++p) {
+    Eigen::Matrix3d hpp = Eigen::Matrix3d::Zero();
+    std::map<int, Eigen::Vector3d> hpc;  // other column -> its 3 entries
+    for (int row : rows_of_point[p]) {
+      Eigen::Vector3d point_part = Eigen::Vector3d::Zero();
+      for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
+        const int col = jacobian.cols[k];
+        if (static_cast<size_t>(col) < num_point_columns) point_part[col % 3] = jacobian.values[k];
+      }
+      hpp += point_part * point_part.transpose();
+      for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
+        const int col = jacobian.cols[k];
+        if (static_cast<size_t>(col) < num_point_columns) continue;
+        auto [it, inserted] =
+            hpc.try_emplace(col - static_cast<int>(num_point_columns), Eigen::Vector3d::Zero());
+        it->second += point_part * jacobian.values[k];
+      }
+    }
+    const Eigen::Matrix3d hpp_inverse =
+        (hpp + 1e-12 * Eigen::Matrix3d::Identity()).inverse();
+    for (const auto& [a, va] : hpc) {
+      const Eigen::Vector3d wa = hpp_inverse * va;
+      for (const auto& [b, vb] : hpc) reduced(a, b) -= wa.dot(vb);
+    }
+  }
+  // The extrinsic's marginal information: the poses (and the right camera)
+  // eliminated too. Columns of the extrinsic: the last six (rotation in
+  // the quaternion manifold's tangent, half the rotation vector; then
+  // translation).
+  const Eigen::Index o = static_cast<Eigen::Index>(m) - 6;
+  const Eigen::MatrixXd soo = reduced.topLeftCorner(o, o) +
+                              1e-9 * Eigen::MatrixXd::Identity(o, o);
+  const Eigen::MatrixXd soe = reduced.topRightCorner(o, 6);
+  Matrix6d tangent = reduced.bottomRightCorner(6, 6);
+  if (o > 0) tangent -= soe.transpose() * Eigen::LDLT<Eigen::MatrixXd>(soo).solve(soe);
+  // Tangent rotation delta = e_rot / 2.
+  Matrix6d to_e = Matrix6d::Identity();
+  to_e.diagonal().head<3>().setConstant(0.5);
+  result.data_information = to_e * (0.5 * (tangent + tangent.transpose())) * to_e;
+  result.estimated = true;
+  return result;
+}
+
+Vector6d ExtrinsicOffset(const Rigid3d& x, const Rigid3d& given) {
+  Vector6d e;
+  const Eigen::AngleAxisd turn(x.rotation * given.rotation.inverse());
+  e.head<3>() = turn.angle() * turn.axis();
+  e.tail<3>() = x.translation - given.translation;
+  return e;
+}
+
+void DecideObservedDirections(const Matrix6d& prior_information, double min_information_ratio,
+                              ExtrinsicObservability* observability,
+                              const std::vector<Vector6d>& distrusted) {
+  // In the prior's whitened coordinates e' = W e the prior has unit
+  // information; a direction is observed where the data's information
+  // along it is at least min_information_ratio times the prior's.
+  const Matrix6d w = SqrtOf(prior_information);
+  const Matrix6d w_inverse = w.inverse();
+  const Matrix6d whitened = w_inverse.transpose() * observability->data_information * w_inverse;
+  Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(0.5 * (whitened + whitened.transpose()));
+  observability->held.clear();
+  observability->observed_whitened.clear();
+  observability->whitening = w;
+  observability->num_inconsistent = distrusted.size();
+  std::vector<Eigen::Matrix<double, 1, 6>> rows;
+  auto hold = [&](const Vector6d& v) {
+    // The held combination v^T W e = 0, and its direction in e.
+    rows.push_back(v.transpose() * w);
+    observability->held.push_back((w_inverse * v).normalized());
+  };
+  for (const Vector6d& v : distrusted) hold(v);
+  for (int k = 0; k < 6; ++k) {
+    Vector6d v = eigen.eigenvectors().col(k);
+    // What the distrusted directions leave of it.
+    for (const Vector6d& u : distrusted) v -= u.dot(v) * u;
+    if (v.norm() < 0.5) continue;  // mostly distrusted: held with them
+    v.normalize();
+    if (observability->estimated && eigen.eigenvalues()[k] >= min_information_ratio) {
+      observability->observed_whitened.push_back(v);
+    } else {
+      hold(v);
+    }
+  }
+  observability->held_rows = Eigen::MatrixXd(static_cast<Eigen::Index>(rows.size()), 6);
+  for (size_t r = 0; r < rows.size(); ++r) observability->held_rows.row(static_cast<Eigen::Index>(r)) = rows[r];
+  // What is known after the adjustment: the data and the prior, the held
+  // directions fixed.
+  Matrix6d information = observability->data_information + prior_information;
+  for (size_t r = 0; r < rows.size(); ++r) {
+    information += 1e12 * rows[r].transpose() * rows[r];
+  }
+  observability->covariance = information.inverse();
+  for (int k = 0; k < 6; ++k) {
+    const double sigma = std::sqrt(std::max(0.0, observability->covariance(k, k)));
+    observability->sigma[k] = k < 3 ? sigma * 180 / M_PI : sigma;
+  }
+}
+
+std::string DescribeExtrinsicDirection(const Vector6d& direction) {
+  const double rotation = direction.head<3>().norm(), translation = direction.tail<3>().norm();
+  std::string text;
+  auto part = [&text](const char* kind, const Eigen::Vector3d& v) {
+    const Eigen::Vector3d u = v.normalized();
+    int axis = 0;
+    u.cwiseAbs().maxCoeff(&axis);
+    if (std::abs(u[axis]) > 0.95) {  // along one axis
+      if (!text.empty()) text += " with ";
+      text += std::string(kind) + (u[axis] < 0 ? "-" : "") + "xyz"[axis];
+      return;
+    }
+    std::string terms;
+    for (int k = 0; k < 3; ++k) {
+      if (std::abs(u[k]) < 0.2) continue;
+      char term[32];
+      std::snprintf(term, sizeof(term), "%s%s%.2f %c", terms.empty() ? "" : " ",
+                    terms.empty() ? "" : (u[k] < 0 ? "- " : "+ "),
+                    terms.empty() ? u[k] : std::abs(u[k]), "xyz"[k]);
+      terms += term;
+    }
+    if (!text.empty()) text += " with ";
+    text += std::string(kind) + terms;
+  };
+  if (rotation >= 0.2) part("rotation about ", direction.head<3>());
+  if (translation >= 0.2) part("translation along ", direction.tail<3>());
+  return text;
+}
+
 JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
                                     const JointBundleOptions& options) {
   std::string error;
   if (!options.Check(&error)) throw std::invalid_argument(error);
-  CheckIndices(*problem);
-
-  // One Huber loss per kind of residual, shared by its blocks (not one
-  // allocation per block); they outlive the problem. Huber on the whitened
-  // residual: the scale in sigmas.
-  ceres::HuberLoss camera_loss(options.camera_huber_px / options.camera_sigma_px);
-  ceres::HuberLoss lidar_loss(options.lidar_huber_m / options.lidar_sigma_m);
-  ceres::HuberLoss joint_loss(options.joint_huber_m / options.joint_sigma_m);
-  ceres::Problem::Options problem_options;
-  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem ceres_problem(problem_options);
-  // The residual blocks take the analytic cost functions of
-  // stereo_rig/residuals.h (the same residuals as the functors' automatic
-  // differentiation, at a fraction of its cost); the problem owns them.
-  std::set<int> stations;
-  std::set<size_t> points;
-  for (const BundleCameraObservation& o : problem->camera) points.insert(o.point);
+  if (problem->extrinsic_prior && !problem->extrinsic_prior->Check(&error)) {
+    throw std::invalid_argument("joint bundle adjustment: " + error);
+  }
+  CeresBundle bundle(problem, options);
+  ceres::Problem& ceres_problem = bundle.ceres_problem();
   Rigid3d& lidar = problem->lidar_from_rig;
-  // The LiDAR takes part when it has a residual; only then is the right
-  // camera's rotation refined (without a metric depth its turn about the
-  // vertical is all but a change of scale).
-  const bool lidar_used =
-      (options.use_lidar && !problem->lidar.empty()) ||
-      (options.use_joint && std::any_of(problem->joint.begin(), problem->joint.end(),
-                                        [&points](const JointPlaneObservation& o) {
-                                          return points.count(o.point) > 0;
-                                        }));
-  const bool refine_right = options.refine_right_from_left_rotation && lidar_used &&
-                            std::any_of(problem->camera.begin(), problem->camera.end(),
-                                        [](const BundleCameraObservation& o) { return o.right; });
-  const Eigen::Vector3d right_center_in_rig = problem->right_from_left.Inverse().translation;
-  Eigen::Quaterniond right_rotation = problem->right_from_left.rotation;
-  for (const BundleCameraObservation& o : problem->camera) {
-    Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
-    if (o.right && refine_right) {
-      ceres_problem.AddResidualBlock(
-          new RightCameraReprojectionCost(right_center_in_rig, o.xy, o.focal_px,
-                                          options.camera_sigma_px),
-          &camera_loss, pose.rotation.coeffs().data(),
-          pose.translation.data(), problem->points_in_world[o.point].data(),
-          right_rotation.coeffs().data());
-    } else if (!o.right) {
-      // The rig's frame is the left camera's.
-      ceres_problem.AddResidualBlock(
-          new RigCameraReprojectionCost(o.xy, o.focal_px, options.camera_sigma_px), &camera_loss,
-          pose.rotation.coeffs().data(), pose.translation.data(),
-          problem->points_in_world[o.point].data());
-    } else {
-      ceres_problem.AddResidualBlock(
-          new ReprojectionCost(CamFromRig(*problem, o.right), o.xy, o.focal_px,
-                               options.camera_sigma_px),
-          &camera_loss, pose.rotation.coeffs().data(),
-          pose.translation.data(), problem->points_in_world[o.point].data());
+  // The prior of the extrinsic and the hold of the directions the data do
+  // not observe, where it is refined.
+  if (bundle.lidar_used() && options.refine_lidar_from_rig && problem->extrinsic_prior) {
+    const ExtrinsicPrior& prior = *problem->extrinsic_prior;
+    Eigen::MatrixXd rows = SqrtOf(prior.Information());
+    if (problem->extrinsic_held_rows.rows() > 0) {
+      Eigen::MatrixXd both(6 + problem->extrinsic_held_rows.rows(), 6);
+      both << rows, 1e8 * problem->extrinsic_held_rows;
+      rows = both;
     }
-    stations.insert(o.station);
-  }
-  if (options.use_lidar) {
-    for (const LidarPlaneObservation& o : problem->lidar) {
-      Rigid3d& a = problem->rig_from_world[static_cast<size_t>(o.station_a)];
-      Rigid3d& b = problem->rig_from_world[static_cast<size_t>(o.station_b)];
-      ceres_problem.AddResidualBlock(
-          new LidarPointToPlaneCost(o.point_in_lidar_a, o.plane_center_in_lidar_b,
-                                    o.plane_normal_in_lidar_b, options.lidar_sigma_m),
-          &lidar_loss, a.rotation.coeffs().data(),
-          a.translation.data(), b.rotation.coeffs().data(), b.translation.data(),
-          lidar.rotation.coeffs().data(), lidar.translation.data());
-      stations.insert(o.station_a);
-      stations.insert(o.station_b);
-    }
-  }
-  if (options.use_joint) {
-    for (const JointPlaneObservation& o : problem->joint) {
-      // A point no camera sees would be held by its planes alone.
-      if (points.count(o.point) == 0) continue;
-      Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
-      ceres_problem.AddResidualBlock(
-          new TwoRowJointPointToPlaneCost(o.plane_center_in_lidar, o.plane_normal_in_lidar,
-                                          options.joint_sigma_m),
-          &joint_loss,
-          problem->points_in_world[o.point].data(), pose.rotation.coeffs().data(),
-          pose.translation.data(), lidar.rotation.coeffs().data(), lidar.translation.data());
-      stations.insert(o.station);
-    }
-  }
-  if (stations.count(problem->fixed_station) == 0) {
-    throw std::invalid_argument("joint bundle adjustment: the fixed station " +
-                                std::to_string(problem->fixed_station) +
-                                " has no observation");
-  }
-  for (int s : stations) {
-    Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(s)];
-    ceres_problem.SetManifold(pose.rotation.coeffs().data(), new ceres::EigenQuaternionManifold());
-  }
-  Rigid3d& fixed = problem->rig_from_world[static_cast<size_t>(problem->fixed_station)];
-  ceres_problem.SetParameterBlockConstant(fixed.rotation.coeffs().data());
-  ceres_problem.SetParameterBlockConstant(fixed.translation.data());
-  if (lidar_used) {
-    ceres_problem.SetManifold(lidar.rotation.coeffs().data(), new ceres::EigenQuaternionManifold());
-    if (!options.refine_lidar_from_rig) {
-      ceres_problem.SetParameterBlockConstant(lidar.rotation.coeffs().data());
-      ceres_problem.SetParameterBlockConstant(lidar.translation.data());
-    }
-  }
-  if (refine_right) {
-    ceres_problem.SetManifold(right_rotation.coeffs().data(), new ceres::EigenQuaternionManifold());
+    auto* cost = new ceres::DynamicAutoDiffCostFunction<ExtrinsicPriorError>(
+        new ExtrinsicPriorError(prior.lidar_from_rig, rows));
+    cost->AddParameterBlock(4);
+    cost->AddParameterBlock(3);
+    cost->SetNumResiduals(static_cast<int>(rows.rows()));
+    ceres_problem.AddResidualBlock(cost, nullptr, lidar.rotation.coeffs().data(),
+                                   lidar.translation.data());
   }
 
   ceres::Solver::Options solver_options;
   // Points are eliminated (Schur); the reduced system over the poses is
   // small and dense up to a few hundred stations.
   solver_options.linear_solver_type =
-      stations.size() <= 200 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
+      bundle.stations().size() <= 200 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
   solver_options.max_num_iterations = options.max_num_iterations;
   solver_options.num_threads = EffectiveNumThreads(options.num_threads);
   solver_options.function_tolerance = options.function_tolerance;
@@ -270,19 +595,14 @@ JointBundleSummary SolveJointBundle(JointBundleProblem* problem,
   solver_options.parameter_tolerance = 1e-10;
   ceres::Solver::Summary summary;
   ceres::Solve(solver_options, &ceres_problem, &summary);
-  for (int s : stations) problem->rig_from_world[static_cast<size_t>(s)].rotation.normalize();
-  lidar.rotation.normalize();
-  if (refine_right) {
-    right_rotation.normalize();
-    problem->right_from_left = Rigid3d(right_rotation, -(right_rotation * right_center_in_rig));
-  }
+  bundle.WriteBack();
   JointBundleSummary result;
   result.initial_cost = summary.initial_cost;
   result.final_cost = summary.final_cost;
   result.num_iterations = static_cast<int>(summary.iterations.size());
   result.converged = summary.termination_type == ceres::CONVERGENCE;
   result.report = summary.BriefReport();
-  result.right_rotation_refined = refine_right;
+  result.right_rotation_refined = bundle.refine_right();
   return result;
 }
 

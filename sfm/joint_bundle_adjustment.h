@@ -28,6 +28,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -66,10 +67,57 @@ struct JointPlaneObservation {
   Eigen::Vector3d plane_normal_in_lidar = Eigen::Vector3d::UnitZ();  // unit
 };
 
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+using Vector6d = Eigen::Matrix<double, 6, 1>;
+
+// What is known of lidar_from_rig besides the observations: the given
+// calibration and its uncertainty, in the coordinates
+//   e = [rotation vector of R R_given^T (rad); t - t_given (m)]
+// (R, t of lidar_from_rig: the rotation in the LiDAR's frame, the
+// translation that of lidar_from_rig). Either per-kind sigmas or a full
+// covariance of e.
+// The default (rig.json without lidar_from_rig_sigma or _covariance):
+// 1 degree and 5 cm per axis, what a calibration by hand or from a drawing
+// is good for.
+struct ExtrinsicPrior {
+  Rigid3d lidar_from_rig;
+  double sigma_rotation_deg = 1.0;   // each axis
+  double sigma_translation_m = 0.05; // each axis
+  std::optional<Matrix6d> covariance;
+  Matrix6d Information() const;
+  bool Check(std::string* error) const;
+};
+
+// How well the observations constrain the extrinsic: the marginal
+// information of e (the poses, the points and the right camera eliminated)
+// and, after DecideObservedDirections, the directions held at the given
+// value and the standard deviations of e with the prior and the holds.
+struct ExtrinsicObservability {
+  bool estimated = false;
+  std::string reason;  // why not, when not estimated
+  Matrix6d data_information = Matrix6d::Zero();
+  std::vector<Vector6d> held;          // unit directions in e
+  Eigen::MatrixXd held_rows;           // rows r with r * e = 0 held (whitened)
+  // The prior's whitening W (W^T W = its information) and the directions
+  // refined, as unit vectors in whitened coordinates e' = W e.
+  Matrix6d whitening = Matrix6d::Identity();
+  std::vector<Vector6d> observed_whitened;
+  // Held because the observations pulled the extrinsic along them beyond
+  // what the calibration's uncertainty allows (see joint_refinement.h).
+  size_t num_inconsistent = 0;
+  Matrix6d covariance = Matrix6d::Zero();
+  Vector6d sigma = Vector6d::Zero();   // rotation x y z (deg), translation x y z (m)
+};
+
 struct JointBundleProblem {
   std::vector<Rigid3d> rig_from_world;  // by station index
   int fixed_station = -1;               // held fixed (the gauge); must be observed
   Rigid3d lidar_from_rig;
+  // With refine_lidar_from_rig: the prior term of the extrinsic, and the
+  // rows of the held directions (ExtrinsicObservability::held_rows; none:
+  // every direction refined).
+  std::optional<ExtrinsicPrior> extrinsic_prior;
+  Eigen::MatrixXd extrinsic_held_rows = Eigen::MatrixXd(0, 6);
   Rigid3d right_from_left;
   std::vector<Eigen::Vector3d> points_in_world;
   std::vector<BundleCameraObservation> camera;
@@ -141,6 +189,30 @@ struct JointBundleSummary {
   std::string report;  // Ceres' one-line report
   bool right_rotation_refined = false;
 };
+
+// The marginal information of the extrinsic at the problem's state, from
+// the Jacobian of every residual (weighted by its sigma, without the Huber
+// loss: what the geometry of the observations gives) with the extrinsic free
+// (estimated = false, with the reason, when the LiDAR takes no part or
+// there are more than 400 stations).
+ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& problem,
+                                                      const JointBundleOptions& options);
+// The rule: in the prior's whitened coordinates (where the prior's
+// information is the identity), each eigen-direction of the data's
+// information is refined when its eigenvalue is at least
+// min_information_ratio (the data know it at least that much better than
+// the prior) and held otherwise; every direction is held when the
+// information was not estimated. Fills held, held_rows, covariance, sigma.
+// `distrusted` (whitened unit vectors) are held as well.
+void DecideObservedDirections(const Matrix6d& prior_information, double min_information_ratio,
+                              ExtrinsicObservability* observability,
+                              const std::vector<Vector6d>& distrusted = {});
+// e of lidar_from_rig x against `given` (see ExtrinsicPrior).
+Vector6d ExtrinsicOffset(const Rigid3d& x, const Rigid3d& given);
+
+// A direction of e in words: its largest components, e.g. "rotation
+// about x" or "translation along 0.71 y + 0.70 z".
+std::string DescribeExtrinsicDirection(const Vector6d& direction);
 
 // Refines the problem in place. Throws std::invalid_argument for bad options
 // or observations referring to stations or points out of range, and when

@@ -191,6 +191,9 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     return planes_by_station;
   };
   std::vector<std::vector<ScanPlanes::KeyPoint>> key_points;
+  // Directions of the extrinsic (whitened) the observations pulled too far:
+  // held from then on.
+  std::vector<Vector6d> distrusted;
   JointRefinementResult result;
   double previous_cost = -1;
   using Clock = std::chrono::steady_clock;
@@ -217,6 +220,14 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     JointRefinementRound r;
     r.associate_seconds = seconds_since(associate_start);
     const auto solve_start = Clock::now();
+    const bool with_prior = bundle.refine_lidar_from_rig && problem->extrinsic_prior.has_value();
+    if (with_prior) {
+      r.extrinsic = EstimateExtrinsicObservability(*problem, bundle);
+      DecideObservedDirections(problem->extrinsic_prior->Information(),
+                               options.min_extrinsic_information_ratio, &r.extrinsic,
+                               distrusted);
+      problem->extrinsic_held_rows = r.extrinsic.held_rows;
+    }
     r.before = ComputeJointBundleStats(*problem);
     if (round == 0) result.initial = r.before;
     JointBundleSummary first;
@@ -237,6 +248,22 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.final_cost = summary.final_cost;
     r.right_rotation_refined = first.right_rotation_refined || summary.right_rotation_refined;
     bool put_back = false;
+    if (with_prior) {
+      // The pull test: the refined directions' change, in the calibration's
+      // sigmas.
+      const Vector6d change = r.extrinsic.whitening *
+          ExtrinsicOffset(problem->lidar_from_rig, problem->extrinsic_prior->lidar_from_rig);
+      for (const Vector6d& v : r.extrinsic.observed_whitened) {
+        const double sigmas = std::abs(v.dot(change));
+        if (sigmas <= options.max_extrinsic_change_sigmas) continue;
+        distrusted.push_back(v);
+        r.extrinsic_pulled.emplace_back((r.extrinsic.whitening.inverse() * v).normalized(), sigmas);
+      }
+      if (!r.extrinsic_pulled.empty()) {
+        problem->lidar_from_rig = problem->extrinsic_prior->lidar_from_rig;
+        put_back = true;
+      }
+    }
     if (r.right_rotation_refined) {
       // Kept only while the turn is one the images resolve; judged after
       // every round, since a first round with a wrong extrinsic turns the
@@ -266,6 +293,21 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
            << " -> " << r.after.joint.rms << " m" << std::setprecision(1) << " (associate "
            << r.associate_seconds << " s, solve " << r.solve_seconds << " s, "
            << r.num_iterations << " iterations)\n";
+      for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
+        *log << std::setprecision(1) << "        lidar_from_rig: pulled " << sigmas
+             << " sigmas of the calibration along " << DescribeExtrinsicDirection(direction)
+             << ": the observations contradict rig.json there; held at its value, the round "
+                "again\n";
+      }
+      if (r.extrinsic.estimated || !r.extrinsic.reason.empty()) {
+        *log << std::setprecision(2) << "        lidar_from_rig: " << 6 - r.extrinsic.held.size()
+             << " of 6 directions observed";
+        for (const Vector6d& d : r.extrinsic.held) *log << "; held " << DescribeExtrinsicDirection(d);
+        if (!r.extrinsic.reason.empty()) *log << " (" << r.extrinsic.reason << ")";
+        *log << "; sigma rotation " << r.extrinsic.sigma[0] << " " << r.extrinsic.sigma[1] << " "
+             << r.extrinsic.sigma[2] << " deg, translation " << 1000 * r.extrinsic.sigma[3] << " "
+             << 1000 * r.extrinsic.sigma[4] << " " << 1000 * r.extrinsic.sigma[5] << " mm\n";
+      }
       if (r.right_turn_deg > 0) {
         *log << std::setprecision(3) << "        the right camera turned by " << r.right_turn_deg
              << " deg (" << r.right_turn_px << " px at the image) against the LiDAR: ";
@@ -282,8 +324,9 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     const bool settled = previous_cost >= 0 && std::abs(summary.final_cost - previous_cost) <=
                                                    options.min_relative_cost_change * previous_cost;
     previous_cost = summary.final_cost;
-    // A camera put back needs one more round to settle the poses with it
-    // (once at most: it is held from then on).
+    // A camera or an extrinsic put back needs one more round to settle the
+    // poses with it (a bounded number: what is put back is held from then
+    // on).
     if (put_back) {
       if (round + 1 == num_rounds) ++num_rounds;
       previous_cost = -1;

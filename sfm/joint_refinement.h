@@ -50,6 +50,24 @@ struct JointRefinementOptions {
   // corridors with a true rig, which doubled the error of the poses);
   // KITTI's calibration needs 0.5 px.
   double min_right_turn_px = 0.3;
+  // lidar_from_rig is refined only in the directions the observations
+  // constrain (with bundle.refine_lidar_from_rig and a problem's
+  // extrinsic_prior): each round estimates the extrinsic's marginal
+  // information from its associations (EstimateExtrinsicObservability) and
+  // holds at the given value every direction whose information is below
+  // this multiple of the prior's (DecideObservedDirections): 4, where the
+  // data alone know a direction at least twice as well (in standard
+  // deviation) as the prior.
+  double min_extrinsic_information_ratio = 4;
+  // A direction the observations pull the extrinsic along by more than
+  // this many of the calibration's sigmas (in the prior's whitened
+  // coordinates) is held at the given value from then on, and the round is
+  // done again from the given extrinsic: the data contradict a calibration
+  // that claims to be that good (KITTI's scans, not corrected for the car's
+  // motion during a sweep, pull the extrinsic 40 cm forward), and a good
+  // calibration is not made worse. A user whose calibration is rougher
+  // says so in rig.json (lidar_from_rig_sigma).
+  double max_extrinsic_change_sigmas = 3;
   // Rounds stop when |cost - previous cost| <= this * previous cost.
   double min_relative_cost_change = 1e-3;
   // The first round starts from the pose graph: a coarse solve (stopping at
@@ -74,6 +92,13 @@ struct JointRefinementRound {
   // (degrees, and pixels at the image; 0 when held).
   bool right_rotation_refined = false;
   double right_turn_deg = 0, right_turn_px = 0;
+  // The extrinsic's observability in the round (estimated = false when the
+  // extrinsic was not refined with a prior).
+  ExtrinsicObservability extrinsic;
+  // Directions found pulled beyond max_extrinsic_change_sigmas after this
+  // round's solve (direction in e, the pull in sigmas); the round's result
+  // was then put back to the given extrinsic.
+  std::vector<std::pair<Vector6d, double>> extrinsic_pulled;
 };
 
 struct JointRefinementResult {

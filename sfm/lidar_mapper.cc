@@ -106,6 +106,23 @@ PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
   return merged;
 }
 
+// rig.json's extrinsic and how well it is known: its sigma or covariance,
+// or ExtrinsicPrior's default.
+ExtrinsicPrior ExtrinsicPriorOf(const RigConfig& rig) {
+  ExtrinsicPrior prior;
+  prior.lidar_from_rig = rig.lidar_from_rig.value_or(Rigid3d());
+  if (rig.lidar_from_rig_sigma) {
+    prior.sigma_rotation_deg = (*rig.lidar_from_rig_sigma)[0];
+    prior.sigma_translation_m = (*rig.lidar_from_rig_sigma)[1];
+  }
+  if (rig.lidar_from_rig_covariance) {
+    Matrix6d covariance;
+    for (int i = 0; i < 36; ++i) covariance(i / 6, i % 6) = (*rig.lidar_from_rig_covariance)[i];
+    prior.covariance = covariance;
+  }
+  return prior;
+}
+
 // One model's images (views) and points, as triangulation made them and the
 // bundle adjustment refines them.
 struct ModelPoints {
@@ -703,9 +720,21 @@ class LidarMapper {
     JointRefinementOptions refinement = options_.refinement;
     refinement.num_threads = options_.num_threads;
     if (rig_.lidar_from_rig) {
+      // The extrinsic is refined where the observations see it, against
+      // rig.json's calibration and its uncertainty (both passes).
+      problem.extrinsic_prior = ExtrinsicPriorOf(rig_);
       // The model's scans' planes (others null).
       ModelScanPlanes planes(scan_planes_.get(), model->stations, options_.num_threads, err_);
       result.refinement = RefineJointly(&problem, model->stations, &planes, refinement, &out_);
+      for (const JointRefinementRound& r : result.refinement.rounds) {
+        for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
+          err_ << "warning: " << paths_.rig_config_path << ": the observations pull lidar_from_rig "
+               << std::to_string(sigmas).substr(0, 4) << " sigmas of its calibration along "
+               << DescribeExtrinsicDirection(direction)
+               << "; held at the given value there (scans distorted by the platform's motion? a "
+                  "calibration rougher than its lidar_from_rig_sigma says?)\n";
+        }
+      }
     } else {
       refinement.bundle.use_lidar = false;
       refinement.bundle.use_joint = false;
@@ -1132,6 +1161,26 @@ class LidarMapper {
                         {"right_turn_px", r.right_turn_px}});
     }
     const Rigid3d change = a.lidar_from_rig_after * a.lidar_from_rig_before.Inverse();
+    // What the last round knew of the extrinsic: its standard deviations per
+    // axis (rotation of lidar_from_rig about the LiDAR's axes, translation
+    // of lidar_from_rig), the directions held and those the observations
+    // pulled too far.
+    Json extrinsic = Json();
+    if (!a.refinement.rounds.empty() && a.refinement.rounds.back().extrinsic.estimated) {
+      const ExtrinsicObservability& o = a.refinement.rounds.back().extrinsic;
+      Json held = Json::array(), pulled = Json::array();
+      for (const Vector6d& d : o.held) held.push_back(DescribeExtrinsicDirection(d));
+      for (const JointRefinementRound& r : a.refinement.rounds) {
+        for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
+          pulled.push_back({{"direction", DescribeExtrinsicDirection(direction)}, {"sigmas", sigmas}});
+        }
+      }
+      extrinsic = {{"sigma_rotation_deg", {o.sigma[0], o.sigma[1], o.sigma[2]}},
+                   {"sigma_translation_m", {o.sigma[3], o.sigma[4], o.sigma[5]}},
+                   {"num_directions_observed", 6 - o.held.size()},
+                   {"held", held},
+                   {"pulled_beyond_the_calibration", pulled}};
+    }
     return {{"num_stations", a.num_stations},
             {"num_points", a.num_points},
             {"residuals_before", StatsJson(a.refinement.initial, true)},
@@ -1141,6 +1190,7 @@ class LidarMapper {
             {"lidar_from_rig_after", a.lidar_from_rig_after.ToParams()},
             {"lidar_from_rig_change_m", change.translation.norm()},
             {"lidar_from_rig_change_deg", RotationAngleDeg(change.rotation)},
+            {"lidar_from_rig_observability", extrinsic},
             {"right_from_left_before", a.right_from_left_before.ToParams()},
             {"right_from_left_after", a.right_from_left_after.ToParams()},
             {"right_from_left_change_deg",

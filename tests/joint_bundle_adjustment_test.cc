@@ -2,6 +2,10 @@
 // box-shaped room seen by a stereo rig and a LiDAR from several stations.
 #include "sfm/joint_bundle_adjustment.h"
 
+#include <iostream>
+
+#include "sfm/joint_refinement.h"
+
 #include <cmath>
 #include <random>
 
@@ -331,6 +335,96 @@ TEST(JointBundle, BadOptionsAndIndicesAreRefused) {
   bad = scene.start;
   bad.fixed_station = 99;
   EXPECT_THROW(SolveJointBundle(&bad, options), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+// On a path with no turn the LiDAR-to-LiDAR residuals alone do not see the
+// extrinsic's rotation about the path nor its translation (every scan moves
+// alike): the estimate finds those directions unobserved, they stay at the
+// given value to the micrometre, and the rest is refined. With the joint
+// observations every direction is observed and the truth comes back.
+TEST(ExtrinsicObservability, OnAPathWithNoTurnTheUnobservableDirectionsStayAtTheGivenValue) {
+  const double kRatio = JointRefinementOptions().min_extrinsic_information_ratio;
+  for (uint32_t seed : {4u, 5u, 9u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    Scene scene = MakeScene(seed, true, 8, 5, 2);
+    JointBundleOptions options;
+    options.max_num_iterations = 100;
+    options.use_joint = false;
+    JointBundleProblem lidar_only = scene.start;
+    ExtrinsicPrior prior;
+    prior.lidar_from_rig = scene.start.lidar_from_rig;
+    lidar_only.extrinsic_prior = prior;
+    ExtrinsicObservability observability = EstimateExtrinsicObservability(lidar_only, options);
+    ASSERT_TRUE(observability.estimated) << observability.reason;
+    DecideObservedDirections(prior.Information(), kRatio, &observability);
+    for (const Vector6d& d : observability.held) std::cout << "held " << DescribeExtrinsicDirection(d) << "\n";
+    // The translation (3) and the rotation about the path (the LiDAR's x
+    // axis in this scene) at least.
+    ASSERT_GE(observability.held.size(), 4u);
+    EXPECT_LE(observability.held.size(), 5u);
+    lidar_only.extrinsic_held_rows = observability.held_rows;
+    SolveJointBundle(&lidar_only, options);
+    const Vector6d moved = ExtrinsicOffset(lidar_only.lidar_from_rig, prior.lidar_from_rig);
+    // Each held combination of e (in the prior's whitened units, where 1 is
+    // one prior sigma) is where it was given.
+    EXPECT_LT((observability.held_rows * moved).cwiseAbs().maxCoeff(), 1e-6) << moved.transpose();
+    // What was refined came closer to the truth.
+    const Vector6d before = ExtrinsicOffset(scene.start.lidar_from_rig, scene.truth.lidar_from_rig);
+    const Vector6d after = ExtrinsicOffset(lidar_only.lidar_from_rig, scene.truth.lidar_from_rig);
+    EXPECT_LT(after.head<3>().norm(), before.head<3>().norm());
+    // The standard deviations of the held directions are nil, those refined not.
+    EXPECT_LT(observability.sigma.tail<3>().maxCoeff(), 1e-4);
+
+    options.use_joint = true;
+    JointBundleProblem joint = scene.start;
+    joint.extrinsic_prior = prior;
+    observability = EstimateExtrinsicObservability(joint, options);
+    DecideObservedDirections(prior.Information(), kRatio, &observability);
+    for (const Vector6d& d : observability.held) std::cout << "held with joint " << DescribeExtrinsicDirection(d) << "\n";
+    EXPECT_TRUE(observability.held.empty());
+    joint.extrinsic_held_rows = observability.held_rows;
+    SolveJointBundle(&joint, options);
+    EXPECT_LT((joint.lidar_from_rig.translation - scene.truth.lidar_from_rig.translation).norm(),
+              2e-3);
+    EXPECT_LT(RotationErrorDeg(joint.lidar_from_rig.rotation, scene.truth.lidar_from_rig.rotation),
+              0.05);
+  }
+}
+
+// A user's prior: the tighter it is, the less the extrinsic moves from the
+// given value (on a turning path that observes it in every direction).
+TEST(ExtrinsicPrior, ATighterPriorMovesTheExtrinsicLess) {
+  Scene scene = MakeScene(2, false, 8, 5, 2);
+  JointBundleOptions options;
+  options.max_num_iterations = 100;
+  double previous = 1e9;
+  for (const auto& [rotation_deg, translation_m] :
+       std::vector<std::pair<double, double>>{{10, 1}, {0.1, 0.005}, {0.01, 0.0005}}) {
+    JointBundleProblem problem = scene.start;
+    ExtrinsicPrior prior;
+    prior.lidar_from_rig = scene.start.lidar_from_rig;
+    prior.sigma_rotation_deg = rotation_deg;
+    prior.sigma_translation_m = translation_m;
+    problem.extrinsic_prior = prior;
+    SolveJointBundle(&problem, options);
+    const double moved =
+        ExtrinsicOffset(problem.lidar_from_rig, prior.lidar_from_rig).tail<3>().norm();
+    std::cout << "prior " << rotation_deg << " deg, " << translation_m << " m: moved " << moved << " m\n";
+    EXPECT_LT(moved, previous);
+    previous = moved;
+    if (rotation_deg == 10) {
+      // Loose: the truth, 5 cm from the start.
+      EXPECT_LT((problem.lidar_from_rig.translation - scene.truth.lidar_from_rig.translation).norm(),
+                1e-3);
+    }
+  }
+  EXPECT_LT(previous, 0.01);
 }
 
 }  // namespace

@@ -152,3 +152,50 @@ TEST(RigConfig, IncompleteOrImpossibleRigsAreRefused) {
 
 }  // namespace
 }  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+std::string RigWithLidarField(const std::string& field) {
+  return R"([{"cameras": [{"image_prefix": "left/", "ref_sensor": true}],
+      "lidar": {"lidar_from_rig_rotation": [1, 0, 0, 0],
+                "lidar_from_rig_translation": [0.1, 0, 0], )" + field + "}}]";
+}
+
+// The calibration's uncertainty: sigma or covariance, read, written back,
+// and refused where it cannot be an uncertainty.
+TEST(RigConfig, TheExtrinsicsUncertaintyIsReadWrittenAndChecked) {
+  RigConfig config = ParseRigConfig(RigWithLidarField(R"("lidar_from_rig_sigma": [0.2, 0.01])"),
+                                    "rig.json");
+  ASSERT_TRUE(config.lidar_from_rig_sigma.has_value());
+  EXPECT_EQ((*config.lidar_from_rig_sigma)[0], 0.2);
+  EXPECT_EQ((*config.lidar_from_rig_sigma)[1], 0.01);
+  test::TempDir dir;
+  WriteRigConfig(config, dir.File("rig.json"));
+  EXPECT_EQ(ReadRigConfig(dir.File("rig.json")).lidar_from_rig_sigma, config.lidar_from_rig_sigma);
+
+  std::string diagonal = "[";
+  for (int i = 0; i < 36; ++i) diagonal += std::string(i ? "," : "") + (i % 7 == 0 ? "1e-4" : "0");
+  diagonal += "]";
+  config = ParseRigConfig(RigWithLidarField(R"("lidar_from_rig_covariance": )" + diagonal),
+                          "rig.json");
+  ASSERT_TRUE(config.lidar_from_rig_covariance.has_value());
+  EXPECT_EQ((*config.lidar_from_rig_covariance)[7], 1e-4);
+  WriteRigConfig(config, dir.File("rig2.json"));
+  EXPECT_EQ(ReadRigConfig(dir.File("rig2.json")).lidar_from_rig_covariance,
+            config.lidar_from_rig_covariance);
+
+  ExpectParseError(RigWithLidarField(R"("lidar_from_rig_sigma": [0, 0.01])"), "must be positive");
+  ExpectParseError(RigWithLidarField(R"("lidar_from_rig_sigma": [1])"), "list of 2 numbers");
+  ExpectParseError(RigWithLidarField(R"("lidar_from_rig_covariance": [1, 2])"), "list of 36");
+  std::string negative = diagonal;
+  negative.replace(1, 4, "-1e-4");
+  ExpectParseError(RigWithLidarField(R"("lidar_from_rig_covariance": )" + negative),
+                   "symmetric positive definite");
+  ExpectParseError(RigWithLidarField(R"("lidar_from_rig_sigma": [1, 0.1], "lidar_from_rig_covariance": )" +
+                                     diagonal),
+                   "not both");
+}
+
+}  // namespace
+}  // namespace colmap_lidar
