@@ -504,7 +504,9 @@ void DecideObservedDirections(const Matrix6d& prior_information, double min_info
     for (const Vector6d& u : distrusted) v -= u.dot(v) * u;
     if (v.norm() < 0.5) continue;  // mostly distrusted: held with them
     v.normalize();
-    if (observability->estimated && eigen.eigenvalues()[k] >= min_information_ratio) {
+    // Not estimated (too many stations): every direction refined, against
+    // the prior and the pull test, as before the estimate existed.
+    if (!observability->estimated || eigen.eigenvalues()[k] >= min_information_ratio) {
       observability->observed_whitened.push_back(v);
     } else {
       hold(v);

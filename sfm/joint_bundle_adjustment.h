@@ -201,8 +201,9 @@ ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& 
 // information is the identity), each eigen-direction of the data's
 // information is refined when its eigenvalue is at least
 // min_information_ratio (the data know it at least that much better than
-// the prior) and held otherwise; every direction is held when the
-// information was not estimated. Fills held, held_rows, covariance, sigma.
+// the prior) and held otherwise; every direction is refined when the
+// information was not estimated (more than 400 stations). Fills held,
+// held_rows, observed_whitened, covariance, sigma.
 // `distrusted` (whitened unit vectors) are held as well.
 void DecideObservedDirections(const Matrix6d& prior_information, double min_information_ratio,
                               ExtrinsicObservability* observability,

@@ -299,7 +299,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
              << ": the observations contradict rig.json there; held at its value, the round "
                 "again\n";
       }
-      if (r.extrinsic.estimated || !r.extrinsic.reason.empty()) {
+      if (with_prior) {
         *log << std::setprecision(2) << "        lidar_from_rig: " << 6 - r.extrinsic.held.size()
              << " of 6 directions observed";
         for (const Vector6d& d : r.extrinsic.held) *log << "; held " << DescribeExtrinsicDirection(d);
