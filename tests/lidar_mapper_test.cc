@@ -54,10 +54,12 @@ struct GeneratedInput {
 // true model.
 GeneratedInput Generate(const TempDir& dir, synth::Trajectory trajectory, uint32_t seed,
                         int num_stations, const std::vector<int>& scanless_stations = {},
-                        double extrinsic_error_m = 0, double extrinsic_error_deg = 0) {
+                        double extrinsic_error_m = 0, double extrinsic_error_deg = 0,
+                        double pose_jitter = 1.0) {
   synth::WorldOptions options;
   options.trajectory = trajectory;
   options.seed = seed;
+  options.pose_jitter = pose_jitter;
   options.num_stations = num_stations;
   options.width = 640;
   options.height = 480;
@@ -649,6 +651,37 @@ TEST(LidarMapper, PerturbedExtrinsicIsRecoveredAndJointObservationsMatterOnACorr
     EXPECT_GT(without_deg, with_deg);
     EXPECT_GT(at_5m(without_m, without_deg), 1.2 * at_5m(with_m, with_deg));
   }
+}
+
+// A corridor without pose jitter (no turn at all) and without joint
+// residuals: the LiDAR alone cannot see the extrinsic's translation nor its
+// rotation about the path; those directions are reported as held (log,
+// report.json) and stay at rig.json's value, while the others are refined.
+TEST(LidarMapper, OnAStraightCorridorTheDirectionsTheLidarCannotSeeAreHeldAndSaid) {
+  TempDir dir;
+  GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 6, 8, {}, 0.03, 1.0, 0.0);
+  LidarMapperOptions options;
+  options.num_threads = 2;
+  options.refinement.bundle.use_joint = false;
+  std::ostringstream out, err;
+  ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
+  EXPECT_THAT(out.str(), HasSubstr("of 6 directions observed; held translation"));
+  const auto report =
+      nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
+  const nlohmann::json* observability = nullptr;
+  for (const auto& [name, stage] : report["stages"].items()) {
+    if (name.rfind("joint bundle adjustment", 0) == 0) {
+      observability = &stage["models"][0]["lidar_from_rig_observability"];
+    }
+  }
+  ASSERT_NE(observability, nullptr);
+  ASSERT_TRUE(observability->is_object()) << report["stages"].dump();
+  EXPECT_GE((*observability)["held"].size(), 3u) << observability->dump();
+  EXPECT_LE((*observability)["num_directions_observed"].get<int>(), 3);
+  // The translation stays where rig.json put it (3 cm from the truth).
+  const RigConfig given = ReadRigConfig(in.paths.rig_config_path);
+  const RigConfig refined = ReadRigConfig(in.paths.output_path + "/0/rig.json");
+  EXPECT_LT((refined.lidar_from_rig->translation - given.lidar_from_rig->translation).norm(), 1e-3);
 }
 
 }  // namespace
