@@ -67,6 +67,12 @@ T Get(const Json& json, const char* key, T fallback) {
 std::string Cell(const std::string& text) { return "<td>" + HtmlEscape(text) + "</td>"; }
 std::string Cell(double value) { return "<td>" + FormatNumber(value) + "</td>"; }
 
+// A table cell with the colour and the words of why a pair was rejected.
+std::string ReasonCell(EdgeKind kind) {
+  return "<td><span class=\"swatch\" style=\"background:" + EdgeKindColor(kind) + "\"></span>" +
+         HtmlEscape(EdgeKindLabel(kind)) + "</td>";
+}
+
 std::string NumberOrDash(const Json& value) {
   return value.is_number() ? FormatNumber(value.get<double>()) : "-";
 }
@@ -392,17 +398,13 @@ std::string RejectedSection(const Json& report) {
   for (const Json& v : rejected) {
     const std::string by = v.value("by", std::string());
     html << "<tr data-reason=\"" << HtmlEscape(by) << "\">" << Cell(v.value("station_i", std::string()))
-         << Cell(v.value("station_j", std::string()))
-         << "<td><span class=\"swatch\" style=\"background:" << EdgeKindColor(EdgeKindOfReason(by))
-         << "\"></span>" << HtmlEscape(EdgeKindLabel(EdgeKindOfReason(by))) << "</td>"
+         << Cell(v.value("station_j", std::string())) << ReasonCell(EdgeKindOfReason(by))
          << Cell(NumberOrDash(v.value("rc_ij", Json()))) << Cell(NumberOrDash(v.value("rc_ji", Json())))
          << Cell(NumberOrDash(v.value("success_rate", Json())))
          << Cell(v.value("image_reason", std::string())) << "</tr>";
   }
   for (const auto& [a, b] : left_out) {
-    html << "<tr data-reason=\"pose_graph\">" << Cell(a) << Cell(b)
-         << "<td><span class=\"swatch\" style=\"background:" << EdgeKindColor(EdgeKind::kLeftOut)
-         << "\"></span>" << HtmlEscape(EdgeKindLabel(EdgeKind::kLeftOut)) << "</td>"
+    html << "<tr data-reason=\"pose_graph\">" << Cell(a) << Cell(b) << ReasonCell(EdgeKind::kLeftOut)
          << "<td>-</td><td>-</td><td>-</td><td></td></tr>";
   }
   html << "</table>\n";
@@ -513,9 +515,7 @@ std::string StationCircleSvg(const std::vector<std::string>& names,
     const double a = 2 * M_PI * static_cast<double>(i) / std::max<size_t>(1, names.size()) - M_PI / 2;
     return Eigen::Vector2d(c + r * std::cos(a), c + r * std::sin(a));
   };
-  std::ostringstream svg;
-  svg << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << size << "\" height=\"" << size + 20
-      << "\" font-family=\"sans-serif\" font-size=\"9\">";
+  std::ostringstream svg;  // the figure's body; the header once its height is known
   std::set<EdgeKind> kinds;
   for (int pass = 0; pass < 2; ++pass) {
     for (const auto& [a, b, kind] : edges) {
@@ -539,16 +539,16 @@ std::string StationCircleSvg(const std::vector<std::string>& names,
           << HtmlEscape(names[i]) << "</text>";
     }
   }
-  double x = 6;
+  std::vector<LegendEntry> legend;
   for (EdgeKind kind : kinds) {
-    const std::string label = kind == EdgeKind::kPoseGraph ? "valid" : EdgeKindLabel(kind);
-    svg << "<line x1=\"" << x << "\" y1=\"" << size + 10 << "\" x2=\"" << x + 18 << "\" y2=\""
-        << size + 10 << "\" stroke=\"" << EdgeKindColor(kind) << "\" stroke-width=\"2\"/>"
-        << "<text x=\"" << x + 22 << "\" y=\"" << size + 14 << "\">" << HtmlEscape(label) << "</text>";
-    x += 30 + 5.2 * static_cast<double>(label.size());
+    legend.push_back({kind == EdgeKind::kPoseGraph ? "valid" : EdgeKindLabel(kind),
+                      EdgeKindColor(kind)});
   }
-  svg << "</svg>";
-  return svg.str();
+  double bottom = 0;
+  svg << LegendSvg(legend, size + 2, size, &bottom) << "</svg>";
+  return "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + FormatNumber(size, 6) +
+         "\" height=\"" + FormatNumber(bottom, 6) + "\" font-family=\"sans-serif\" font-size=\"9\">" +
+         svg.str();
 }
 
 }  // namespace
@@ -584,8 +584,7 @@ std::string RenderValidationReportHtml(const std::string& csv_path) {
     }
     if (valid) continue;
     table << "<tr data-reason=\"" << HtmlEscape(by) << "\">" << Cell(row.fields[0])
-          << Cell(row.fields[1]) << "<td><span class=\"swatch\" style=\"background:"
-          << EdgeKindColor(kind) << "\"></span>" << HtmlEscape(EdgeKindLabel(kind)) << "</td>"
+          << Cell(row.fields[1]) << ReasonCell(kind)
           << Cell(row.fields[2]) << Cell(row.fields[3]) << Cell(row.fields[5])
           << Cell(row.fields[8]) << Cell(row.fields[9]) << "</tr>";
   }

@@ -114,6 +114,25 @@ std::string PairedHistogramSvg(const HistogramLabels& labels, const std::vector<
   return svg.str();
 }
 
+std::string LegendSvg(const std::vector<LegendEntry>& entries, double top, double width,
+                      double* bottom) {
+  std::ostringstream svg;
+  double x = 6, y = top + 12;
+  for (const LegendEntry& e : entries) {
+    const double w = 30 + 5.6 * static_cast<double>(e.label.size());
+    if (x > 6 && x + w > width) {
+      x = 6;
+      y += 16;
+    }
+    svg << "<line x1=\"" << Px(x) << "\" y1=\"" << Px(y - 4) << "\" x2=\"" << Px(x + 18)
+        << "\" y2=\"" << Px(y - 4) << "\" stroke=\"" << e.color << "\" stroke-width=\"2\""
+        << (e.dashed ? " stroke-dasharray=\"5 3\"" : "") << "/>" << Text(x + 22, y, e.label);
+    x += w;
+  }
+  *bottom = entries.empty() ? top + 4 : y + 8;
+  return svg.str();
+}
+
 std::string EdgeKindColor(EdgeKind kind) {
   switch (kind) {
     case EdgeKind::kPoseGraph: return "#2e7d32";
@@ -204,34 +223,17 @@ std::string TopViewSvg(const TopView& view) {
   };
 
   // The legend below the view, in as many rows as its entries need.
-  struct LegendEntry {
-    std::string label, color;
-    bool dashed;
-    double x = 0, y = 0;
-  };
   std::vector<LegendEntry> legend;
-  {
-    std::set<EdgeKind> kinds;
-    for (const TopViewEdge& e : view.edges) {
-      if (e.a < view.stations.size() && e.b < view.stations.size()) kinds.insert(e.kind);
-    }
-    for (EdgeKind kind : kinds) {
-      legend.push_back({EdgeKindLabel(kind), EdgeKindColor(kind), kind != EdgeKind::kPoseGraph});
-    }
-    if (!view.reference.empty()) legend.push_back({"ground truth", "#000", true});
-    double x = 6, y = height + 16;
-    for (LegendEntry& entry : legend) {
-      const double w = 30 + 5.6 * static_cast<double>(entry.label.size());
-      if (x > 6 && x + w > width) {
-        x = 6;
-        y += 16;
-      }
-      entry.x = x;
-      entry.y = y;
-      x += w;
-    }
+  std::set<EdgeKind> kinds;
+  for (const TopViewEdge& e : view.edges) {
+    if (e.a < view.stations.size() && e.b < view.stations.size()) kinds.insert(e.kind);
   }
-  const double legend_bottom = legend.empty() ? height + 8 : legend.back().y + 8;
+  for (EdgeKind kind : kinds) {
+    legend.push_back({EdgeKindLabel(kind), EdgeKindColor(kind), kind != EdgeKind::kPoseGraph});
+  }
+  if (!view.reference.empty()) legend.push_back({"ground truth", "#000", true});
+  double legend_bottom = 0;
+  const std::string legend_svg = LegendSvg(legend, height + 4, width, &legend_bottom);
 
   std::ostringstream svg;
   svg << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << Px(width) << "\" height=\""
@@ -353,11 +355,7 @@ std::string TopViewSvg(const TopView& view) {
   }
 
   // Legend and scale bar.
-  for (const LegendEntry& e : legend) {
-    svg << "<line x1=\"" << Px(e.x) << "\" y1=\"" << Px(e.y - 4) << "\" x2=\"" << Px(e.x + 18)
-        << "\" y2=\"" << Px(e.y - 4) << "\" stroke=\"" << e.color << "\" stroke-width=\"2\""
-        << (e.dashed ? " stroke-dasharray=\"5 3\"" : "") << "/>" << Text(e.x + 22, e.y, e.label);
-  }
+  svg << legend_svg;
   double bar_m = std::pow(10.0, std::floor(std::log10(std::max(extent.x() / 5, 1e-3))));
   const double bar_px = bar_m * scale;
   svg << "<line x1=\"" << Px(width - bar_px - 10) << "\" y1=\"" << Px(height - 10) << "\" x2=\""

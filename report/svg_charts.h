@@ -35,6 +35,16 @@ std::string PairedHistogramSvg(const HistogramLabels& labels, const std::vector<
                                const std::vector<size_t>& first,
                                const std::vector<size_t>& second);
 
+// A legend of line styles: entries left to right in rows of at most
+// `width` pixels, the first row's text at top + 12; *bottom is set below
+// the last row.
+struct LegendEntry {
+  std::string label, color;
+  bool dashed = false;
+};
+std::string LegendSvg(const std::vector<LegendEntry>& entries, double top, double width,
+                      double* bottom);
+
 // How a station pair is drawn in a top view.
 enum class EdgeKind { kPoseGraph, kGrid, kImage, kCycle, kLeftOut, kOther };
 std::string EdgeKindColor(EdgeKind kind);

@@ -186,11 +186,7 @@ CloudColoringStats ColorCloudFromImages(const std::vector<ColoringStation>& stat
       DepthCells depth_cells(view, options.depth_cell_px);
       for (const Eigen::Vector3d& p : scan_in_world) depth_cells.Add(p);
       for (const auto& [i, rank] : points_of_station[s]) depth_cells.Add(cloud->points[i]);
-      // Loaded here, read by the threads below (the cache loads on first use).
-      {
-        Rgb unused;
-        images->Lookup(view.image_name, Eigen::Vector2d(-1, -1), &unused);
-      }
+      images->Preload(view.image_name);  // read by the threads below
       const std::vector<std::pair<uint32_t, uint8_t>>& points = points_of_station[s];
       ParallelFor(points.size(), options.num_threads, [&](size_t j) {
         const auto [i, rank] = points[j];

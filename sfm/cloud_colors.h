@@ -29,6 +29,9 @@ class ImageColors {
   bool Lookup(const std::string& name, const Eigen::Vector2d& pixel, Rgb* color);
   // Mid grey where Lookup fails.
   Rgb At(const std::string& name, const Eigen::Vector2d& pixel);
+  // Reads the image now (Lookup reads it on first use, which is not safe
+  // from several threads; Lookup of a preloaded image is).
+  void Preload(const std::string& name) { Load(name); }
   void Release(const std::string& name) { images_.erase(name); }
   bool empty_path() const { return image_path_.empty(); }
 

@@ -337,11 +337,12 @@ Eigen::Matrix<double, 6, 6> SqrtOf(const Matrix6d& p) {
 }  // namespace
 
 Matrix6d ExtrinsicPrior::Information() const {
-  Matrix6d information = Matrix6d::Zero();
+  if (covariance) return covariance->inverse();
   const double r = sigma_rotation_deg * M_PI / 180, t = sigma_translation_m;
+  Matrix6d information = Matrix6d::Zero();
   information.diagonal() << 1 / (r * r), 1 / (r * r), 1 / (r * r), 1 / (t * t), 1 / (t * t),
       1 / (t * t);
-  return covariance ? Matrix6d(covariance->inverse()) : information;
+  return information;
 }
 
 bool ExtrinsicPrior::Check(std::string* error) const {
@@ -373,10 +374,9 @@ ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& 
   free.refine_lidar_from_rig = true;
   CeresBundle bundle(&copy, free);
   if (!bundle.lidar_used()) return result;
-  // The Jacobian of every residual (loss applied) over the free blocks:
-  // the points first, then the poses, the right camera, the extrinsic.
+  // The Jacobian of every residual over the free blocks: the points first,
+  // then the poses, the right camera, the extrinsic.
   std::vector<double*> blocks;
-  std::vector<size_t> point_of_block;
   for (size_t p : bundle.points()) blocks.push_back(copy.points_in_world[p].data());
   const size_t num_point_columns = 3 * blocks.size();
   for (int station : bundle.stations()) {
@@ -490,7 +490,6 @@ void DecideObservedDirections(const Matrix6d& prior_information, double min_info
   observability->held.clear();
   observability->observed_whitened.clear();
   observability->whitening = w;
-  observability->num_inconsistent = distrusted.size();
   std::vector<Eigen::Matrix<double, 1, 6>> rows;
   auto hold = [&](const Vector6d& v) {
     // The held combination v^T W e = 0, and its direction in e.

@@ -102,9 +102,6 @@ struct ExtrinsicObservability {
   // refined, as unit vectors in whitened coordinates e' = W e.
   Matrix6d whitening = Matrix6d::Identity();
   std::vector<Vector6d> observed_whitened;
-  // Held because the observations pulled the extrinsic along them beyond
-  // what the calibration's uncertainty allows (see joint_refinement.h).
-  size_t num_inconsistent = 0;
   Matrix6d covariance = Matrix6d::Zero();
   Vector6d sigma = Vector6d::Zero();   // rotation x y z (deg), translation x y z (m)
 };

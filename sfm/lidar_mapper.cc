@@ -884,16 +884,30 @@ class LidarMapper {
         model.points3D.empty() ? 0.0 : error_sum / model.points3D.size();
     written.num_lidar_points = cloud.points.size();
     written.cloud_colored = cloud.has_colors();
-    std::map<int, WrittenModel::StationCenter> center_of_station;
+    for (const auto& [s, images] : ImagesByStation(model)) {
+      const Image& image = images.Reference();
+      written.station_centers.push_back(
+          {StationName(s), image.name, image.cam_from_world.Inverse().translation});
+    }
+    return written;
+  }
+
+  // A model's images by station (index order): its left and right image,
+  // either possibly absent.
+  struct StationImages {
+    const Image* left = nullptr;
+    const Image* right = nullptr;
+    // The left image, or the right one where only that is in the model.
+    const Image& Reference() const { return left ? *left : *right; }
+  };
+  std::map<int, StationImages> ImagesByStation(const SparseModel& model) const {
+    std::map<int, StationImages> by_station;
     for (const auto& [id, image] : model.images) {
       const StationImage& where = stations_.station_of_image.at(id);
-      if (where.camera == kLeftCamera || !center_of_station.count(where.station_index)) {
-        center_of_station[where.station_index] = {StationName(where.station_index), image.name,
-                                                  image.cam_from_world.Inverse().translation};
-      }
+      StationImages& images = by_station[where.station_index];
+      (where.camera == kLeftCamera ? images.left : images.right) = &image;
     }
-    for (const auto& [s, center] : center_of_station) written.station_centers.push_back(center);
-    return written;
+    return by_station;
   }
 
   // The merged cloud of model c coloured from its images (the nearest
@@ -901,29 +915,23 @@ class LidarMapper {
   // points an image sees.
   size_t ColorCloud(size_t c, const SparseModel& model, ImageColors* colors, PointCloud* cloud) {
     const MapperPass& p = last();
-    std::map<int, ColoringStation> by_station;
-    for (const auto& [id, image] : model.images) {
-      const StationImage& where = stations_.station_of_image.at(id);
-      ColoringStation& station = by_station[where.station_index];
-      ColoringView view{image.name, model.cameras.at(image.camera_id), image.cam_from_world};
-      if (where.camera == kLeftCamera) {
-        station.center = image.cam_from_world.Inverse().translation;
-        station.views.insert(station.views.begin(), view);
-      } else {
-        if (station.views.empty()) station.center = image.cam_from_world.Inverse().translation;
-        station.views.push_back(view);
-      }
-      const Station& s = stations_.stations[static_cast<size_t>(where.station_index)];
-      if (s.has_scan()) {
-        station.scan_path = s.lidar_path;
-        station.world_from_lidar =
-            (p.lidar_from_rig[c] *
-             p.models[c].rig_from_world[static_cast<size_t>(where.station_index)])
-                .Inverse();
-      }
-    }
     std::vector<ColoringStation> list;
-    for (auto& [s, station] : by_station) list.push_back(std::move(station));
+    for (const auto& [s, images] : ImagesByStation(model)) {
+      ColoringStation station;
+      station.center = images.Reference().cam_from_world.Inverse().translation;
+      for (const Image* image : {images.left, images.right}) {  // left first
+        if (image == nullptr) continue;
+        station.views.push_back(
+            {image->name, model.cameras.at(image->camera_id), image->cam_from_world});
+      }
+      const Station& scan = stations_.stations[static_cast<size_t>(s)];
+      if (scan.has_scan()) {
+        station.scan_path = scan.lidar_path;
+        station.world_from_lidar =
+            (p.lidar_from_rig[c] * p.models[c].rig_from_world[static_cast<size_t>(s)]).Inverse();
+      }
+      list.push_back(std::move(station));
+    }
     CloudColoringOptions coloring;
     coloring.num_threads = options_.num_threads;
     const CloudColoringStats stats = ColorCloudFromImages(list, coloring, colors, cloud, err_);
@@ -936,14 +944,12 @@ class LidarMapper {
   // right image in the model takes its rig pose from that image.
   void AddRigAndFrames(size_t c, SparseModel* model) const {
     const MapperPass& p = last();
-    const ModelPoints& mp = p.points[c];
+    // Only the rigs and frames change below: the images stay where they are.
+    const std::map<int, StationImages> images_of_station = ImagesByStation(*model);
     std::optional<uint32_t> left_camera, right_camera;
-    std::map<int, std::vector<uint32_t>> images_of_station;
-    for (uint32_t id : mp.image_ids) {
-      const StationImage& where = stations_.station_of_image.at(id);
-      const uint32_t camera_id = model->images.at(id).camera_id;
-      (where.camera == kLeftCamera ? left_camera : right_camera) = camera_id;
-      images_of_station[where.station_index].push_back(id);
+    for (const auto& [s, images] : images_of_station) {
+      if (images.left) left_camera = images.left->camera_id;
+      if (images.right) right_camera = images.right->camera_id;
     }
     if (left_camera && right_camera && *left_camera == *right_camera) {
       throw std::runtime_error(
@@ -957,14 +963,15 @@ class LidarMapper {
     if (left_camera && right_camera) rig.sensors.push_back({*right_camera, true, p.right_from_left[c]});
     model->rigs = {rig};
     uint32_t frame_id = 1;
-    for (const auto& [station, image_ids] : images_of_station) {
+    for (const auto& [s, images] : images_of_station) {
       Frame frame;
       frame.frame_id = frame_id++;
       frame.rig_id = rig.rig_id;
-      frame.image_ids = image_ids;
-      const StationImage& first = stations_.station_of_image.at(image_ids.front());
-      const Rigid3d& cam_from_world = model->images.at(image_ids.front()).cam_from_world;
-      frame.rig_from_world = first.camera == kLeftCamera || !left_camera
+      for (const Image* image : {images.left, images.right}) {
+        if (image) frame.image_ids.push_back(image->image_id);
+      }
+      const Rigid3d& cam_from_world = images.Reference().cam_from_world;
+      frame.rig_from_world = images.left || !left_camera
                                  ? cam_from_world
                                  : p.right_from_left[c].Inverse() * cam_from_world;
       model->frames.push_back(std::move(frame));
