@@ -72,6 +72,36 @@ json PoseJson(const Rigid3d& pose, const std::string& name, json object) {
   return object;
 }
 
+// The "lidar" object's optional uncertainty of the extrinsic: sigma or
+// covariance (not both), checked.
+void ReadLidarUncertainty(const json& lidar, const std::string& where, RigConfig* config) {
+  if (lidar.contains("lidar_from_rig_sigma") && lidar.contains("lidar_from_rig_covariance")) {
+    throw std::runtime_error(where + ": give 'lidar_from_rig_sigma' or "
+                             "'lidar_from_rig_covariance', not both");
+  }
+  if (lidar.contains("lidar_from_rig_sigma")) {
+    const std::vector<double> sigma = ReadNumbers(lidar, "lidar_from_rig_sigma", 2, where);
+    if (!(sigma[0] > 0 && sigma[1] > 0)) {
+      throw std::runtime_error(where + ": 'lidar_from_rig_sigma' [rotation_deg, "
+                               "translation_m] must be positive");
+    }
+    config->lidar_from_rig_sigma = std::array<double, 2>{sigma[0], sigma[1]};
+  }
+  if (lidar.contains("lidar_from_rig_covariance")) {
+    const std::vector<double> c = ReadNumbers(lidar, "lidar_from_rig_covariance", 36, where);
+    Eigen::Matrix<double, 6, 6> m;
+    for (int i = 0; i < 36; ++i) m(i / 6, i % 6) = c[static_cast<size_t>(i)];
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eigen(m);
+    if ((m - m.transpose()).norm() > 1e-9 * m.norm() || !(eigen.eigenvalues().minCoeff() > 0)) {
+      throw std::runtime_error(where + ": 'lidar_from_rig_covariance' must be a symmetric "
+                               "positive definite 6x6 matrix (36 numbers, row-major)");
+    }
+    std::array<double, 36> covariance;
+    std::copy(c.begin(), c.end(), covariance.begin());
+    config->lidar_from_rig_covariance = covariance;
+  }
+}
+
 }  // namespace
 
 const RigCameraConfig& RigConfig::RefCamera() const {
@@ -153,32 +183,7 @@ RigConfig ParseRigConfig(const std::string& json_text, const std::string& source
                                  "is needed, got " + lidar.dump());
       }
       config.lidar_from_rig = ReadPose(lidar, "lidar_from_rig", source + ": lidar");
-      const std::string where = source + ": lidar";
-      if (lidar.contains("lidar_from_rig_sigma") && lidar.contains("lidar_from_rig_covariance")) {
-        throw std::runtime_error(where + ": give 'lidar_from_rig_sigma' or "
-                                 "'lidar_from_rig_covariance', not both");
-      }
-      if (lidar.contains("lidar_from_rig_sigma")) {
-        const std::vector<double> sigma = ReadNumbers(lidar, "lidar_from_rig_sigma", 2, where);
-        if (!(sigma[0] > 0 && sigma[1] > 0)) {
-          throw std::runtime_error(where + ": 'lidar_from_rig_sigma' [rotation_deg, "
-                                   "translation_m] must be positive");
-        }
-        config.lidar_from_rig_sigma = std::array<double, 2>{sigma[0], sigma[1]};
-      }
-      if (lidar.contains("lidar_from_rig_covariance")) {
-        const std::vector<double> c = ReadNumbers(lidar, "lidar_from_rig_covariance", 36, where);
-        Eigen::Matrix<double, 6, 6> m;
-        for (int i = 0; i < 36; ++i) m(i / 6, i % 6) = c[static_cast<size_t>(i)];
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eigen(m);
-        if ((m - m.transpose()).norm() > 1e-9 * m.norm() || !(eigen.eigenvalues().minCoeff() > 0)) {
-          throw std::runtime_error(where + ": 'lidar_from_rig_covariance' must be a symmetric "
-                                   "positive definite 6x6 matrix (36 numbers, row-major)");
-        }
-        std::array<double, 36> covariance;
-        std::copy(c.begin(), c.end(), covariance.begin());
-        config.lidar_from_rig_covariance = covariance;
-      }
+      ReadLidarUncertainty(lidar, source + ": lidar", &config);
     }
   } catch (const json::exception& e) {
     throw std::runtime_error(source + ": " + e.what());

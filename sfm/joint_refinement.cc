@@ -162,6 +162,54 @@ class KeptScanPlanes : public ScanPlanesSource {
   const std::vector<const ScanPlanes*>& planes_;
 };
 
+// Before a round's solve: which directions of the extrinsic its
+// observations constrain (the others and the distrusted ones held).
+void HoldUnobservedExtrinsicDirections(const JointBundleOptions& bundle,
+                                       const JointRefinementOptions& options,
+                                       const std::vector<Vector6d>& distrusted,
+                                       JointBundleProblem* problem, JointRefinementRound* r) {
+  r->extrinsic = EstimateExtrinsicObservability(*problem, bundle);
+  DecideObservedDirections(problem->extrinsic_prior->Information(),
+                           options.min_extrinsic_information_ratio, &r->extrinsic, distrusted);
+  problem->extrinsic_held_rows = r->extrinsic.held_rows;
+}
+
+// After it, the pull test: each refined direction's change in the
+// calibration's sigmas; those beyond max_extrinsic_change_sigmas become
+// distrusted and the extrinsic goes back to the given one. True when it did.
+bool PutBackPulledExtrinsic(const JointRefinementOptions& options,
+                            std::vector<Vector6d>* distrusted, JointBundleProblem* problem,
+                            JointRefinementRound* r) {
+  const Rigid3d& given = problem->extrinsic_prior->lidar_from_rig;
+  const Vector6d change = r->extrinsic.whitening * ExtrinsicOffset(problem->lidar_from_rig, given);
+  for (const Vector6d& v : r->extrinsic.observed_whitened) {
+    const double sigmas = std::abs(v.dot(change));
+    if (sigmas <= options.max_extrinsic_change_sigmas) continue;
+    distrusted->push_back(v);
+    r->extrinsic_pulled.emplace_back((r->extrinsic.whitening.inverse() * v).normalized(), sigmas);
+  }
+  if (r->extrinsic_pulled.empty()) return false;
+  problem->lidar_from_rig = given;
+  return true;
+}
+
+// The round's lines on the extrinsic: what was pulled, what is observed
+// and held, the standard deviations.
+void LogExtrinsic(const JointRefinementRound& r, std::ostream& log) {
+  for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
+    log << std::setprecision(1) << "        lidar_from_rig: pulled " << sigmas
+        << " sigmas of the calibration along " << DescribeExtrinsicDirection(direction)
+        << ": the observations contradict rig.json there; held at its value, the round again\n";
+  }
+  log << std::setprecision(2) << "        lidar_from_rig: " << 6 - r.extrinsic.held.size()
+      << " of 6 directions observed";
+  for (const Vector6d& d : r.extrinsic.held) log << "; held " << DescribeExtrinsicDirection(d);
+  if (!r.extrinsic.reason.empty()) log << " (" << r.extrinsic.reason << ")";
+  log << "; sigma rotation " << r.extrinsic.sigma[0] << " " << r.extrinsic.sigma[1] << " "
+      << r.extrinsic.sigma[2] << " deg, translation " << 1000 * r.extrinsic.sigma[3] << " "
+      << 1000 * r.extrinsic.sigma[4] << " " << 1000 * r.extrinsic.sigma[5] << " mm\n";
+}
+
 }  // namespace
 
 JointRefinementResult RefineJointly(JointBundleProblem* problem,
@@ -221,13 +269,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.associate_seconds = seconds_since(associate_start);
     const auto solve_start = Clock::now();
     const bool with_prior = bundle.refine_lidar_from_rig && problem->extrinsic_prior.has_value();
-    if (with_prior) {
-      r.extrinsic = EstimateExtrinsicObservability(*problem, bundle);
-      DecideObservedDirections(problem->extrinsic_prior->Information(),
-                               options.min_extrinsic_information_ratio, &r.extrinsic,
-                               distrusted);
-      problem->extrinsic_held_rows = r.extrinsic.held_rows;
-    }
+    if (with_prior) HoldUnobservedExtrinsicDirections(bundle, options, distrusted, problem, &r);
     r.before = ComputeJointBundleStats(*problem);
     if (round == 0) result.initial = r.before;
     JointBundleSummary first;
@@ -247,23 +289,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.num_joint = problem->joint.size();
     r.final_cost = summary.final_cost;
     r.right_rotation_refined = first.right_rotation_refined || summary.right_rotation_refined;
-    bool put_back = false;
-    if (with_prior) {
-      // The pull test: the refined directions' change, in the calibration's
-      // sigmas.
-      const Vector6d change = r.extrinsic.whitening *
-          ExtrinsicOffset(problem->lidar_from_rig, problem->extrinsic_prior->lidar_from_rig);
-      for (const Vector6d& v : r.extrinsic.observed_whitened) {
-        const double sigmas = std::abs(v.dot(change));
-        if (sigmas <= options.max_extrinsic_change_sigmas) continue;
-        distrusted.push_back(v);
-        r.extrinsic_pulled.emplace_back((r.extrinsic.whitening.inverse() * v).normalized(), sigmas);
-      }
-      if (!r.extrinsic_pulled.empty()) {
-        problem->lidar_from_rig = problem->extrinsic_prior->lidar_from_rig;
-        put_back = true;
-      }
-    }
+    bool put_back = with_prior && PutBackPulledExtrinsic(options, &distrusted, problem, &r);
     if (r.right_rotation_refined) {
       // Kept only while the turn is one the images resolve; judged after
       // every round, since a first round with a wrong extrinsic turns the
@@ -293,21 +319,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
            << " -> " << r.after.joint.rms << " m" << std::setprecision(1) << " (associate "
            << r.associate_seconds << " s, solve " << r.solve_seconds << " s, "
            << r.num_iterations << " iterations)\n";
-      for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
-        *log << std::setprecision(1) << "        lidar_from_rig: pulled " << sigmas
-             << " sigmas of the calibration along " << DescribeExtrinsicDirection(direction)
-             << ": the observations contradict rig.json there; held at its value, the round "
-                "again\n";
-      }
-      if (with_prior) {
-        *log << std::setprecision(2) << "        lidar_from_rig: " << 6 - r.extrinsic.held.size()
-             << " of 6 directions observed";
-        for (const Vector6d& d : r.extrinsic.held) *log << "; held " << DescribeExtrinsicDirection(d);
-        if (!r.extrinsic.reason.empty()) *log << " (" << r.extrinsic.reason << ")";
-        *log << "; sigma rotation " << r.extrinsic.sigma[0] << " " << r.extrinsic.sigma[1] << " "
-             << r.extrinsic.sigma[2] << " deg, translation " << 1000 * r.extrinsic.sigma[3] << " "
-             << 1000 * r.extrinsic.sigma[4] << " " << 1000 * r.extrinsic.sigma[5] << " mm\n";
-      }
+      if (with_prior) LogExtrinsic(r, *log);
       if (r.right_turn_deg > 0) {
         *log << std::setprecision(3) << "        the right camera turned by " << r.right_turn_deg
              << " deg (" << r.right_turn_px << " px at the image) against the LiDAR: ";
