@@ -370,6 +370,14 @@ std::string AdjustmentSection(const Json& report) {
              << " sigmas of the calibration along "
              << HtmlEscape(p.value("direction", std::string())) << "</b>: held there.";
       }
+      for (const Json& p : observability.value("residual_kinds_disagree", Json::array())) {
+        html << " <b>Along " << HtmlEscape(p.value("direction", std::string()))
+             << " the LiDAR-LiDAR residuals put it "
+             << FormatNumber(p.value("lidar_lidar_alone_sigmas", 0.0), 2)
+             << " sigmas of the calibration away, the joint ones "
+             << FormatNumber(p.value("joint_alone_sigmas", 0.0), 2)
+             << "</b>: the two kinds disagree more than they move it; held there.";
+      }
       html << "</p>\n";
     }
   }

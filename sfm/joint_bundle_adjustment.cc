@@ -1,6 +1,7 @@
 #include "sfm/joint_bundle_adjustment.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -10,8 +11,10 @@
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
+#include <Eigen/QR>
 
 #include "base/parallel.h"
 #include "stereo_rig/residuals.h"
@@ -183,23 +186,23 @@ class CeresBundle {
     for (const BundleCameraObservation& o : problem->camera) {
       Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
       if (o.right && refine_right_) {
-        ceres_problem_.AddResidualBlock(
+        camera_blocks_.push_back(ceres_problem_.AddResidualBlock(
             new RightCameraReprojectionCost(right_center_in_rig_, o.xy, o.focal_px,
                                             options.camera_sigma_px),
             &camera_loss_, pose.rotation.coeffs().data(), pose.translation.data(),
-            problem->points_in_world[o.point].data(), right_rotation_.coeffs().data());
+            problem->points_in_world[o.point].data(), right_rotation_.coeffs().data()));
       } else if (!o.right) {
         // The rig's frame is the left camera's.
-        ceres_problem_.AddResidualBlock(
+        camera_blocks_.push_back(ceres_problem_.AddResidualBlock(
             new RigCameraReprojectionCost(o.xy, o.focal_px, options.camera_sigma_px),
             &camera_loss_, pose.rotation.coeffs().data(), pose.translation.data(),
-            problem->points_in_world[o.point].data());
+            problem->points_in_world[o.point].data()));
       } else {
-        ceres_problem_.AddResidualBlock(
+        camera_blocks_.push_back(ceres_problem_.AddResidualBlock(
             new ReprojectionCost(CamFromRig(*problem, o.right), o.xy, o.focal_px,
                                  options.camera_sigma_px),
             &camera_loss_, pose.rotation.coeffs().data(), pose.translation.data(),
-            problem->points_in_world[o.point].data());
+            problem->points_in_world[o.point].data()));
       }
       stations_.insert(o.station);
     }
@@ -207,12 +210,12 @@ class CeresBundle {
       for (const LidarPlaneObservation& o : problem->lidar) {
         Rigid3d& a = problem->rig_from_world[static_cast<size_t>(o.station_a)];
         Rigid3d& b = problem->rig_from_world[static_cast<size_t>(o.station_b)];
-        ceres_problem_.AddResidualBlock(
+        lidar_blocks_.push_back(ceres_problem_.AddResidualBlock(
             new LidarPointToPlaneCost(o.point_in_lidar_a, o.plane_center_in_lidar_b,
                                       o.plane_normal_in_lidar_b, options.lidar_sigma_m),
             &lidar_loss_, a.rotation.coeffs().data(), a.translation.data(),
             b.rotation.coeffs().data(), b.translation.data(), lidar.rotation.coeffs().data(),
-            lidar.translation.data());
+            lidar.translation.data()));
         stations_.insert(o.station_a);
         stations_.insert(o.station_b);
       }
@@ -222,12 +225,12 @@ class CeresBundle {
         // A point no camera sees would be held by its planes alone.
         if (points_.count(o.point) == 0) continue;
         Rigid3d& pose = problem->rig_from_world[static_cast<size_t>(o.station)];
-        ceres_problem_.AddResidualBlock(
+        joint_blocks_.push_back(ceres_problem_.AddResidualBlock(
             new TwoRowJointPointToPlaneCost(o.plane_center_in_lidar, o.plane_normal_in_lidar,
                                             options.joint_sigma_m),
             &joint_loss_, problem->points_in_world[o.point].data(),
             pose.rotation.coeffs().data(), pose.translation.data(),
-            lidar.rotation.coeffs().data(), lidar.translation.data());
+            lidar.rotation.coeffs().data(), lidar.translation.data()));
         stations_.insert(o.station);
       }
     }
@@ -264,6 +267,10 @@ class CeresBundle {
   const std::set<int>& stations() const { return stations_; }
   const std::set<size_t>& points() const { return points_; }
   double* right_rotation() { return right_rotation_.coeffs().data(); }
+  // The residual blocks of each kind, in the order they were added.
+  const std::vector<ceres::ResidualBlockId>& camera_blocks() const { return camera_blocks_; }
+  const std::vector<ceres::ResidualBlockId>& lidar_blocks() const { return lidar_blocks_; }
+  const std::vector<ceres::ResidualBlockId>& joint_blocks() const { return joint_blocks_; }
 
   // After a solve: unit quaternions, the right camera back into the problem.
   void WriteBack() {
@@ -296,6 +303,7 @@ class CeresBundle {
   Eigen::Quaterniond right_rotation_;
   std::set<int> stations_;
   std::set<size_t> points_;
+  std::vector<ceres::ResidualBlockId> camera_blocks_, lidar_blocks_, joint_blocks_;
   bool lidar_used_ = false, refine_right_ = false;
 };
 
@@ -364,6 +372,102 @@ bool ExtrinsicPrior::Check(std::string* error) const {
   return true;
 }
 
+namespace {
+
+// Adds the normal equations (J^T J, J^T r) of the Jacobian's rows
+// [row_begin, row_end) over the columns after the points' to `reduced` and
+// `gradient`, the points eliminated (each point's 3x3 block, Schur
+// complement).
+void AddWithPointsEliminated(const ceres::CRSMatrix& jacobian, const std::vector<double>& residuals,
+                             int row_begin, int row_end, int num_point_columns,
+                             Eigen::MatrixXd* reduced, Eigen::VectorXd* gradient) {
+  const int num_points = num_point_columns / 3;
+  std::vector<std::vector<int>> rows_of_point(static_cast<size_t>(num_points));
+  for (int row = row_begin; row < row_end; ++row) {
+    int point = -1;
+    for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
+      const int col = jacobian.cols[k];
+      if (col < num_point_columns) {
+        point = col / 3;
+        continue;
+      }
+      (*gradient)(col - num_point_columns) += jacobian.values[k] * residuals[static_cast<size_t>(row)];
+      for (int k2 = jacobian.rows[row]; k2 < jacobian.rows[row + 1]; ++k2) {
+        const int col2 = jacobian.cols[k2];
+        if (col2 < num_point_columns) continue;
+        (*reduced)(col - num_point_columns, col2 - num_point_columns) +=
+            jacobian.values[k] * jacobian.values[k2];
+      }
+    }
+    if (point >= 0) rows_of_point[static_cast<size_t>(point)].push_back(row);
+  }
+  for (const std::vector<int>& rows : rows_of_point) {
+    if (rows.empty()) continue;
+    Eigen::Matrix3d hpp = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d gp = Eigen::Vector3d::Zero();
+    std::map<int, Eigen::Vector3d> hpc;  // other column -> its 3 entries
+    for (int row : rows) {
+      Eigen::Vector3d point_part = Eigen::Vector3d::Zero();
+      for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
+        const int col = jacobian.cols[k];
+        if (col < num_point_columns) point_part[col % 3] = jacobian.values[k];
+      }
+      hpp += point_part * point_part.transpose();
+      gp += point_part * residuals[static_cast<size_t>(row)];
+      for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
+        const int col = jacobian.cols[k];
+        if (col < num_point_columns) continue;
+        auto [it, inserted] = hpc.try_emplace(col - num_point_columns, Eigen::Vector3d::Zero());
+        it->second += point_part * jacobian.values[k];
+      }
+    }
+    const Eigen::Matrix3d hpp_inverse = (hpp + 1e-12 * Eigen::Matrix3d::Identity()).inverse();
+    const Eigen::Vector3d wg = hpp_inverse * gp;
+    for (const auto& [a, va] : hpc) {
+      const Eigen::Vector3d wa = hpp_inverse * va;
+      (*gradient)(a) -= va.dot(wg);
+      for (const auto& [b, vb] : hpc) (*reduced)(a, b) -= wa.dot(vb);
+    }
+  }
+}
+
+// The extrinsic's marginal information and gradient over e from the normal
+// equations over the poses, the right camera and the extrinsic (its
+// columns the last six: rotation in the quaternion manifold's tangent, half
+// the rotation vector; then translation), the others eliminated.
+ExtrinsicMarginal MarginalOfExtrinsic(const Eigen::MatrixXd& reduced, const Eigen::VectorXd& gradient) {
+  const Eigen::Index o = reduced.rows() - 6;
+  Matrix6d tangent = reduced.bottomRightCorner(6, 6);
+  Vector6d tangent_gradient = gradient.tail(6);
+  if (o > 0) {
+    const Eigen::MatrixXd soo =
+        reduced.topLeftCorner(o, o) + 1e-9 * Eigen::MatrixXd::Identity(o, o);
+    Eigen::MatrixXd right(o, 7);
+    right.leftCols(6) = reduced.topRightCorner(o, 6);
+    right.col(6) = gradient.head(o);
+    const Eigen::MatrixXd solved = Eigen::LDLT<Eigen::MatrixXd>(soo).solve(right);
+    tangent -= right.leftCols(6).transpose() * solved.leftCols(6);
+    tangent_gradient -= right.leftCols(6).transpose() * solved.col(6);
+  }
+  // Tangent rotation delta = e_rot / 2.
+  Matrix6d to_e = Matrix6d::Identity();
+  to_e.diagonal().head<3>().setConstant(0.5);
+  ExtrinsicMarginal marginal;
+  marginal.information = to_e * (0.5 * (tangent + tangent.transpose())) * to_e;
+  marginal.gradient = to_e * tangent_gradient;
+  return marginal;
+}
+
+int NumRows(const ceres::Problem& problem, const std::vector<ceres::ResidualBlockId>& blocks) {
+  int rows = 0;
+  for (ceres::ResidualBlockId id : blocks) {
+    rows += problem.GetCostFunctionForResidualBlock(id)->num_residuals();
+  }
+  return rows;
+}
+
+}  // namespace
+
 ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& problem,
                                                       const JointBundleOptions& options) {
   std::string error;
@@ -378,7 +482,7 @@ ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& 
   // then the poses, the right camera, the extrinsic.
   std::vector<double*> blocks;
   for (size_t p : bundle.points()) blocks.push_back(copy.points_in_world[p].data());
-  const size_t num_point_columns = 3 * blocks.size();
+  const int num_point_columns = 3 * static_cast<int>(blocks.size());
   for (int station : bundle.stations()) {
     if (station == copy.fixed_station) continue;
     Rigid3d& pose = copy.rig_from_world[static_cast<size_t>(station)];
@@ -388,83 +492,56 @@ ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& 
   if (bundle.refine_right()) blocks.push_back(bundle.right_rotation());
   blocks.push_back(copy.lidar_from_rig.rotation.coeffs().data());
   blocks.push_back(copy.lidar_from_rig.translation.data());
-  const size_t m = 3 * (blocks.size() - bundle.points().size());  // every free block has 3 columns
+  const Eigen::Index m =
+      3 * static_cast<Eigen::Index>(blocks.size() - bundle.points().size());  // 3 columns each
   if (m > 6 * 400 + 9) {
     result.reason = "more than 400 stations: not estimated";
     return result;
   }
   ceres::Problem::EvaluateOptions evaluate;
   evaluate.parameter_blocks = blocks;
+  // The rows: the camera's, the joint ones, the LiDAR-LiDAR ones.
+  evaluate.residual_blocks = bundle.camera_blocks();
+  const ceres::Problem& ceres_problem = bundle.ceres_problem();
+  const int camera_end = NumRows(ceres_problem, bundle.camera_blocks());
+  const int joint_end = camera_end + NumRows(ceres_problem, bundle.joint_blocks());
+  evaluate.residual_blocks.insert(evaluate.residual_blocks.end(), bundle.joint_blocks().begin(),
+                                  bundle.joint_blocks().end());
+  evaluate.residual_blocks.insert(evaluate.residual_blocks.end(), bundle.lidar_blocks().begin(),
+                                  bundle.lidar_blocks().end());
   // The geometry's information (the sigmas', not the Huber weights of
   // residuals that are large because the state is not yet adjusted).
   evaluate.apply_loss_function = false;
   evaluate.num_threads = EffectiveNumThreads(options.num_threads);
   ceres::CRSMatrix jacobian;
-  bundle.ceres_problem().Evaluate(evaluate, nullptr, nullptr, nullptr, &jacobian);
+  std::vector<double> residuals;
+  bundle.ceres_problem().Evaluate(evaluate, nullptr, &residuals, nullptr, &jacobian);
+  const int lidar_end = jacobian.num_rows;
 
-  // Normal equations over the poses and the extrinsic, the points
-  // eliminated (each point's 3x3 block, Schur complement).
-  Eigen::MatrixXd reduced = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(m),
-                                                  static_cast<Eigen::Index>(m));
-  const size_t num_points = num_point_columns / 3;
-  std::vector<std::vector<int>> rows_of_point(num_points);
-  for (int row = 0; row < jacobian.num_rows; ++row) {
-    int point = -1;
-    for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
-      const int col = jacobian.cols[k];
-      if (static_cast<size_t>(col) < num_point_columns) {
-        point = col / 3;
-      } else {
-        for (int k2 = jacobian.rows[row]; k2 < jacobian.rows[row + 1]; ++k2) {
-          const int col2 = jacobian.cols[k2];
-          if (static_cast<size_t>(col2) < num_point_columns) continue;
-          reduced(col - static_cast<int>(num_point_columns),
-                  col2 - static_cast<int>(num_point_columns)) +=
-              jacobian.values[k] * jacobian.values[k2];
-        }
-      }
-    }
-    if (point >= 0) rows_of_point[static_cast<size_t>(point)].push_back(row);
+  // The LiDAR-LiDAR rows (they hold no point), then the camera and joint
+  // rows with the points eliminated: every residual together, and, when
+  // both kinds of LiDAR residual take part, each kind with the camera's.
+  Eigen::MatrixXd lidar_rows = Eigen::MatrixXd::Zero(m, m);
+  Eigen::VectorXd lidar_gradient = Eigen::VectorXd::Zero(m);
+  AddWithPointsEliminated(jacobian, residuals, joint_end, lidar_end, num_point_columns,
+                          &lidar_rows, &lidar_gradient);
+  Eigen::MatrixXd reduced = Eigen::MatrixXd::Zero(m, m);
+  Eigen::VectorXd gradient = Eigen::VectorXd::Zero(m);
+  AddWithPointsEliminated(jacobian, residuals, 0, joint_end, num_point_columns, &reduced,
+                          &gradient);
+  const bool both_kinds = joint_end > camera_end && lidar_end > joint_end;
+  if (both_kinds) result.with_joint_only = MarginalOfExtrinsic(reduced, gradient);
+  reduced += lidar_rows;
+  gradient += lidar_gradient;
+  const ExtrinsicMarginal all = MarginalOfExtrinsic(reduced, gradient);
+  result.data_information = all.information;
+  result.data_gradient = all.gradient;
+  if (both_kinds) {
+    reduced.resize(0, 0);  // its memory back before the next one
+    AddWithPointsEliminated(jacobian, residuals, 0, camera_end, num_point_columns, &lidar_rows,
+                            &lidar_gradient);
+    result.with_lidar_only = MarginalOfExtrinsic(lidar_rows, lidar_gradient);
   }
-  for (size_t p = 0; p < num_points; ++p) {
-    Eigen::Matrix3d hpp = Eigen::Matrix3d::Zero();
-    std::map<int, Eigen::Vector3d> hpc;  // other column -> its 3 entries
-    for (int row : rows_of_point[p]) {
-      Eigen::Vector3d point_part = Eigen::Vector3d::Zero();
-      for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
-        const int col = jacobian.cols[k];
-        if (static_cast<size_t>(col) < num_point_columns) point_part[col % 3] = jacobian.values[k];
-      }
-      hpp += point_part * point_part.transpose();
-      for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) {
-        const int col = jacobian.cols[k];
-        if (static_cast<size_t>(col) < num_point_columns) continue;
-        auto [it, inserted] =
-            hpc.try_emplace(col - static_cast<int>(num_point_columns), Eigen::Vector3d::Zero());
-        it->second += point_part * jacobian.values[k];
-      }
-    }
-    const Eigen::Matrix3d hpp_inverse =
-        (hpp + 1e-12 * Eigen::Matrix3d::Identity()).inverse();
-    for (const auto& [a, va] : hpc) {
-      const Eigen::Vector3d wa = hpp_inverse * va;
-      for (const auto& [b, vb] : hpc) reduced(a, b) -= wa.dot(vb);
-    }
-  }
-  // The extrinsic's marginal information: the poses (and the right camera)
-  // eliminated too. Columns of the extrinsic: the last six (rotation in
-  // the quaternion manifold's tangent, half the rotation vector; then
-  // translation).
-  const Eigen::Index o = static_cast<Eigen::Index>(m) - 6;
-  const Eigen::MatrixXd soo = reduced.topLeftCorner(o, o) +
-                              1e-9 * Eigen::MatrixXd::Identity(o, o);
-  const Eigen::MatrixXd soe = reduced.topRightCorner(o, 6);
-  Matrix6d tangent = reduced.bottomRightCorner(6, 6);
-  if (o > 0) tangent -= soe.transpose() * Eigen::LDLT<Eigen::MatrixXd>(soo).solve(soe);
-  // Tangent rotation delta = e_rot / 2.
-  Matrix6d to_e = Matrix6d::Identity();
-  to_e.diagonal().head<3>().setConstant(0.5);
-  result.data_information = to_e * (0.5 * (tangent + tangent.transpose())) * to_e;
   result.estimated = true;
   return result;
 }
@@ -477,6 +554,124 @@ Vector6d ExtrinsicOffset(const Rigid3d& x, const Rigid3d& given) {
   return e;
 }
 
+Rigid3d ExtrinsicFromOffset(const Vector6d& e, const Rigid3d& given) {
+  const double angle = e.head<3>().norm();
+  const Eigen::Quaterniond turn =
+      angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, e.head<3>() / angle))
+                : Eigen::Quaterniond::Identity();
+  return Rigid3d((turn * given.rotation).normalized(), given.translation + e.tail<3>());
+}
+
+std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservability& observability,
+                                                     const Vector6d& offset,
+                                                     double significant_sigmas,
+                                                     double min_change_ratio) {
+  std::vector<ExtrinsicCrossCheck> checks;
+  const ExtrinsicObservability& o = observability;
+  if (!o.estimated || !o.with_lidar_only || !o.with_joint_only || o.observed_whitened.empty()) {
+    return checks;
+  }
+  // In the prior's whitened coordinates e' = W e, where the prior has unit
+  // information and the gradient e' at the state: the information and the
+  // gradient of every residual and of each kind with the camera's.
+  const Matrix6d w_inverse = o.whitening.inverse();
+  struct Kind {
+    Matrix6d information;
+    Vector6d gradient;
+  };
+  auto whiten = [&](const Matrix6d& information, const Vector6d& gradient) {
+    return Kind{w_inverse.transpose() * information * w_inverse, w_inverse.transpose() * gradient};
+  };
+  std::array<Kind, 3> kinds = {whiten(o.data_information, o.data_gradient),
+                               whiten(o.with_lidar_only->information, o.with_lidar_only->gradient),
+                               whiten(o.with_joint_only->information, o.with_joint_only->gradient)};
+  Vector6d state = o.whitening * offset;
+  // An orthonormal basis q of the refined subspace.
+  const Eigen::Index r = static_cast<Eigen::Index>(o.observed_whitened.size());
+  Eigen::MatrixXd raw(6, r);
+  for (Eigen::Index k = 0; k < r; ++k) raw.col(k) = o.observed_whitened[static_cast<size_t>(k)];
+  Eigen::MatrixXd q =
+      Eigen::HouseholderQR<Eigen::MatrixXd>(raw).householderQ() * Eigen::MatrixXd::Identity(6, r);
+  // Each kind's Gauss-Newton estimate of e' (on q, the rest as it is) with
+  // the prior, and its covariance.
+  struct Estimate {
+    Eigen::MatrixXd covariance;
+    Eigen::VectorXd e;
+  };
+  auto estimate = [&](const Kind& kind) {
+    Estimate result;
+    result.covariance =
+        (q.transpose() * (kind.information + Matrix6d::Identity()) * q).inverse();
+    result.e = q.transpose() * state - result.covariance * (q.transpose() * (kind.gradient + state));
+    return result;
+  };
+  // Greedily, the direction along which the kinds disagree most in their
+  // sigmas (S^-1 d for their difference d and its covariance S), then the
+  // same in what is left.
+  // The change of e' the residuals together make (its norm).
+  const double change_norm = estimate(kinds[0]).e.norm();
+  while (q.cols() > 0) {
+    const Estimate all = estimate(kinds[0]), lidar = estimate(kinds[1]), joint = estimate(kinds[2]);
+    const Eigen::VectorXd d = lidar.e - joint.e;
+    const Eigen::MatrixXd covariance = lidar.covariance + joint.covariance;
+    Eigen::VectorXd u = covariance.ldlt().solve(d);
+    if (!(u.norm() > 0)) break;
+    u.normalize();
+    ExtrinsicCrossCheck check;
+    check.direction_whitened = q * u;
+    check.direction = (w_inverse * check.direction_whitened).normalized();
+    check.change = u.dot(all.e);
+    check.with_lidar_only = u.dot(lidar.e);
+    check.with_joint_only = u.dot(joint.e);
+    check.sigma = std::sqrt(u.dot(covariance * u));
+    check.sigma_lidar_only = std::sqrt(u.dot(lidar.covariance * u));
+    check.sigma_joint_only = std::sqrt(u.dot(joint.covariance * u));
+    // The most significant disagreement left is within the noise: the
+    // kinds agree in the rest.
+    if (std::abs(check.with_lidar_only - check.with_joint_only) <= significant_sigmas * check.sigma) {
+      checks.push_back(check);
+      break;
+    }
+    // They disagree. The calibration stands where a kind alone finds it
+    // within its noise, or where it lies between the two: then the move is
+    // one kind's error. Where both put it away on the same side, it does
+    // not stand, whatever their disagreement.
+    check.supported =
+        !(std::abs(check.with_lidar_only) <= significant_sigmas * check.sigma_lidar_only ||
+          std::abs(check.with_joint_only) <= significant_sigmas * check.sigma_joint_only ||
+          check.with_lidar_only * check.with_joint_only < 0);
+    checks.push_back(check);
+    // The next one in the rest: q without u; an unsupported direction held
+    // at the given value (the state moved there along it, the gradients
+    // with it).
+    if (!check.supported) {
+      const Vector6d v = check.direction_whitened;
+      const Vector6d shift = -v.dot(state) * v;
+      state += shift;
+      for (Kind& kind : kinds) kind.gradient += kind.information * shift;
+    }
+    if (u.size() == 1) break;
+    const Eigen::MatrixXd rest =
+        Eigen::HouseholderQR<Eigen::MatrixXd>(u).householderQ() *
+        Eigen::MatrixXd::Identity(u.size(), u.size());
+    q = (q * rest.rightCols(u.size() - 1)).eval();
+  }
+  // A calibration clearly wrong: the change the residuals make is
+  // min_change_ratio times the largest disagreement or more (from 2
+  // degrees off the kinds still disagree by a few tenths of a degree, more
+  // than their formal sigmas say); every direction stands.
+  double disagreement = 0;
+  for (const ExtrinsicCrossCheck& check : checks) {
+    if (check.supported) continue;
+    disagreement =
+        std::max(disagreement, std::abs(check.with_lidar_only - check.with_joint_only));
+  }
+  if (disagreement > 0 && change_norm >= min_change_ratio * disagreement) {
+    for (ExtrinsicCrossCheck& check : checks) check.supported = true;
+  }
+  return checks;
+}
+
 void DecideObservedDirections(const Matrix6d& prior_information, double min_information_ratio,
                               ExtrinsicObservability* observability,
                               const std::vector<Vector6d>& distrusted) {
@@ -486,7 +681,6 @@ void DecideObservedDirections(const Matrix6d& prior_information, double min_info
   const Matrix6d w = SqrtOf(prior_information);
   const Matrix6d w_inverse = w.inverse();
   const Matrix6d whitened = w_inverse.transpose() * observability->data_information * w_inverse;
-  Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(0.5 * (whitened + whitened.transpose()));
   observability->held.clear();
   observability->observed_whitened.clear();
   observability->whitening = w;
@@ -496,13 +690,30 @@ void DecideObservedDirections(const Matrix6d& prior_information, double min_info
     rows.push_back(v.transpose() * w);
     observability->held.push_back((w_inverse * v).normalized());
   };
-  for (const Vector6d& v : distrusted) hold(v);
-  for (int k = 0; k < 6; ++k) {
-    Vector6d v = eigen.eigenvectors().col(k);
-    // What the distrusted directions leave of it.
-    for (const Vector6d& u : distrusted) v -= u.dot(v) * u;
-    if (v.norm() < 0.5) continue;  // mostly distrusted: held with them
+  // An orthonormal basis of the distrusted directions' span (those nearly
+  // in the span of the ones before add nothing), held; then the data's
+  // eigen-directions in the rest.
+  Eigen::Matrix<double, 6, Eigen::Dynamic> basis(6, 0);
+  for (const Vector6d& u : distrusted) {
+    Vector6d v = u - basis * (basis.transpose() * u);
+    if (v.norm() < 0.5 * u.norm()) continue;
+    v -= basis * (basis.transpose() * v);  // once more, for round-off
     v.normalize();
+    basis.conservativeResize(Eigen::NoChange, basis.cols() + 1);
+    basis.col(basis.cols() - 1) = v;
+    hold(v);
+  }
+  const Eigen::Index free = 6 - basis.cols();
+  // The complement: the last columns of a QR of the basis.
+  const Eigen::MatrixXd q =
+      basis.cols() > 0
+          ? Eigen::MatrixXd(Eigen::HouseholderQR<Eigen::MatrixXd>(basis).householderQ())
+          : Eigen::MatrixXd(Eigen::MatrixXd::Identity(6, 6));
+  const Eigen::MatrixXd rest = q.rightCols(free);
+  const Eigen::MatrixXd restricted = rest.transpose() * whitened * rest;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (restricted + restricted.transpose()));
+  for (Eigen::Index k = 0; k < free; ++k) {
+    const Vector6d v = rest * eigen.eigenvectors().col(k);
     // Not estimated (too many stations): every direction refined, against
     // the prior and the pull test, as before the estimate existed.
     if (!observability->estimated || eigen.eigenvalues()[k] >= min_information_ratio) {

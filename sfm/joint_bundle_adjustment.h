@@ -88,6 +88,14 @@ struct ExtrinsicPrior {
   bool Check(std::string* error) const;
 };
 
+// The marginal information of e and the cost's gradient over e at a state
+// (the poses, the points and the right camera eliminated: the Gauss-Newton
+// step of e from the state is -information^-1 gradient).
+struct ExtrinsicMarginal {
+  Matrix6d information = Matrix6d::Zero();
+  Vector6d gradient = Vector6d::Zero();
+};
+
 // How well the observations constrain the extrinsic: the marginal
 // information of e (the poses, the points and the right camera eliminated)
 // and, after DecideObservedDirections, the directions held at the given
@@ -96,6 +104,11 @@ struct ExtrinsicObservability {
   bool estimated = false;
   std::string reason;  // why not, when not estimated
   Matrix6d data_information = Matrix6d::Zero();
+  Vector6d data_gradient = Vector6d::Zero();
+  // With both kinds of LiDAR residual: the camera residuals with the
+  // LiDAR-LiDAR ones alone, and with the joint ones alone (what each kind
+  // makes of the extrinsic by itself).
+  std::optional<ExtrinsicMarginal> with_lidar_only, with_joint_only;
   std::vector<Vector6d> held;          // unit directions in e
   Eigen::MatrixXd held_rows;           // rows r with r * e = 0 held (whitened)
   // The prior's whitening W (W^T W = its information) and the directions
@@ -205,8 +218,46 @@ ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& 
 void DecideObservedDirections(const Matrix6d& prior_information, double min_information_ratio,
                               ExtrinsicObservability* observability,
                               const std::vector<Vector6d>& distrusted = {});
-// e of lidar_from_rig x against `given` (see ExtrinsicPrior).
+// The cross-check of the two kinds of LiDAR residual along one direction:
+// the change of e the residuals together make along it, and what the
+// camera residuals with the LiDAR-LiDAR ones alone and with the joint ones
+// alone make of it (Gauss-Newton estimates from the state, with the
+// prior), in the prior's sigmas, with their standard deviations and that of
+// their difference.
+struct ExtrinsicCrossCheck {
+  Vector6d direction_whitened = Vector6d::Zero();  // unit vector, whitened
+  Vector6d direction = Vector6d::Zero();           // unit vector in e
+  double change = 0, with_lidar_only = 0, with_joint_only = 0;
+  double sigma = 0, sigma_lidar_only = 0, sigma_joint_only = 0;
+  bool supported = true;
+};
+// After DecideObservedDirections, with both kinds (with_lidar_only and
+// with_joint_only; otherwise nothing is checked): within the refined
+// subspace, greedily, the direction along which the two kinds disagree
+// most in their sigmas, then the same in the rest, until the largest
+// disagreement left is within significant_sigmas of its sigma. A direction
+// where they disagree beyond that is unsupported when the calibration
+// stands by one kind: one of them finds it within significant_sigmas of
+// its own sigma, or it lies between the two. The move is then one kind's
+// systematic error (KITTI's scans, whose beams' elevations are off by a
+// fraction of a degree, tilt the extrinsic by the LiDAR-LiDAR residuals
+// and not by the joint ones); a wrong calibration moves both kinds to the
+// same side. An unsupported direction is taken as held at the given value
+// for the rest. All stand after all when the calibration is clearly wrong:
+// the change the residuals together make (the norm of e', in the prior's
+// sigmas) is at least min_change_ratio times the largest of those
+// disagreements (the kinds disagree by a few tenths of the default prior's
+// sigmas, several of their formal sigmas, on generated scenes too, while
+// they correct a 2 degree error). Returns the directions tested, in that
+// order (mutually orthogonal, whitened); the last one is where they agree,
+// if they do. `offset`: e of the state's extrinsic.
+std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservability& observability,
+                                                     const Vector6d& offset,
+                                                     double significant_sigmas,
+                                                     double min_change_ratio);
+// e of lidar_from_rig x against `given` (see ExtrinsicPrior), and back.
 Vector6d ExtrinsicOffset(const Rigid3d& x, const Rigid3d& given);
+Rigid3d ExtrinsicFromOffset(const Vector6d& e, const Rigid3d& given);
 
 // A direction of e in words: its largest components, e.g. "rotation
 // about x" or "translation along 0.71 y + 0.70 z".

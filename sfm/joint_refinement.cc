@@ -35,6 +35,12 @@ bool JointRefinementOptions::Check(std::string* error) const {
   if (!(min_right_turn_px >= 0)) {
     return fail("joint refinement: min_right_turn_px must not be negative");
   }
+  if (!(extrinsic_cross_check_sigmas >= 0)) {
+    return fail("joint refinement: extrinsic_cross_check_sigmas must not be negative");
+  }
+  if (!(min_extrinsic_change_over_disagreement >= 0)) {
+    return fail("joint refinement: min_extrinsic_change_over_disagreement must not be negative");
+  }
   if (!(min_relative_cost_change >= 0)) {
     return fail("joint refinement: min_relative_cost_change must not be negative");
   }
@@ -163,15 +169,44 @@ class KeptScanPlanes : public ScanPlanesSource {
 };
 
 // Before a round's solve: which directions of the extrinsic its
-// observations constrain (the others and the distrusted ones held).
-void HoldUnobservedExtrinsicDirections(const JointBundleOptions& bundle,
-                                       const JointRefinementOptions& options,
-                                       const std::vector<Vector6d>& distrusted,
+// observations constrain (the others and the distrusted ones held), and,
+// with `cross_check`, the directions the two kinds of LiDAR residual do not
+// support: distrusted from then on, put back to the given value. True when
+// the cross-check put a direction back.
+bool HoldUnobservedExtrinsicDirections(const JointBundleOptions& bundle,
+                                       const JointRefinementOptions& options, bool cross_check,
+                                       std::vector<Vector6d>* distrusted,
                                        JointBundleProblem* problem, JointRefinementRound* r) {
+  const Matrix6d prior_information = problem->extrinsic_prior->Information();
+  const Rigid3d& given = problem->extrinsic_prior->lidar_from_rig;
   r->extrinsic = EstimateExtrinsicObservability(*problem, bundle);
-  DecideObservedDirections(problem->extrinsic_prior->Information(),
-                           options.min_extrinsic_information_ratio, &r->extrinsic, distrusted);
+  DecideObservedDirections(prior_information, options.min_extrinsic_information_ratio,
+                           &r->extrinsic, *distrusted);
+  bool put_back = false;
+  if (cross_check && options.extrinsic_cross_check_sigmas > 0) {
+    Vector6d offset_whitened =
+        r->extrinsic.whitening * ExtrinsicOffset(problem->lidar_from_rig, given);
+    r->extrinsic_cross_check =
+        CrossCheckExtrinsic(r->extrinsic, ExtrinsicOffset(problem->lidar_from_rig, given),
+                            options.extrinsic_cross_check_sigmas,
+                            options.min_extrinsic_change_over_disagreement);
+    for (const ExtrinsicCrossCheck& check : r->extrinsic_cross_check) {
+      if (check.supported) continue;
+      // The tested directions are orthonormal (whitened).
+      const Vector6d& v = check.direction_whitened;
+      offset_whitened -= v.dot(offset_whitened) * v;
+      distrusted->push_back(v);
+      put_back = true;
+    }
+    if (put_back) {
+      problem->lidar_from_rig =
+          ExtrinsicFromOffset(r->extrinsic.whitening.inverse() * offset_whitened, given);
+      DecideObservedDirections(prior_information, options.min_extrinsic_information_ratio,
+                               &r->extrinsic, *distrusted);
+    }
+  }
   problem->extrinsic_held_rows = r->extrinsic.held_rows;
+  return put_back;
 }
 
 // After it, the pull test: each refined direction's change in the
@@ -196,6 +231,15 @@ bool PutBackPulledExtrinsic(const JointRefinementOptions& options,
 // The round's lines on the extrinsic: what was pulled, what is observed
 // and held, the standard deviations.
 void LogExtrinsic(const JointRefinementRound& r, std::ostream& log) {
+  for (const ExtrinsicCrossCheck& check : r.extrinsic_cross_check) {
+    if (check.supported) continue;
+    log << std::setprecision(2) << "        lidar_from_rig: along "
+        << DescribeExtrinsicDirection(check.direction) << " the residuals move it "
+        << check.change << " sigmas of the calibration, the LiDAR-LiDAR ones alone "
+        << check.with_lidar_only << ", the joint ones alone " << check.with_joint_only
+        << " (sigmas " << check.sigma_lidar_only << " and " << check.sigma_joint_only
+        << "): they disagree and one stands by the calibration; held at rig.json's value\n";
+  }
   for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
     log << std::setprecision(1) << "        lidar_from_rig: pulled " << sigmas
         << " sigmas of the calibration along " << DescribeExtrinsicDirection(direction)
@@ -204,6 +248,11 @@ void LogExtrinsic(const JointRefinementRound& r, std::ostream& log) {
   log << std::setprecision(2) << "        lidar_from_rig: " << 6 - r.extrinsic.held.size()
       << " of 6 directions observed";
   for (const Vector6d& d : r.extrinsic.held) log << "; held " << DescribeExtrinsicDirection(d);
+  if (!r.extrinsic_cross_check.empty()) {
+    const ExtrinsicCrossCheck& last = r.extrinsic_cross_check.back();
+    log << "; the LiDAR-LiDAR and joint residuals' largest disagreement left "
+        << std::abs(last.with_lidar_only - last.with_joint_only) / last.sigma << " sigmas";
+  }
   if (!r.extrinsic.reason.empty()) log << " (" << r.extrinsic.reason << ")";
   log << "; sigma rotation " << r.extrinsic.sigma[0] << " " << r.extrinsic.sigma[1] << " "
       << r.extrinsic.sigma[2] << " deg, translation " << 1000 * r.extrinsic.sigma[3] << " "
@@ -242,6 +291,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
   // Directions of the extrinsic (whitened) the observations pulled too far:
   // held from then on.
   std::vector<Vector6d> distrusted;
+  bool extrinsic_put_back = false;
   JointRefinementResult result;
   double previous_cost = -1;
   using Clock = std::chrono::steady_clock;
@@ -269,7 +319,10 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.associate_seconds = seconds_since(associate_start);
     const auto solve_start = Clock::now();
     const bool with_prior = bundle.refine_lidar_from_rig && problem->extrinsic_prior.has_value();
-    if (with_prior) HoldUnobservedExtrinsicDirections(bundle, options, distrusted, problem, &r);
+    const bool cross_checked =
+        with_prior && HoldUnobservedExtrinsicDirections(bundle, options,
+                                                        round > 0 && !extrinsic_put_back,
+                                                        &distrusted, problem, &r);
     r.before = ComputeJointBundleStats(*problem);
     if (round == 0) result.initial = r.before;
     JointBundleSummary first;
@@ -289,7 +342,12 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.num_joint = problem->joint.size();
     r.final_cost = summary.final_cost;
     r.right_rotation_refined = first.right_rotation_refined || summary.right_rotation_refined;
-    bool put_back = with_prior && PutBackPulledExtrinsic(options, &distrusted, problem, &r);
+    // The cross-check needs a solution to start from: not in the round
+    // after the pull test put the extrinsic back.
+    extrinsic_put_back = with_prior && PutBackPulledExtrinsic(options, &distrusted, problem, &r);
+    bool put_back = extrinsic_put_back;
+    // The poses settle with what the cross-check held in one more round.
+    put_back = put_back || cross_checked;
     if (r.right_rotation_refined) {
       // Kept only while the turn is one the images resolve; judged after
       // every round, since a first round with a wrong extrinsic turns the

@@ -68,6 +68,21 @@ struct JointRefinementOptions {
   // calibration is not made worse. A user whose calibration is rougher
   // says so in rig.json (lidar_from_rig_sigma).
   double max_extrinsic_change_sigmas = 3;
+  // From the second round on (the state then a solution; not in the round
+  // after the pull test put the extrinsic back), where both kinds of LiDAR
+  // residual take part: a refined direction along which the LiDAR-LiDAR
+  // and the joint residuals, each alone with the camera's, disagree by more
+  // than this many sigmas, while one of them finds the calibration within
+  // this many of its own sigmas (or the calibration lies between them), is
+  // held at the given value from then on (CrossCheckExtrinsic): a
+  // systematic error of one kind (KITTI's beam elevations) tilts the
+  // extrinsic; a wrong calibration moves both kinds to the same side (from
+  // a 2 degree error they agree to a few tenths of the prior's sigma). 0:
+  // no cross-check. Nothing is held when the change is at least
+  // min_extrinsic_change_over_disagreement times the largest such
+  // disagreement: a calibration that far off is corrected.
+  double extrinsic_cross_check_sigmas = 3;
+  double min_extrinsic_change_over_disagreement = 3;
   // Rounds stop when |cost - previous cost| <= this * previous cost.
   double min_relative_cost_change = 1e-3;
   // The first round starts from the pose graph: a coarse solve (stopping at
@@ -99,6 +114,10 @@ struct JointRefinementRound {
   // round's solve (direction in e, the pull in sigmas); the round's result
   // was then put back to the given extrinsic.
   std::vector<std::pair<Vector6d, double>> extrinsic_pulled;
+  // The cross-check of the two kinds before the round's solve (the
+  // directions tested); the unsupported ones were put back to the given
+  // value and held.
+  std::vector<ExtrinsicCrossCheck> extrinsic_cross_check;
 };
 
 struct JointRefinementResult {

@@ -734,6 +734,17 @@ class LidarMapper {
                << "; held at the given value there (scans distorted by the platform's motion? a "
                   "calibration rougher than its lidar_from_rig_sigma says?)\n";
         }
+        for (const ExtrinsicCrossCheck& check : r.extrinsic_cross_check) {
+          if (check.supported) continue;
+          err_ << "warning: " << paths_.rig_config_path << ": along "
+               << DescribeExtrinsicDirection(check.direction)
+               << " the LiDAR-LiDAR residuals put lidar_from_rig "
+               << std::to_string(check.with_lidar_only).substr(0, 5)
+               << " sigmas of its calibration away, the joint residuals "
+               << std::to_string(check.with_joint_only).substr(0, 5)
+               << "; held at the given value there (the scans' own geometry off, as a LiDAR's "
+                  "beam angles can be?)\n";
+        }
       }
     } else {
       refinement.bundle.use_lidar = false;
@@ -1175,18 +1186,29 @@ class LidarMapper {
     Json extrinsic = Json();
     if (!a.refinement.rounds.empty() && a.refinement.rounds.back().extrinsic.estimated) {
       const ExtrinsicObservability& o = a.refinement.rounds.back().extrinsic;
-      Json held = Json::array(), pulled = Json::array();
+      Json held = Json::array(), pulled = Json::array(), disagreed = Json::array();
       for (const Vector6d& d : o.held) held.push_back(DescribeExtrinsicDirection(d));
       for (const JointRefinementRound& r : a.refinement.rounds) {
         for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
           pulled.push_back({{"direction", DescribeExtrinsicDirection(direction)}, {"sigmas", sigmas}});
+        }
+        for (const ExtrinsicCrossCheck& check : r.extrinsic_cross_check) {
+          if (check.supported) continue;
+          disagreed.push_back({{"direction", DescribeExtrinsicDirection(check.direction)},
+                               {"change_sigmas", check.change},
+                               {"lidar_lidar_alone_sigmas", check.with_lidar_only},
+                               {"joint_alone_sigmas", check.with_joint_only},
+                               {"lidar_lidar_alone_sigma", check.sigma_lidar_only},
+                               {"joint_alone_sigma", check.sigma_joint_only},
+                               {"sigma_of_difference", check.sigma}});
         }
       }
       extrinsic = {{"sigma_rotation_deg", {o.sigma[0], o.sigma[1], o.sigma[2]}},
                    {"sigma_translation_m", {o.sigma[3], o.sigma[4], o.sigma[5]}},
                    {"num_directions_observed", 6 - o.held.size()},
                    {"held", held},
-                   {"pulled_beyond_the_calibration", pulled}};
+                   {"pulled_beyond_the_calibration", pulled},
+                   {"residual_kinds_disagree", disagreed}};
     }
     return {{"num_stations", a.num_stations},
             {"num_points", a.num_points},

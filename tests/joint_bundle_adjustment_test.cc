@@ -429,3 +429,110 @@ TEST(ExtrinsicPrior, ATighterPriorMovesTheExtrinsicLess) {
 
 }  // namespace
 }  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+// The scans' planes and key points all turned by 1 degree about the
+// LiDAR's y axis, the images and the joint planes true: the LiDAR-LiDAR
+// residuals then see a LiDAR tilted by 1 degree (a systematic error of
+// that kind, as KITTI's beam elevations are), the joint ones the true one.
+// Solved against the true calibration, the two kinds pull the extrinsic
+// part of the way; the cross-check finds them disagreeing far beyond their
+// noise along that tilt, the move smaller than the disagreement, and holds
+// it there: the calibration comes back to within a hundredth of a degree.
+// Without the systematic error nothing is held.
+TEST(ExtrinsicCrossCheck, ALidarLidarErrorTheJointResidualsDoNotShareIsHeldAtTheCalibration) {
+  const JointRefinementOptions refinement;
+  // Beyond 3 sigmas of the kinds' difference along it (0.2 degree in this
+  // small scene at the default sigmas).
+  const double kTiltDeg = 1.0;
+  const Eigen::Quaterniond tilt(Eigen::AngleAxisd(Rad(kTiltDeg), Eigen::Vector3d::UnitY()));
+  for (uint32_t seed : {3u, 6u, 11u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    for (bool tilted : {true, false}) {
+      SCOPED_TRACE(tilted ? "LiDAR-LiDAR residuals tilted" : "all residuals true");
+      Scene scene = MakeScene(seed, false, 10, 0, 0);
+      if (tilted) {
+        for (LidarPlaneObservation& o : scene.start.lidar) {
+          o.point_in_lidar_a = tilt * o.point_in_lidar_a;
+          o.plane_center_in_lidar_b = tilt * o.plane_center_in_lidar_b;
+          o.plane_normal_in_lidar_b = tilt * o.plane_normal_in_lidar_b;
+        }
+      }
+      JointBundleOptions options;
+      options.max_num_iterations = 100;
+      ExtrinsicPrior prior;
+      prior.lidar_from_rig = scene.truth.lidar_from_rig;
+      JointBundleProblem problem = scene.start;
+      problem.extrinsic_prior = prior;
+      SolveJointBundle(&problem, options);
+      const double pulled_deg =
+          RotationErrorDeg(problem.lidar_from_rig.rotation, prior.lidar_from_rig.rotation);
+      std::cout << "solved freely: extrinsic " << pulled_deg << " deg from the calibration\n";
+
+      ExtrinsicObservability observability = EstimateExtrinsicObservability(problem, options);
+      ASSERT_TRUE(observability.estimated);
+      ASSERT_TRUE(observability.with_lidar_only && observability.with_joint_only);
+      DecideObservedDirections(prior.Information(), refinement.min_extrinsic_information_ratio,
+                               &observability);
+      ASSERT_EQ(observability.observed_whitened.size(), 6u);
+      const std::vector<ExtrinsicCrossCheck> checks = CrossCheckExtrinsic(
+          observability, ExtrinsicOffset(problem.lidar_from_rig, prior.lidar_from_rig),
+          refinement.extrinsic_cross_check_sigmas,
+          refinement.min_extrinsic_change_over_disagreement);
+      ASSERT_FALSE(checks.empty());
+      std::vector<Vector6d> distrusted;
+      for (const ExtrinsicCrossCheck& c : checks) {
+        std::cout << (c.supported ? "supported " : "held ") << DescribeExtrinsicDirection(c.direction)
+                  << ": change " << c.change << ", LiDAR-LiDAR alone " << c.with_lidar_only
+                  << ", joint alone " << c.with_joint_only << ", sigma " << c.sigma << "\n";
+        if (!c.supported) distrusted.push_back(c.direction_whitened);
+      }
+      if (!tilted) {
+        EXPECT_TRUE(distrusted.empty());
+        EXPECT_LT(pulled_deg, 0.005);
+        continue;
+      }
+      // The kinds' estimates along the first direction tested (mostly the
+      // tilt; the prior's whitening mixes in translation): the LiDAR-LiDAR
+      // ones near the tilt, the joint ones near the truth (in prior sigmas,
+      // 1 degree), the two together between.
+      ASSERT_GE(distrusted.size(), 1u);
+      EXPECT_GT(pulled_deg, 0.3) << "the tilt should pull the extrinsic when nothing is held";
+      const ExtrinsicCrossCheck& first = checks.front();
+      EXPECT_GT(std::abs(first.direction[1]), 0.8) << first.direction.transpose();
+      EXPECT_NEAR(std::abs(first.with_lidar_only), kTiltDeg, 0.1);
+      EXPECT_LT(std::abs(first.with_joint_only), 0.01);
+      // Held there (put back to the calibration) and solved again, as the
+      // refinement's rounds do, until the kinds agree in what is refined.
+      double held_deg = pulled_deg;
+      for (int round = 0; round < 3 && !distrusted.empty(); ++round) {
+        DecideObservedDirections(prior.Information(), refinement.min_extrinsic_information_ratio,
+                                 &observability, distrusted);
+        problem.lidar_from_rig = prior.lidar_from_rig;
+        problem.extrinsic_held_rows = observability.held_rows;
+        SolveJointBundle(&problem, options);
+        held_deg = RotationErrorDeg(problem.lidar_from_rig.rotation, prior.lidar_from_rig.rotation);
+        std::cout << "held, round " << round + 1 << ": extrinsic " << held_deg
+                  << " deg from the calibration\n";
+        observability = EstimateExtrinsicObservability(problem, options);
+        DecideObservedDirections(prior.Information(), refinement.min_extrinsic_information_ratio,
+                                 &observability, distrusted);
+        const size_t before = distrusted.size();
+        for (const ExtrinsicCrossCheck& c : CrossCheckExtrinsic(
+                 observability, ExtrinsicOffset(problem.lidar_from_rig, prior.lidar_from_rig),
+                 refinement.extrinsic_cross_check_sigmas,
+                 refinement.min_extrinsic_change_over_disagreement)) {
+          if (!c.supported) distrusted.push_back(c.direction_whitened);
+        }
+        if (distrusted.size() == before) break;
+      }
+      EXPECT_LT(held_deg, 0.1);
+      EXPECT_LT(held_deg, pulled_deg / 5);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace colmap_lidar

@@ -653,6 +653,48 @@ TEST(LidarMapper, PerturbedExtrinsicIsRecoveredAndJointObservationsMatterOnACorr
   }
 }
 
+// From 5 cm / 2 degrees off on the loop and the sparse loop (and two
+// seeds each) the extrinsic comes back within 1 cm / 0.2 degree: the two
+// kinds of LiDAR residual agree on a wrong calibration, so the cross-check
+// holds nothing (report.json's residual_kinds_disagree is empty) and every
+// direction is observed.
+TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNothing) {
+  for (const auto& [trajectory, seed] : std::vector<std::pair<synth::Trajectory, uint32_t>>{
+           {synth::Trajectory::kLoop, 3u},
+           {synth::Trajectory::kLoop, 14u},
+           {synth::Trajectory::kSparse, 5u},
+           {synth::Trajectory::kSparse, 9u}}) {
+    SCOPED_TRACE((trajectory == synth::Trajectory::kLoop ? "loop, seed " : "sparse, seed ") +
+                 std::to_string(seed));
+    TempDir dir;
+    GeneratedInput in = Generate(dir, trajectory, seed, 10, {}, 0.05, 2.0);
+    LidarMapperOptions options;
+    options.num_threads = 2;
+    std::ostringstream out, err;
+    ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
+    const RigConfig refined = ReadRigConfig(in.paths.output_path + "/0/rig.json");
+    const Rigid3d diff = *refined.lidar_from_rig * in.world.lidar_from_rig.Inverse();
+    const double deg = diff.rotation.angularDistance(Eigen::Quaterniond::Identity()) * 180 / M_PI;
+    const double m = (refined.lidar_from_rig->translation - in.world.lidar_from_rig.translation).norm();
+    std::cout << "extrinsic after: " << m << " m, " << deg << " deg\n";
+    EXPECT_LT(m, 0.01);
+    EXPECT_LT(deg, 0.2);
+    const nlohmann::json report =
+        nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
+    for (const auto& [stage, value] : report["stages"].items()) {
+      if (!value.contains("models")) continue;
+      for (const nlohmann::json& model : value["models"]) {
+        if (!model.contains("lidar_from_rig_observability")) continue;
+        const nlohmann::json& o = model["lidar_from_rig_observability"];
+        ASSERT_TRUE(o.is_object()) << stage;
+        EXPECT_TRUE(o["residual_kinds_disagree"].empty()) << stage << ": " << o.dump();
+        EXPECT_TRUE(o["held"].empty()) << stage << ": " << o.dump();
+      }
+    }
+    EXPECT_THAT(err.str(), Not(HasSubstr("LiDAR-LiDAR residuals put"))) << err.str();
+  }
+}
+
 // A corridor without pose jitter (no turn at all) and without joint
 // residuals: the LiDAR alone cannot see the extrinsic's translation nor its
 // rotation about the path; those directions are reported as held (log,

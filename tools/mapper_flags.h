@@ -183,6 +183,21 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
       {"--BundleAdjustment.min_right_turn_px", &r.min_right_turn_px,
        "the right camera's rotation, refined in each round, is kept only while it turned by this "
        "much at the image, pixels"},
+      {"--BundleAdjustment.min_extrinsic_information_ratio", &r.min_extrinsic_information_ratio,
+       "lidar_from_rig is refined along a direction only where the observations' information is "
+       "this multiple of rig.json's prior's; held at the given value otherwise"},
+      {"--BundleAdjustment.max_extrinsic_change_sigmas", &r.max_extrinsic_change_sigmas,
+       "a direction of lidar_from_rig pulled beyond this many sigmas of rig.json's calibration is "
+       "held at the given value"},
+      {"--BundleAdjustment.extrinsic_cross_check_sigmas",
+       &r.extrinsic_cross_check_sigmas,
+       "a direction of lidar_from_rig on which the LiDAR-LiDAR and the joint residuals disagree "
+       "by more than this many sigmas, while one of them finds rig.json's value within this "
+       "many, is held at the given value (0: no cross-check)"},
+      {"--BundleAdjustment.min_extrinsic_change_over_disagreement",
+       &r.min_extrinsic_change_over_disagreement,
+       "the cross-check holds nothing when lidar_from_rig's change (in rig.json's sigmas) is at "
+       "least this multiple of the kinds' largest disagreement"},
       {"--BundleAdjustment.max_num_rounds", &r.max_num_rounds,
        "outer rounds (associate, solve, remove outliers, solve)"},
       {"--BundleAdjustment.min_relative_cost_change", &r.min_relative_cost_change,
