@@ -376,7 +376,8 @@ std::string AdjustmentSection(const Json& report) {
              << FormatNumber(p.value("lidar_lidar_alone_sigmas", 0.0), 2)
              << " sigmas of the calibration away, the joint ones "
              << FormatNumber(p.value("joint_alone_sigmas", 0.0), 2)
-             << "</b>: the two kinds disagree more than they move it; held there.";
+             << "</b>: the two kinds disagree beyond their noise and one stands by the "
+                "calibration; held there.";
       }
       html << "</p>\n";
     }

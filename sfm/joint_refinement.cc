@@ -184,11 +184,10 @@ bool HoldUnobservedExtrinsicDirections(const JointBundleOptions& bundle,
                            &r->extrinsic, *distrusted);
   bool put_back = false;
   if (cross_check && options.extrinsic_cross_check_sigmas > 0) {
-    Vector6d offset_whitened =
-        r->extrinsic.whitening * ExtrinsicOffset(problem->lidar_from_rig, given);
+    const Vector6d offset = ExtrinsicOffset(problem->lidar_from_rig, given);
+    Vector6d offset_whitened = r->extrinsic.whitening * offset;
     r->extrinsic_cross_check =
-        CrossCheckExtrinsic(r->extrinsic, ExtrinsicOffset(problem->lidar_from_rig, given),
-                            options.extrinsic_cross_check_sigmas,
+        CrossCheckExtrinsic(r->extrinsic, offset, options.extrinsic_cross_check_sigmas,
                             options.min_extrinsic_change_over_disagreement);
     for (const ExtrinsicCrossCheck& check : r->extrinsic_cross_check) {
       if (check.supported) continue;

@@ -187,6 +187,20 @@ void WriteFakeRun(const std::string& out, const FakeRun& run) {
                           {"lidar_from_rig_after", {1, 0, 0, 0, 0.11, 0, 0}},
                           {"lidar_from_rig_change_m", 0.01},
                           {"lidar_from_rig_change_deg", 0.0}});
+    if (k == 0) {
+      // What the mapper writes of the extrinsic's observability.
+      adjustment.back()["lidar_from_rig_observability"] = {
+          {"sigma_rotation_deg", {0.01, 0.02, 0.03}},
+          {"sigma_translation_m", {0.004, 0.005, 0.006}},
+          {"num_directions_observed", 3},
+          {"held", {"translation along -x", "rotation about -y", "rotation about x"}},
+          {"pulled_beyond_the_calibration", {{{"direction", "translation along -x"}, {"sigmas", 4.54}}}},
+          {"residual_kinds_disagree",
+           {{{"direction", "rotation about -y"}, {"change_sigmas", 0.21},
+             {"lidar_lidar_alone_sigmas", 1.2}, {"joint_alone_sigmas", -0.02},
+             {"lidar_lidar_alone_sigma", 0.06}, {"joint_alone_sigma", 0.03},
+             {"sigma_of_difference", 0.07}}}}};
+    }
   }
   stages["joint bundle adjustment (camera, LiDAR and joint residuals)"] = {{"seconds", 9.0}, {"models", adjustment}};
   report["stages"] = stages;
@@ -246,6 +260,13 @@ TEST(RunReport, WellFormedWithOneFigurePerModelAndEveryRejectedPairWithItsReason
   EXPECT_THAT(html, HasSubstr("000004-000007: left out of the pose graph"));
   EXPECT_THAT(html, Not(HasSubstr("000007-000010: rejected")));
   EXPECT_THAT(html, HasSubstr("4 rejected pairs between its stations"));
+  // The extrinsic: what was observed, held, and why.
+  EXPECT_THAT(html, HasSubstr("lidar_from_rig: 3 of 6 directions observed and refined; standard "
+                              "deviations: rotation 0.01, 0.02, 0.03 deg, translation 4, 5, 6 mm."));
+  EXPECT_THAT(html, HasSubstr("<b>The observations pulled it 4.5 sigmas of the calibration along "
+                              "translation along -x</b>"));
+  EXPECT_THAT(html, HasSubstr("<b>Along rotation about -y the LiDAR-LiDAR residuals put it 1.2 "
+                              "sigmas of the calibration away, the joint ones -0.02</b>"));
   // Histograms before and after, stage times.
   EXPECT_EQ(Count(html, "<figure class=\"histogram\">"), 4u);
   EXPECT_EQ(Count(html, "<figure class=\"times\">"), 1u);
