@@ -35,6 +35,12 @@ bool JointRefinementOptions::Check(std::string* error) const {
   if (!(min_right_turn_px >= 0)) {
     return fail("joint refinement: min_right_turn_px must not be negative");
   }
+  if (!(min_extrinsic_information_ratio >= 0) || !std::isfinite(min_extrinsic_information_ratio)) {
+    return fail("joint refinement: min_extrinsic_information_ratio must be a number >= 0");
+  }
+  if (!(max_extrinsic_change_sigmas > 0)) {
+    return fail("joint refinement: max_extrinsic_change_sigmas must be positive");
+  }
   if (!(extrinsic_cross_check_sigmas >= 0)) {
     return fail("joint refinement: extrinsic_cross_check_sigmas must not be negative");
   }

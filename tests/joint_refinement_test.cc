@@ -268,3 +268,41 @@ TEST(JointRefinement, PlanesFreedBeforeEachSolveGiveTheSameRounds) {
 
 }  // namespace
 }  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+// Each of the extrinsic's thresholds is checked, the message naming it.
+TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
+  std::string error;
+  EXPECT_TRUE(JointRefinementOptions().Check(&error)) << error;
+  struct Bad {
+    const char* name;
+    void (*set)(JointRefinementOptions*);
+  };
+  const std::vector<Bad> bad = {
+      {"min_extrinsic_information_ratio",
+       [](JointRefinementOptions* o) { o->min_extrinsic_information_ratio = -1; }},
+      {"min_extrinsic_information_ratio",
+       [](JointRefinementOptions* o) { o->min_extrinsic_information_ratio = std::nan(""); }},
+      {"max_extrinsic_change_sigmas",
+       [](JointRefinementOptions* o) { o->max_extrinsic_change_sigmas = 0; }},
+      {"extrinsic_cross_check_sigmas",
+       [](JointRefinementOptions* o) { o->extrinsic_cross_check_sigmas = -0.5; }},
+      {"min_extrinsic_change_over_disagreement",
+       [](JointRefinementOptions* o) { o->min_extrinsic_change_over_disagreement = -1; }},
+  };
+  for (const Bad& b : bad) {
+    JointRefinementOptions options;
+    b.set(&options);
+    EXPECT_FALSE(options.Check(&error)) << b.name;
+    EXPECT_NE(error.find(b.name), std::string::npos) << error;
+  }
+  // 0 turns the cross-check off: allowed.
+  JointRefinementOptions off;
+  off.extrinsic_cross_check_sigmas = 0;
+  EXPECT_TRUE(off.Check(&error)) << error;
+}
+
+}  // namespace
+}  // namespace colmap_lidar
