@@ -90,7 +90,8 @@ struct ExtrinsicPrior {
 
 // The marginal information of e and the cost's gradient over e at a state
 // (the poses, the points and the right camera eliminated: the Gauss-Newton
-// step of e from the state is -information^-1 gradient).
+// step of e from the state is -information^-1 gradient), both of the
+// residuals weighted by their sigmas, without the Huber loss.
 struct ExtrinsicMarginal {
   Matrix6d information = Matrix6d::Zero();
   Vector6d gradient = Vector6d::Zero();
