@@ -1,5 +1,7 @@
 #include "base/rigid3.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -131,6 +133,12 @@ double RotationAngleDeg(const Eigen::Quaterniond& rotation) {
 double RotationDistanceDeg(const Eigen::Quaterniond& a,
                            const Eigen::Quaterniond& b) {
   return RotationAngleDeg(a.conjugate() * b);
+}
+
+bool IsSymmetricPositiveDefinite(const Eigen::Matrix<double, 6, 6>& m) {
+  if (!m.allFinite() || !((m - m.transpose()).norm() <= 1e-9 * m.norm())) return false;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eigen(m);
+  return eigen.eigenvalues().minCoeff() > 0;
 }
 
 }  // namespace colmap_lidar

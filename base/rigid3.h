@@ -61,6 +61,10 @@ Rigid3d Exp(const Vector6d& twist);
 Eigen::Quaterniond QuaternionFromRotationVector(const Eigen::Vector3d& omega);
 Eigen::Vector3d RotationVectorFromQuaternion(const Eigen::Quaterniond& q);
 
+// Whether a 6x6 matrix (a pose's covariance) is finite, symmetric (to 1e-9
+// of its norm) and positive definite.
+bool IsSymmetricPositiveDefinite(const Eigen::Matrix<double, 6, 6>& m);
+
 // Angle of the rotation of `transform` in degrees, in [0, 180].
 double RotationAngleDeg(const Eigen::Quaterniond& rotation);
 // Angle in degrees between two rotations, in [0, 180].

@@ -1,6 +1,5 @@
 #include "colmap_ext/rig_config.h"
 
-#include <Eigen/Eigenvalues>
 
 #include <cmath>
 #include <filesystem>
@@ -91,8 +90,7 @@ void ReadLidarUncertainty(const json& lidar, const std::string& where, RigConfig
     const std::vector<double> c = ReadNumbers(lidar, "lidar_from_rig_covariance", 36, where);
     Eigen::Matrix<double, 6, 6> m;
     for (int i = 0; i < 36; ++i) m(i / 6, i % 6) = c[static_cast<size_t>(i)];
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eigen(m);
-    if ((m - m.transpose()).norm() > 1e-9 * m.norm() || !(eigen.eigenvalues().minCoeff() > 0)) {
+    if (!IsSymmetricPositiveDefinite(m)) {
       throw std::runtime_error(where + ": 'lidar_from_rig_covariance' must be a symmetric "
                                "positive definite 6x6 matrix (36 numbers, row-major)");
     }

@@ -355,10 +355,7 @@ Matrix6d ExtrinsicPrior::Information() const {
 
 bool ExtrinsicPrior::Check(std::string* error) const {
   if (covariance) {
-    Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(*covariance);
-    if (!covariance->allFinite() || !((*covariance - covariance->transpose()).norm() <=
-                                      1e-9 * covariance->norm()) ||
-        !(eigen.eigenvalues().minCoeff() > 0)) {
+    if (!IsSymmetricPositiveDefinite(*covariance)) {
       if (error) *error = "the extrinsic's covariance must be symmetric positive definite";
       return false;
     }

@@ -1,5 +1,6 @@
 #include "base/rigid3.h"
 
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -151,6 +152,27 @@ TEST(Rigid3, RotationAngleOfKnownRotations) {
   minus_q.coeffs() *= -1;
   EXPECT_NEAR(RotationDistanceDeg(q, minus_q), 0.0, 1e-9);
   EXPECT_NEAR(RotationAngleDeg(Eigen::Quaterniond(0, 0, 0, 1)), 180.0, 1e-12);
+}
+
+// A pose's covariance: finite, symmetric, positive definite; each way of
+// failing is refused.
+TEST(Rigid3, SymmetricPositiveDefiniteCovariances) {
+  using Matrix6d = Eigen::Matrix<double, 6, 6>;
+  Matrix6d m = Matrix6d::Identity() * 1e-6;
+  m(0, 3) = m(3, 0) = 5e-7;  // correlated, still positive definite
+  EXPECT_TRUE(IsSymmetricPositiveDefinite(m));
+  Matrix6d asymmetric = m;
+  asymmetric(0, 3) = 9e-7;
+  EXPECT_FALSE(IsSymmetricPositiveDefinite(asymmetric));
+  Matrix6d indefinite = m;
+  indefinite(0, 3) = indefinite(3, 0) = 2e-6;  // eigenvalue 1e-6 - 2e-6 < 0
+  EXPECT_FALSE(IsSymmetricPositiveDefinite(indefinite));
+  Matrix6d singular = m;
+  singular(5, 5) = 0;
+  EXPECT_FALSE(IsSymmetricPositiveDefinite(singular));
+  Matrix6d not_finite = m;
+  not_finite(2, 2) = std::nan("");
+  EXPECT_FALSE(IsSymmetricPositiveDefinite(not_finite));
 }
 
 }  // namespace
