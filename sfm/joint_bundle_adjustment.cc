@@ -455,6 +455,15 @@ ExtrinsicMarginal MarginalOfExtrinsic(const Eigen::MatrixXd& reduced, const Eige
   return marginal;
 }
 
+// An orthonormal basis of the complement of the span of `columns` (n x k,
+// independent columns): n x (n - k); the identity when k = 0.
+Eigen::MatrixXd OrthonormalComplement(const Eigen::MatrixXd& columns) {
+  const Eigen::Index n = columns.rows(), k = columns.cols();
+  if (k == 0) return Eigen::MatrixXd::Identity(n, n);
+  const Eigen::MatrixXd q = Eigen::HouseholderQR<Eigen::MatrixXd>(columns).householderQ();
+  return q.rightCols(n - k);
+}
+
 int NumRows(const ceres::Problem& problem, const std::vector<ceres::ResidualBlockId>& blocks) {
   int rows = 0;
   for (ceres::ResidualBlockId id : blocks) {
@@ -545,18 +554,14 @@ ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& 
 
 Vector6d ExtrinsicOffset(const Rigid3d& x, const Rigid3d& given) {
   Vector6d e;
-  const Eigen::AngleAxisd turn(x.rotation * given.rotation.inverse());
-  e.head<3>() = turn.angle() * turn.axis();
+  e.head<3>() = RotationVectorFromQuaternion(x.rotation * given.rotation.inverse());
   e.tail<3>() = x.translation - given.translation;
   return e;
 }
 
 Rigid3d ExtrinsicFromOffset(const Vector6d& e, const Rigid3d& given) {
-  const double angle = e.head<3>().norm();
-  const Eigen::Quaterniond turn =
-      angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, e.head<3>() / angle))
-                : Eigen::Quaterniond::Identity();
-  return Rigid3d((turn * given.rotation).normalized(), given.translation + e.tail<3>());
+  return Rigid3d((QuaternionFromRotationVector(e.head<3>()) * given.rotation).normalized(),
+                 given.translation + e.tail<3>());
 }
 
 std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservability& observability,
@@ -647,11 +652,7 @@ std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservabilit
       state += shift;
       for (Kind& kind : kinds) kind.gradient += kind.information * shift;
     }
-    if (u.size() == 1) break;
-    const Eigen::MatrixXd rest =
-        Eigen::HouseholderQR<Eigen::MatrixXd>(u).householderQ() *
-        Eigen::MatrixXd::Identity(u.size(), u.size());
-    q = (q * rest.rightCols(u.size() - 1)).eval();
+    q = (q * OrthonormalComplement(u)).eval();
   }
   // A calibration clearly wrong: the change the residuals make is
   // min_change_ratio times the largest disagreement or more (from 2
@@ -701,12 +702,7 @@ void DecideObservedDirections(const Matrix6d& prior_information, double min_info
     hold(v);
   }
   const Eigen::Index free = 6 - basis.cols();
-  // The complement: the last columns of a QR of the basis.
-  const Eigen::MatrixXd q =
-      basis.cols() > 0
-          ? Eigen::MatrixXd(Eigen::HouseholderQR<Eigen::MatrixXd>(basis).householderQ())
-          : Eigen::MatrixXd(Eigen::MatrixXd::Identity(6, 6));
-  const Eigen::MatrixXd rest = q.rightCols(free);
+  const Eigen::MatrixXd rest = OrthonormalComplement(basis);
   const Eigen::MatrixXd restricted = rest.transpose() * whitened * rest;
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (restricted + restricted.transpose()));
   for (Eigen::Index k = 0; k < free; ++k) {

@@ -293,8 +293,8 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     return planes_by_station;
   };
   std::vector<std::vector<ScanPlanes::KeyPoint>> key_points;
-  // Directions of the extrinsic (whitened) the observations pulled too far:
-  // held from then on.
+  // Directions of the extrinsic (whitened) the observations pulled too far
+  // or the two kinds of LiDAR residual did not support: held from then on.
   std::vector<Vector6d> distrusted;
   bool extrinsic_put_back = false;
   JointRefinementResult result;
@@ -350,9 +350,8 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     // The cross-check needs a solution to start from: not in the round
     // after the pull test put the extrinsic back.
     extrinsic_put_back = with_prior && PutBackPulledExtrinsic(options, &distrusted, problem, &r);
-    bool put_back = extrinsic_put_back;
     // The poses settle with what the cross-check held in one more round.
-    put_back = put_back || cross_checked;
+    bool put_back = extrinsic_put_back || cross_checked;
     if (r.right_rotation_refined) {
       // Kept only while the turn is one the images resolve; judged after
       // every round, since a first round with a wrong extrinsic turns the
