@@ -216,6 +216,7 @@ class CeresBundle {
             &lidar_loss_, a.rotation.coeffs().data(), a.translation.data(),
             b.rotation.coeffs().data(), b.translation.data(), lidar.rotation.coeffs().data(),
             lidar.translation.data()));
+        lidar_block_stations_.emplace_back(o.station_a, o.station_b);
         stations_.insert(o.station_a);
         stations_.insert(o.station_b);
       }
@@ -231,6 +232,7 @@ class CeresBundle {
             &joint_loss_, problem->points_in_world[o.point].data(),
             pose.rotation.coeffs().data(), pose.translation.data(),
             lidar.rotation.coeffs().data(), lidar.translation.data()));
+        joint_block_stations_.push_back(o.station);
         stations_.insert(o.station);
       }
     }
@@ -271,6 +273,11 @@ class CeresBundle {
   const std::vector<ceres::ResidualBlockId>& camera_blocks() const { return camera_blocks_; }
   const std::vector<ceres::ResidualBlockId>& lidar_blocks() const { return lidar_blocks_; }
   const std::vector<ceres::ResidualBlockId>& joint_blocks() const { return joint_blocks_; }
+  // The scans of each LiDAR-LiDAR block (a, b) and of each joint block.
+  const std::vector<std::pair<int, int>>& lidar_block_stations() const {
+    return lidar_block_stations_;
+  }
+  const std::vector<int>& joint_block_stations() const { return joint_block_stations_; }
 
   // After a solve: unit quaternions, the right camera back into the problem.
   void WriteBack() {
@@ -304,6 +311,8 @@ class CeresBundle {
   std::set<int> stations_;
   std::set<size_t> points_;
   std::vector<ceres::ResidualBlockId> camera_blocks_, lidar_blocks_, joint_blocks_;
+  std::vector<std::pair<int, int>> lidar_block_stations_;
+  std::vector<int> joint_block_stations_;
   bool lidar_used_ = false, refine_right_ = false;
 };
 
@@ -548,6 +557,40 @@ ExtrinsicObservability EstimateExtrinsicObservability(const JointBundleProblem& 
                             &lidar_gradient);
     result.with_lidar_only = MarginalOfExtrinsic(lidar_rows, lidar_gradient);
   }
+  lidar_rows.resize(0, 0);
+  reduced.resize(0, 0);
+  // The two halves of the stations with LiDAR residuals.
+  std::set<int> scanned(bundle.joint_block_stations().begin(), bundle.joint_block_stations().end());
+  for (const auto& [a, b] : bundle.lidar_block_stations()) {
+    scanned.insert(a);
+    scanned.insert(b);
+  }
+  if (scanned.size() >= 4) {
+    const int split = *std::next(scanned.begin(), static_cast<long>(scanned.size() / 2));
+    result.split_station = split;
+    for (int half = 0; half < 2; ++half) {
+      auto in_half = [&](int station) { return (station >= split) == (half == 1); };
+      evaluate.residual_blocks = bundle.camera_blocks();
+      for (size_t k = 0; k < bundle.joint_blocks().size(); ++k) {
+        if (in_half(bundle.joint_block_stations()[k])) {
+          evaluate.residual_blocks.push_back(bundle.joint_blocks()[k]);
+        }
+      }
+      for (size_t k = 0; k < bundle.lidar_blocks().size(); ++k) {
+        const auto& [a, b] = bundle.lidar_block_stations()[k];
+        if (in_half(a) && in_half(b)) evaluate.residual_blocks.push_back(bundle.lidar_blocks()[k]);
+      }
+      ceres::CRSMatrix half_jacobian;
+      std::vector<double> half_residuals;
+      bundle.ceres_problem().Evaluate(evaluate, nullptr, &half_residuals, nullptr, &half_jacobian);
+      Eigen::MatrixXd half_reduced = Eigen::MatrixXd::Zero(m, m);
+      Eigen::VectorXd half_gradient = Eigen::VectorXd::Zero(m);
+      AddWithPointsEliminated(half_jacobian, half_residuals, 0, half_jacobian.num_rows,
+                              num_point_columns, &half_reduced, &half_gradient);
+      (half == 0 ? result.with_first_half : result.with_second_half) =
+          MarginalOfExtrinsic(half_reduced, half_gradient);
+    }
+  }
   result.estimated = true;
   return result;
 }
@@ -668,6 +711,68 @@ std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservabilit
     for (ExtrinsicCrossCheck& check : checks) check.supported = true;
   }
   return checks;
+}
+
+ExtrinsicHalvesComparison CompareExtrinsicHalves(const ExtrinsicObservability& observability,
+                                                 const Vector6d& offset) {
+  ExtrinsicHalvesComparison result;
+  const ExtrinsicObservability& o = observability;
+  if (!o.estimated || !o.with_first_half || !o.with_second_half || o.observed_whitened.empty()) {
+    return result;
+  }
+  const Matrix6d w_inverse = o.whitening.inverse();
+  // An orthonormal basis b of the refined subspace, whitened.
+  const Eigen::Index r = static_cast<Eigen::Index>(o.observed_whitened.size());
+  Eigen::MatrixXd raw(6, r);
+  for (Eigen::Index k = 0; k < r; ++k) raw.col(k) = o.observed_whitened[static_cast<size_t>(k)];
+  const Eigen::MatrixXd b =
+      Eigen::HouseholderQR<Eigen::MatrixXd>(raw).householderQ() * Eigen::MatrixXd::Identity(6, r);
+  const Vector6d state = o.whitening * offset;
+  // Each half's estimate on b (the rest as it is), e = s - C b^T (g + s)
+  // with C = (b^T (I_half + 1) b)^-1, as a whole vector of e'; under
+  // independent noise of the half its covariance is C b^T I_half b C.
+  struct Estimate {
+    Vector6d e;
+    Eigen::MatrixXd covariance, noise;
+  };
+  auto estimate = [&](const ExtrinsicMarginal& half) {
+    const Eigen::MatrixXd information =
+        b.transpose() * w_inverse.transpose() * half.information * w_inverse * b;
+    Estimate result;
+    result.covariance = (information + Eigen::MatrixXd::Identity(r, r)).inverse();
+    const Eigen::VectorXd step =
+        result.covariance * (b.transpose() * (w_inverse.transpose() * half.gradient + state));
+    result.e = state - b * step;
+    result.noise = result.covariance * information * result.covariance;
+    return result;
+  };
+  const Estimate first = estimate(*o.with_first_half), second = estimate(*o.with_second_half);
+  const Estimate all = estimate(ExtrinsicMarginal{o.data_information, o.data_gradient});
+  // Their difference's chi-square over the directions where it has noise
+  // (a direction one half does not see has none: it is the prior there).
+  const Eigen::VectorXd difference = b.transpose() * (first.e - second.e);
+  const Eigen::MatrixXd noise = first.noise + second.noise;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (noise + noise.transpose()));
+  const Eigen::VectorXd along = eigen.eigenvectors().transpose() * difference;
+  for (Eigen::Index k = 0; k < r; ++k) {
+    if (!(eigen.eigenvalues()[k] > 1e-6 * eigen.eigenvalues().maxCoeff())) continue;
+    result.chi_square += along[k] * along[k] / eigen.eigenvalues()[k];
+    ++result.num_directions;
+  }
+  result.split_station = o.split_station;
+  result.compared = result.num_directions > 0 && std::isfinite(result.chi_square);
+  // Along the change the whole data make.
+  result.change = all.e.norm();
+  if (result.change > 0) {
+    const Vector6d u = all.e / result.change;
+    result.direction = (w_inverse * u).normalized();
+    const Eigen::VectorXd along = b.transpose() * u;
+    result.first = u.dot(first.e);
+    result.second = u.dot(second.e);
+    result.sigma_first = std::sqrt(along.dot(first.covariance * along));
+    result.sigma_second = std::sqrt(along.dot(second.covariance * along));
+  }
+  return result;
 }
 
 void DecideObservedDirections(const Matrix6d& prior_information, double min_information_ratio,

@@ -110,6 +110,13 @@ struct ExtrinsicObservability {
   // LiDAR-LiDAR ones alone, and with the joint ones alone (what each kind
   // makes of the extrinsic by itself).
   std::optional<ExtrinsicMarginal> with_lidar_only, with_joint_only;
+  // With LiDAR residuals on at least four stations: the camera residuals
+  // with the LiDAR residuals (both kinds) of the first half of those
+  // stations (by index) alone, and with those of the second half alone
+  // (a LiDAR-LiDAR residual between the halves in neither): what two
+  // disjoint sets of scans make of the extrinsic.
+  std::optional<ExtrinsicMarginal> with_first_half, with_second_half;
+  int split_station = -1;
   std::vector<Vector6d> held;          // unit directions in e
   Eigen::MatrixXd held_rows;           // rows r with r * e = 0 held (whitened)
   // The prior's whitening W (W^T W = its information) and the directions
@@ -256,6 +263,26 @@ std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservabilit
                                                      const Vector6d& offset,
                                                      double significant_sigmas,
                                                      double min_change_ratio);
+// What the two halves of the scans, each alone with the camera residuals,
+// make of the extrinsic at the state (with_first_half, with_second_half):
+// each one's Gauss-Newton estimate of e' (whitened, with the prior) on the
+// refined subspace, the held directions as they are, and its covariance.
+// Along the change from the calibration the whole data make (the same
+// estimate from every residual; in the prior's sigmas; nothing when it is
+// 0): `change`, and each half's estimate and sigma along it. Over the whole refined subspace: the chi-square of their
+// difference under independent noise and its number of directions. A
+// change the data make everywhere shows as two halves that agree with it;
+// one made by a part of the scans, or by noise, as halves that disagree.
+struct ExtrinsicHalvesComparison {
+  bool compared = false;
+  int split_station = -1;  // the second half: the stations from this index on
+  Vector6d direction = Vector6d::Zero();  // unit vector in e along the change
+  double change = 0, first = 0, second = 0, sigma_first = 0, sigma_second = 0;
+  double chi_square = 0;
+  int num_directions = 0;
+};
+ExtrinsicHalvesComparison CompareExtrinsicHalves(const ExtrinsicObservability& observability,
+                                                 const Vector6d& offset);
 // e of lidar_from_rig x against `given` (see ExtrinsicPrior), and back.
 Vector6d ExtrinsicOffset(const Rigid3d& x, const Rigid3d& given);
 Rigid3d ExtrinsicFromOffset(const Vector6d& e, const Rigid3d& given);

@@ -188,6 +188,8 @@ bool HoldUnobservedExtrinsicDirections(const JointBundleOptions& bundle,
   r->extrinsic = EstimateExtrinsicObservability(*problem, bundle);
   DecideObservedDirections(prior_information, options.min_extrinsic_information_ratio,
                            &r->extrinsic, *distrusted);
+  r->extrinsic_halves =
+      CompareExtrinsicHalves(r->extrinsic, ExtrinsicOffset(problem->lidar_from_rig, given));
   bool put_back = false;
   if (cross_check && options.extrinsic_cross_check_sigmas > 0) {
     const Vector6d offset = ExtrinsicOffset(problem->lidar_from_rig, given);
@@ -262,6 +264,16 @@ void LogExtrinsic(const JointRefinementRound& r, std::ostream& log) {
   log << "; sigma rotation " << r.extrinsic.sigma[0] << " " << r.extrinsic.sigma[1] << " "
       << r.extrinsic.sigma[2] << " deg, translation " << 1000 * r.extrinsic.sigma[3] << " "
       << 1000 * r.extrinsic.sigma[4] << " " << 1000 * r.extrinsic.sigma[5] << " mm\n";
+  const ExtrinsicHalvesComparison& h = r.extrinsic_halves;
+  if (h.compared && h.change > 0) {
+    log << "        lidar_from_rig: the two halves of the scans (stations before index "
+        << h.split_station << ", and from it), each alone, along the change of " << h.change
+        << " sigmas of the calibration all residuals make ("
+        << DescribeExtrinsicDirection(h.direction) << "): " << h.first << " and " << h.second
+        << " (sigmas " << h.sigma_first << " and "
+        << h.sigma_second << "); their difference over the " << h.num_directions
+        << " directions refined: chi-square " << h.chi_square << "\n";
+  }
 }
 
 }  // namespace

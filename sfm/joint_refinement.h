@@ -118,6 +118,10 @@ struct JointRefinementRound {
   // directions tested); the unsupported ones were put back to the given
   // value and held.
   std::vector<ExtrinsicCrossCheck> extrinsic_cross_check;
+  // What the two halves of the scans each make of the extrinsic at the
+  // round's start (CompareExtrinsicHalves, on the directions refined before
+  // the cross-check): whether the change is one the data make everywhere.
+  ExtrinsicHalvesComparison extrinsic_halves;
 };
 
 struct JointRefinementResult {

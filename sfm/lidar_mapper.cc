@@ -1203,12 +1203,28 @@ class LidarMapper {
                                {"sigma_of_difference", check.sigma}});
         }
       }
+      // Along the change at the last round's start, what each half of the
+      // scans made of it.
+      const ExtrinsicHalvesComparison& h = a.refinement.rounds.back().extrinsic_halves;
+      Json halves = Json();
+      if (h.compared) {
+        halves = {{"second_half_from_station_index", h.split_station},
+                  {"direction", h.change > 0 ? DescribeExtrinsicDirection(h.direction) : ""},
+                  {"change_sigmas", h.change},
+                  {"first_half_sigmas", h.first},
+                  {"second_half_sigmas", h.second},
+                  {"first_half_sigma", h.sigma_first},
+                  {"second_half_sigma", h.sigma_second},
+                  {"chi_square", h.chi_square},
+                  {"num_directions", h.num_directions}};
+      }
       extrinsic = {{"sigma_rotation_deg", {o.sigma[0], o.sigma[1], o.sigma[2]}},
                    {"sigma_translation_m", {o.sigma[3], o.sigma[4], o.sigma[5]}},
                    {"num_directions_observed", 6 - o.held.size()},
                    {"held", held},
                    {"pulled_beyond_the_calibration", pulled},
-                   {"residual_kinds_disagree", disagreed}};
+                   {"residual_kinds_disagree", disagreed},
+                   {"halves_of_the_scans", halves}};
     }
     return {{"num_stations", a.num_stations},
             {"num_points", a.num_points},

@@ -536,3 +536,89 @@ TEST(ExtrinsicCrossCheck, ALidarLidarErrorTheJointResidualsDoNotShareIsHeldAtThe
 
 }  // namespace
 }  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+// The scans of stations `from` on turned by `deg` about the LiDAR's y axis
+// in their own frame (their key points and their planes), as if that part
+// of the drive had the LiDAR mounted otherwise.
+void TurnScansFrom(int from, double deg, JointBundleProblem* problem) {
+  const Eigen::Quaterniond turn(Eigen::AngleAxisd(Rad(deg), Eigen::Vector3d::UnitY()));
+  for (LidarPlaneObservation& o : problem->lidar) {
+    if (o.station_a >= from) o.point_in_lidar_a = turn * o.point_in_lidar_a;
+    if (o.station_b >= from) {
+      o.plane_center_in_lidar_b = turn * o.plane_center_in_lidar_b;
+      o.plane_normal_in_lidar_b = turn * o.plane_normal_in_lidar_b;
+    }
+  }
+  for (JointPlaneObservation& o : problem->joint) {
+    if (o.station < from) continue;
+    o.plane_center_in_lidar = turn * o.plane_center_in_lidar;
+    o.plane_normal_in_lidar = turn * o.plane_normal_in_lidar;
+  }
+}
+
+// A calibration 3 cm / 1 degree off: the adjustment corrects it, and each
+// half of the scans alone puts the extrinsic where the whole does, within
+// their sigmas. The calibration true but the second half's scans turned by
+// 1 degree: the adjustment moves the extrinsic part of the way, the first
+// half alone finds the calibration, the second the turn, and their
+// chi-square is far beyond its number of directions. With every scan true
+// and the calibration true nothing moves and the halves agree. (The
+// observations are noise-free: what the halves show is the scans' error.)
+TEST(ExtrinsicHalves, AChangeMadeByEveryScanShowsInBothHalvesOneMadeByHalfOfThemDoesNot) {
+  const JointRefinementOptions refinement;
+  for (uint32_t seed : {4u, 8u, 13u}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    for (int scenario = 0; scenario < 3; ++scenario) {
+      SCOPED_TRACE(scenario == 0   ? "calibration off"
+                   : scenario == 1 ? "half the scans turned"
+                                   : "all true");
+      Scene scene = MakeScene(seed, false, 10, scenario == 0 ? 3 : 0, scenario == 0 ? 1 : 0);
+      if (scenario == 1) TurnScansFrom(5, 1.0, &scene.start);
+      JointBundleOptions options;
+      options.max_num_iterations = 100;
+      ExtrinsicPrior prior;
+      prior.lidar_from_rig = scene.start.lidar_from_rig;  // the calibration: the start
+      JointBundleProblem problem = scene.start;
+      problem.extrinsic_prior = prior;
+      SolveJointBundle(&problem, options);
+      ExtrinsicObservability observability = EstimateExtrinsicObservability(problem, options);
+      ASSERT_TRUE(observability.estimated);
+      ASSERT_TRUE(observability.with_first_half && observability.with_second_half);
+      EXPECT_EQ(observability.split_station, 5);
+      DecideObservedDirections(prior.Information(), refinement.min_extrinsic_information_ratio,
+                               &observability);
+      const ExtrinsicHalvesComparison h = CompareExtrinsicHalves(
+          observability, ExtrinsicOffset(problem.lidar_from_rig, prior.lidar_from_rig));
+      ASSERT_TRUE(h.compared);
+      std::cout << "change " << h.change << " (" << DescribeExtrinsicDirection(h.direction)
+                << "): halves " << h.first << " (" << h.sigma_first << ") and " << h.second
+                << " (" << h.sigma_second << "), chi-square " << h.chi_square << " over "
+                << h.num_directions << "\n";
+      EXPECT_EQ(h.num_directions, 6);
+      if (scenario == 0) {
+        // 3 cm and 1 degree: about 0.9 of the default prior's sigmas.
+        EXPECT_GT(h.change, 0.7);
+        EXPECT_NEAR(h.first, h.change, 3 * h.sigma_first + 0.02);
+        EXPECT_NEAR(h.second, h.change, 3 * h.sigma_second + 0.02);
+        EXPECT_LT(h.chi_square, 5.0 * h.num_directions);
+      } else if (scenario == 1) {
+        // Part of the way to the turn (1 degree, one prior sigma): 0.58-0.67.
+        EXPECT_GT(h.change, 0.3);
+        EXPECT_LT(h.change, 0.9);
+        EXPECT_LT(std::abs(h.first), 3 * h.sigma_first);    // the calibration
+        EXPECT_GT(h.second, 0.5);                           // the turn, most of it
+        EXPECT_GT(h.chi_square, 10.0 * h.num_directions);  // 107-109 over 6
+      } else {
+        // Noise-free observations: nothing moves, the halves agree exactly.
+        EXPECT_LT(h.change, 0.01);
+        EXPECT_LT(h.chi_square, 1.0);
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace colmap_lidar

@@ -656,8 +656,9 @@ TEST(LidarMapper, PerturbedExtrinsicIsRecoveredAndJointObservationsMatterOnACorr
 // From 5 cm / 2 degrees off on the loop and the sparse loop (and two
 // seeds each) the extrinsic comes back within 1 cm / 0.2 degree: the two
 // kinds of LiDAR residual agree on a wrong calibration, so the cross-check
-// holds nothing (report.json's residual_kinds_disagree is empty) and every
-// direction is observed.
+// holds nothing (report.json's residual_kinds_disagree is empty), every
+// direction is observed, and each half of the scans alone asks for the
+// whole correction (halves_of_the_scans).
 TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNothing) {
   for (const auto& [trajectory, seed] : std::vector<std::pair<synth::Trajectory, uint32_t>>{
            {synth::Trajectory::kLoop, 3u},
@@ -689,6 +690,19 @@ TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNoth
         ASSERT_TRUE(o.is_object()) << stage;
         EXPECT_TRUE(o["residual_kinds_disagree"].empty()) << stage << ": " << o.dump();
         EXPECT_TRUE(o["held"].empty()) << stage << ": " << o.dump();
+        // Each half of the scans alone asks for the whole correction.
+        const nlohmann::json& h = o["halves_of_the_scans"];
+        std::cout << stage << ": " << model["num_stations"] << " stations\n";
+        if (model["num_stations"].get<int>() < 4) continue;  // no halves to compare
+        ASSERT_TRUE(h.is_object()) << stage << ": " << o.dump();
+        std::cout << stage << ": halves of the scans " << h.dump() << "\n";
+        const double change = h["change_sigmas"].get<double>();
+        EXPECT_GT(change, 1.0) << h.dump();
+        for (const std::string half : {"first_half", "second_half"}) {
+          EXPECT_NEAR(h[half + "_sigmas"].get<double>(), change,
+                      3 * h[half + "_sigma"].get<double>() + 0.1 * change)
+              << half << ": " << h.dump();
+        }
       }
     }
     EXPECT_THAT(err.str(), Not(HasSubstr("LiDAR-LiDAR residuals put"))) << err.str();
