@@ -359,6 +359,47 @@ TEST(LidarMapper, ProgramNamesBadInputAndExitsNonZero) {
   EXPECT_TRUE(fs::exists(in.paths.output_path + "/0/images.bin"));
 }
 
+// --random_seed: 0 (the default) keeps each stage's own seed, so two such
+// runs give the same model (to round-off: two threads sum in either
+// order); another seed draws other RANSAC samples and key points, and
+// gives another model within a centimetre of the truth too.
+TEST(LidarMapper, ProgramRandomSeedChangesTheDrawsAndKeepsTheModelNearTheTruth) {
+  TempDir dir;
+  const GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 5, 5);
+  auto run = [&](const std::string& output, const std::string& seed) {
+    const test::CommandResult r = test::RunCommand(
+        std::string(COLMAP_LIDAR_MAPPER_EXE) + " --database_path " + in.paths.database_path +
+        " --lidar_path " + in.paths.lidar_path + " --rig_config " + in.paths.rig_config_path +
+        " --output_path " + dir.File(output) + " --num_threads 2" +
+        (seed.empty() ? "" : " --random_seed " + seed));
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return ReadSparseModel(dir.File(output + "/0"));
+  };
+  const SparseModel first = run("default", ""), zero = run("zero", "0"), seven = run("seven", "7");
+  // The largest difference of a camera centre between two runs.
+  auto largest_difference = [](const SparseModel& a, const SparseModel& b) {
+    double largest = 0;
+    for (const auto& [id, image] : a.images) {
+      if (b.images.count(id) == 0) return 1e9;
+      largest = std::max(largest, (image.cam_from_world.Inverse().translation -
+                                   b.images.at(id).cam_from_world.Inverse().translation)
+                                      .norm());
+    }
+    return largest;
+  };
+  ASSERT_EQ(first.images.size(), 10u);
+  EXPECT_LT(largest_difference(first, zero), 1e-9);
+  EXPECT_GT(largest_difference(first, seven), 1e-6) << "the seed changed no draw";
+  for (const SparseModel* model : {&first, &seven}) {
+    const ModelEvaluation e = EvaluateModel(*model, in.truth, std::nullopt, std::nullopt);
+    ASSERT_TRUE(e.rigid.has_value()) << e.alignment_failure;
+    PrintAccuracy(e);
+    // 7.0 and 1.2 mm on this five-station corridor: the draws matter at the
+    // millimetre here.
+    EXPECT_LT(e.rigid->ate_rmse_m, 0.01);
+  }
+}
+
 TEST(LidarMapper, ProgramRunsAndColmapReadsTheModel) {
   TempDir dir;
   const GeneratedInput in = Generate(dir, synth::Trajectory::kCorridor, 8, 6);

@@ -38,6 +38,11 @@ void ApplyMapperValues(const cl::MapperFlagValues& values, cl::LidarMapperOption
   mapper->refinement.bundle.use_joint = !values.no_joint_residuals;
   mapper->refinement.bundle.refine_lidar_from_rig = !values.fix_lidar_from_rig;
   mapper->refinement.bundle.refine_right_from_left_rotation = !values.fix_right_from_left;
+  if (values.random_seed != 0) {
+    mapper->motions.motion.random_seed = values.random_seed;
+    mapper->triangulation.random_seed = values.random_seed;
+    mapper->refinement.random_seed = values.random_seed;
+  }
 }
 
 // Without subcommand: the whole pipeline. Its options also serve `automatic`.

@@ -3,6 +3,7 @@
 // the same options, and the old spellings still accepted with a warning.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include "sfm/lidar_mapper.h"
@@ -18,6 +19,10 @@ struct MapperFlagValues {
   std::string cycle_mode = "transform";
   bool skip_bundle_adjustment = false, no_lidar_residuals = false, no_joint_residuals = false,
        fix_lidar_from_rig = false, fix_right_from_left = false;
+  // Every stage's random sampling: the relative motions' and the
+  // triangulation's RANSAC, the scans' key points. 0: each stage's own
+  // default seed.
+  uint64_t random_seed = 0;
 };
 
 inline FlagTable RelativeMotionFlags(RelativeMotionsOptions& o) {
@@ -127,6 +132,10 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
   JointBundleOptions& ba = m.refinement.bundle;
   JointRefinementOptions& r = m.refinement;
   return {
+      {"--random_seed", &values.random_seed,
+       "seed of every stage's random sampling (the relative motions' and the triangulation's "
+       "RANSAC, the scans' key points; 0: each stage's default): another seed shows how much a "
+       "result depends on it"},
       {"--Validation.revalidate", &m.revalidate,
        "1: validate again with the extrinsic the bundle adjustment refined, and redo the stages "
        "after it, when it moved by the amounts below"},
