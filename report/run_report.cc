@@ -379,6 +379,10 @@ std::string AdjustmentSection(const Json& report) {
              << "</b>: the two kinds disagree beyond their noise and one stands by the "
                 "calibration; held there.";
       }
+      for (const Json& d : observability.value("holds_released_for_the_images", Json::array())) {
+        html << " A hold along " << HtmlEscape(d.get<std::string>())
+             << " raised the camera residuals and was released.";
+      }
       html << "</p>\n";
     }
   }

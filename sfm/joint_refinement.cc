@@ -44,6 +44,9 @@ bool JointRefinementOptions::Check(std::string* error) const {
   if (!(extrinsic_cross_check_sigmas >= 0)) {
     return fail("joint refinement: extrinsic_cross_check_sigmas must not be negative");
   }
+  if (!(max_hold_camera_rms_increase >= 0)) {
+    return fail("joint refinement: max_hold_camera_rms_increase must be a number >= 0");
+  }
   if (!(min_extrinsic_change_over_disagreement >= 0)) {
     return fail("joint refinement: min_extrinsic_change_over_disagreement must not be negative");
   }
@@ -247,6 +250,13 @@ void LogExtrinsic(const JointRefinementRound& r, std::ostream& log) {
         << " (sigmas " << check.sigma_lidar_only << " and " << check.sigma_joint_only
         << "): they disagree and one stands by the calibration; held at rig.json's value\n";
   }
+  for (const ExtrinsicCrossCheck& check : r.extrinsic_holds_released) {
+    if (check.supported) continue;
+    log << std::setprecision(4) << "        lidar_from_rig: the hold along "
+        << DescribeExtrinsicDirection(check.direction)
+        << " cost the images (camera RMS " << r.camera_rms_before_holds << " -> "
+        << r.camera_rms_under_holds << " px): released, the state before it back\n";
+  }
   for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
     log << std::setprecision(1) << "        lidar_from_rig: pulled " << sigmas
         << " sigmas of the calibration along " << DescribeExtrinsicDirection(direction)
@@ -309,6 +319,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
   // or the two kinds of LiDAR residual did not support: held from then on.
   std::vector<Vector6d> distrusted;
   bool extrinsic_put_back = false;
+  bool holds_released = false;
   JointRefinementResult result;
   double previous_cost = -1;
   using Clock = std::chrono::steady_clock;
@@ -336,9 +347,21 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.associate_seconds = seconds_since(associate_start);
     const auto solve_start = Clock::now();
     const bool with_prior = bundle.refine_lidar_from_rig && problem->extrinsic_prior.has_value();
+    // The state the cross-check may put back, to return to if the images
+    // pay for its holds.
+    const bool may_cross_check = with_prior && round > 0 && !extrinsic_put_back && !holds_released;
+    const size_t distrusted_before = distrusted.size();
+    std::vector<Rigid3d> poses_before;
+    std::vector<Eigen::Vector3d> points_before;
+    Rigid3d lidar_before, right_before;
+    if (may_cross_check) {
+      poses_before = problem->rig_from_world;
+      points_before = problem->points_in_world;
+      lidar_before = problem->lidar_from_rig;
+      right_before = problem->right_from_left;
+    }
     const bool cross_checked =
-        with_prior && HoldUnobservedExtrinsicDirections(bundle, options,
-                                                        round > 0 && !extrinsic_put_back,
+        with_prior && HoldUnobservedExtrinsicDirections(bundle, options, may_cross_check,
                                                         &distrusted, problem, &r);
     r.before = ComputeJointBundleStats(*problem);
     if (round == 0) result.initial = r.before;
@@ -359,6 +382,22 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.num_joint = problem->joint.size();
     r.final_cost = summary.final_cost;
     r.right_rotation_refined = first.right_rotation_refined || summary.right_rotation_refined;
+    if (cross_checked && options.max_hold_camera_rms_increase > 0 && !result.rounds.empty() &&
+        r.after.camera.rms >
+            (1 + options.max_hold_camera_rms_increase) * result.rounds.back().after.camera.rms) {
+      r.camera_rms_before_holds = result.rounds.back().after.camera.rms;
+      r.camera_rms_under_holds = r.after.camera.rms;
+      distrusted.resize(distrusted_before);
+      problem->rig_from_world = poses_before;
+      problem->points_in_world = points_before;
+      problem->lidar_from_rig = lidar_before;
+      problem->right_from_left = right_before;
+      problem->extrinsic_held_rows = Eigen::MatrixXd(0, 6);
+      holds_released = true;
+      r.extrinsic_holds_released = r.extrinsic_cross_check;
+      r.extrinsic_cross_check.clear();
+      r.after = ComputeJointBundleStats(*problem);
+    }
     // The cross-check needs a solution to start from: not in the round
     // after the pull test put the extrinsic back.
     extrinsic_put_back = with_prior && PutBackPulledExtrinsic(options, &distrusted, problem, &r);

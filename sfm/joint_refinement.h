@@ -83,6 +83,17 @@ struct JointRefinementOptions {
   // disagreement: a calibration that far off is corrected.
   double extrinsic_cross_check_sigmas = 3;
   double min_extrinsic_change_over_disagreement = 3;
+  // A round whose cross-check held directions is undone when its solve
+  // leaves the camera residuals' RMS more than this fraction above the
+  // round before: the images, which no LiDAR error touches, pay for the
+  // holds, so the kind the calibration stood by was the one in error. The
+  // holds are released, the state before them comes back, and no
+  // cross-check runs again. KITTI 02's holds (the beams' pitch) cost the
+  // images 1.2%; on a generated loop with every key point of its scans
+  // (seed 14, from 5 cm / 2 degrees off, max_key_points_per_scan 2000)
+  // wrong holds cost them 10% and left the extrinsic 4.3 cm / 0.33 degree
+  // off. 0: holds are never released.
+  double max_hold_camera_rms_increase = 0.05;
   // Rounds stop when |cost - previous cost| <= this * previous cost.
   double min_relative_cost_change = 1e-3;
   // The first round starts from the pose graph: a coarse solve (stopping at
@@ -122,6 +133,11 @@ struct JointRefinementRound {
   // round's start (CompareExtrinsicHalves, on the directions refined before
   // the cross-check): whether the change is one the data make everywhere.
   ExtrinsicHalvesComparison extrinsic_halves;
+  // The cross-check's tests whose holds this round undid
+  // (max_hold_camera_rms_increase), and the camera residuals' RMS of the
+  // round before and under the holds.
+  std::vector<ExtrinsicCrossCheck> extrinsic_holds_released;
+  double camera_rms_before_holds = 0, camera_rms_under_holds = 0;
 };
 
 struct JointRefinementResult {

@@ -1186,11 +1186,16 @@ class LidarMapper {
     Json extrinsic = Json();
     if (!a.refinement.rounds.empty() && a.refinement.rounds.back().extrinsic.estimated) {
       const ExtrinsicObservability& o = a.refinement.rounds.back().extrinsic;
-      Json held = Json::array(), pulled = Json::array(), disagreed = Json::array();
+      Json held = Json::array(), pulled = Json::array(), disagreed = Json::array(),
+           released = Json::array();
       for (const Vector6d& d : o.held) held.push_back(DescribeExtrinsicDirection(d));
       for (const JointRefinementRound& r : a.refinement.rounds) {
         for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
           pulled.push_back({{"direction", DescribeExtrinsicDirection(direction)}, {"sigmas", sigmas}});
+        }
+        for (const ExtrinsicCrossCheck& check : r.extrinsic_holds_released) {
+          if (check.supported) continue;
+          released.push_back(DescribeExtrinsicDirection(check.direction));
         }
         for (const ExtrinsicCrossCheck& check : r.extrinsic_cross_check) {
           if (check.supported) continue;
@@ -1224,6 +1229,7 @@ class LidarMapper {
                    {"held", held},
                    {"pulled_beyond_the_calibration", pulled},
                    {"residual_kinds_disagree", disagreed},
+                   {"holds_released_for_the_images", released},
                    {"halves_of_the_scans", halves}};
     }
     return {{"num_stations", a.num_stations},

@@ -289,6 +289,8 @@ TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
        [](JointRefinementOptions* o) { o->max_extrinsic_change_sigmas = 0; }},
       {"extrinsic_cross_check_sigmas",
        [](JointRefinementOptions* o) { o->extrinsic_cross_check_sigmas = -0.5; }},
+      {"max_hold_camera_rms_increase",
+       [](JointRefinementOptions* o) { o->max_hold_camera_rms_increase = -0.01; }},
       {"min_extrinsic_change_over_disagreement",
        [](JointRefinementOptions* o) { o->min_extrinsic_change_over_disagreement = -1; }},
   };

@@ -750,6 +750,52 @@ TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNoth
   }
 }
 
+// The loop of seed 14 from 5 cm / 2 degrees off, every key point of its
+// scans used (max_key_points_per_scan 2000, not 400): in the second pass
+// the cross-check holds two directions where the LiDAR-LiDAR residuals,
+// not the calibration, are in error; the images pay for it (camera RMS up
+// by about 10%), the holds are released and the extrinsic comes back
+// within a centimetre. Never released (max_hold_camera_rms_increase 0),
+// the holds leave it several centimetres off.
+TEST(LidarMapper, HoldsTheImagesPayForAreReleased) {
+  TempDir dir;
+  GeneratedInput in = Generate(dir, synth::Trajectory::kLoop, 14, 10, {}, 0.05, 2.0);
+  double error_m[2] = {0, 0};
+  for (int kept = 0; kept < 2; ++kept) {
+    LidarMapperOptions options;
+    options.num_threads = 2;
+    options.refinement.max_key_points_per_scan = 2000;
+    if (kept == 1) options.refinement.max_hold_camera_rms_increase = 0;
+    in.paths.output_path = dir.File(kept == 0 ? "released" : "kept");
+    std::ostringstream out, err;
+    ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
+    const RigConfig refined = ReadRigConfig(in.paths.output_path + "/0/rig.json");
+    error_m[kept] =
+        (refined.lidar_from_rig->translation - in.world.lidar_from_rig.translation).norm();
+    std::cout << (kept == 0 ? "released: " : "kept: ") << error_m[kept] << " m\n";
+    const nlohmann::json report =
+        nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
+    size_t released = 0;
+    for (const auto& [stage, value] : report["stages"].items()) {
+      if (!value.contains("models")) continue;
+      for (const nlohmann::json& model : value["models"]) {
+        if (!model.contains("lidar_from_rig_observability")) continue;
+        const nlohmann::json& o = model["lidar_from_rig_observability"];
+        if (o.is_object()) released += o["holds_released_for_the_images"].size();
+      }
+    }
+    if (kept == 0) {
+      EXPECT_THAT(out.str(), HasSubstr("cost the images")) << out.str();
+      EXPECT_GE(released, 1u);
+    } else {
+      EXPECT_THAT(out.str(), Not(HasSubstr("cost the images")));
+      EXPECT_EQ(released, 0u);
+    }
+  }
+  EXPECT_LT(error_m[0], 0.01);
+  EXPECT_GT(error_m[1], 0.02);
+}
+
 // A corridor without pose jitter (no turn at all) and without joint
 // residuals: the LiDAR alone cannot see the extrinsic's translation nor its
 // rotation about the path; those directions are reported as held (log,

@@ -199,7 +199,8 @@ void WriteFakeRun(const std::string& out, const FakeRun& run) {
            {{{"direction", "rotation about -y"}, {"change_sigmas", 0.21},
              {"lidar_lidar_alone_sigmas", 1.2}, {"joint_alone_sigmas", -0.02},
              {"lidar_lidar_alone_sigma", 0.06}, {"joint_alone_sigma", 0.03},
-             {"sigma_of_difference", 0.07}}}}};
+             {"sigma_of_difference", 0.07}}}},
+          {"holds_released_for_the_images", {"translation along z"}}};
     }
   }
   stages["joint bundle adjustment (camera, LiDAR and joint residuals)"] = {{"seconds", 9.0}, {"models", adjustment}};
@@ -265,6 +266,8 @@ TEST(RunReport, WellFormedWithOneFigurePerModelAndEveryRejectedPairWithItsReason
                               "deviations: rotation 0.01, 0.02, 0.03 deg, translation 4, 5, 6 mm."));
   EXPECT_THAT(html, HasSubstr("<b>The observations pulled it 4.5 sigmas of the calibration along "
                               "translation along -x</b>"));
+  EXPECT_THAT(html, HasSubstr("A hold along translation along z raised the camera residuals "
+                              "and was released."));
   EXPECT_THAT(html, HasSubstr("<b>Along rotation about -y the LiDAR-LiDAR residuals put it 1.2 "
                               "sigmas of the calibration away, the joint ones -0.02</b>"));
   // Histograms before and after, stage times.

@@ -203,6 +203,9 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
        "a direction of lidar_from_rig on which the LiDAR-LiDAR and the joint residuals disagree "
        "by more than this many sigmas, while one of them finds rig.json's value within this "
        "many, is held at the given value (0: no cross-check)"},
+      {"--BundleAdjustment.max_hold_camera_rms_increase", &r.max_hold_camera_rms_increase,
+       "the cross-check's holds are undone when the camera residuals' RMS rises by more than "
+       "this fraction under them (0: never)"},
       {"--BundleAdjustment.min_extrinsic_change_over_disagreement",
        &r.min_extrinsic_change_over_disagreement,
        "the cross-check holds nothing when lidar_from_rig's change (in rig.json's sigmas) is at "
