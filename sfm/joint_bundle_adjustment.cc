@@ -607,6 +607,34 @@ Rigid3d ExtrinsicFromOffset(const Vector6d& e, const Rigid3d& given) {
                  given.translation + e.tail<3>());
 }
 
+namespace {
+
+// An orthonormal basis of the refined subspace (observed_whitened): 6 x r.
+Eigen::MatrixXd RefinedBasis(const ExtrinsicObservability& o) {
+  const Eigen::Index r = static_cast<Eigen::Index>(o.observed_whitened.size());
+  Eigen::MatrixXd raw(6, r);
+  for (Eigen::Index k = 0; k < r; ++k) raw.col(k) = o.observed_whitened[static_cast<size_t>(k)];
+  return Eigen::HouseholderQR<Eigen::MatrixXd>(raw).householderQ() * Eigen::MatrixXd::Identity(6, r);
+}
+
+// The Gauss-Newton estimate of e' on the orthonormal columns q (whitened;
+// the rest as it is) from the state with the prior, whose information is
+// the identity there: e = q^T s - C q^T (g + s), C = (q^T (I + 1) q)^-1,
+// with the whitened information I and gradient g of the residuals taken.
+struct SubspaceEstimate {
+  Eigen::MatrixXd covariance;
+  Eigen::VectorXd e;
+};
+SubspaceEstimate EstimateOnSubspace(const Eigen::MatrixXd& q, const Matrix6d& information,
+                                    const Vector6d& gradient, const Vector6d& state) {
+  SubspaceEstimate result;
+  result.covariance = (q.transpose() * (information + Matrix6d::Identity()) * q).inverse();
+  result.e = q.transpose() * state - result.covariance * (q.transpose() * (gradient + state));
+  return result;
+}
+
+}  // namespace
+
 std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservability& observability,
                                                      const Vector6d& offset,
                                                      double significant_sigmas,
@@ -631,24 +659,11 @@ std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservabilit
                                whiten(o.with_lidar_only->information, o.with_lidar_only->gradient),
                                whiten(o.with_joint_only->information, o.with_joint_only->gradient)};
   Vector6d state = o.whitening * offset;
-  // An orthonormal basis q of the refined subspace.
-  const Eigen::Index r = static_cast<Eigen::Index>(o.observed_whitened.size());
-  Eigen::MatrixXd raw(6, r);
-  for (Eigen::Index k = 0; k < r; ++k) raw.col(k) = o.observed_whitened[static_cast<size_t>(k)];
-  Eigen::MatrixXd q =
-      Eigen::HouseholderQR<Eigen::MatrixXd>(raw).householderQ() * Eigen::MatrixXd::Identity(6, r);
-  // Each kind's Gauss-Newton estimate of e' (on q, the rest as it is) with
-  // the prior, and its covariance.
-  struct Estimate {
-    Eigen::MatrixXd covariance;
-    Eigen::VectorXd e;
-  };
+  // An orthonormal basis q of the refined subspace; each kind's estimate
+  // of e' on it with the prior, and its covariance.
+  Eigen::MatrixXd q = RefinedBasis(o);
   auto estimate = [&](const Kind& kind) {
-    Estimate result;
-    result.covariance =
-        (q.transpose() * (kind.information + Matrix6d::Identity()) * q).inverse();
-    result.e = q.transpose() * state - result.covariance * (q.transpose() * (kind.gradient + state));
-    return result;
+    return EstimateOnSubspace(q, kind.information, kind.gradient, state);
   };
   // Greedily, the direction along which the kinds disagree most in their
   // sigmas (S^-1 d for their difference d and its covariance S), then the
@@ -656,7 +671,8 @@ std::vector<ExtrinsicCrossCheck> CrossCheckExtrinsic(const ExtrinsicObservabilit
   // The change of e' the residuals together make (its norm).
   const double change_norm = estimate(kinds[0]).e.norm();
   while (q.cols() > 0) {
-    const Estimate all = estimate(kinds[0]), lidar = estimate(kinds[1]), joint = estimate(kinds[2]);
+    const SubspaceEstimate all = estimate(kinds[0]), lidar = estimate(kinds[1]),
+                           joint = estimate(kinds[2]);
     const Eigen::VectorXd d = lidar.e - joint.e;
     const Eigen::MatrixXd covariance = lidar.covariance + joint.covariance;
     Eigen::VectorXd u = covariance.ldlt().solve(d);
@@ -722,28 +738,24 @@ ExtrinsicHalvesComparison CompareExtrinsicHalves(const ExtrinsicObservability& o
   }
   const Matrix6d w_inverse = o.whitening.inverse();
   // An orthonormal basis b of the refined subspace, whitened.
-  const Eigen::Index r = static_cast<Eigen::Index>(o.observed_whitened.size());
-  Eigen::MatrixXd raw(6, r);
-  for (Eigen::Index k = 0; k < r; ++k) raw.col(k) = o.observed_whitened[static_cast<size_t>(k)];
-  const Eigen::MatrixXd b =
-      Eigen::HouseholderQR<Eigen::MatrixXd>(raw).householderQ() * Eigen::MatrixXd::Identity(6, r);
+  const Eigen::MatrixXd b = RefinedBasis(o);
+  const Eigen::Index r = b.cols();
   const Vector6d state = o.whitening * offset;
-  // Each half's estimate on b (the rest as it is), e = s - C b^T (g + s)
-  // with C = (b^T (I_half + 1) b)^-1, as a whole vector of e'; under
-  // independent noise of the half its covariance is C b^T I_half b C.
+  // Each half's estimate on b (the rest as it is), as a whole vector of e';
+  // under independent noise of the half its covariance is
+  // C b^T I_half b C.
   struct Estimate {
     Vector6d e;
     Eigen::MatrixXd covariance, noise;
   };
   auto estimate = [&](const ExtrinsicMarginal& half) {
-    const Eigen::MatrixXd information =
-        b.transpose() * w_inverse.transpose() * half.information * w_inverse * b;
+    const Matrix6d information = w_inverse.transpose() * half.information * w_inverse;
+    const SubspaceEstimate on_b =
+        EstimateOnSubspace(b, information, w_inverse.transpose() * half.gradient, state);
     Estimate result;
-    result.covariance = (information + Eigen::MatrixXd::Identity(r, r)).inverse();
-    const Eigen::VectorXd step =
-        result.covariance * (b.transpose() * (w_inverse.transpose() * half.gradient + state));
-    result.e = state - b * step;
-    result.noise = result.covariance * information * result.covariance;
+    result.covariance = on_b.covariance;
+    result.e = state + b * (on_b.e - b.transpose() * state);
+    result.noise = on_b.covariance * (b.transpose() * information * b) * on_b.covariance;
     return result;
   };
   const Estimate first = estimate(*o.with_first_half), second = estimate(*o.with_second_half);

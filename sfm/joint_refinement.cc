@@ -191,11 +191,10 @@ bool HoldUnobservedExtrinsicDirections(const JointBundleOptions& bundle,
   r->extrinsic = EstimateExtrinsicObservability(*problem, bundle);
   DecideObservedDirections(prior_information, options.min_extrinsic_information_ratio,
                            &r->extrinsic, *distrusted);
-  r->extrinsic_halves =
-      CompareExtrinsicHalves(r->extrinsic, ExtrinsicOffset(problem->lidar_from_rig, given));
+  const Vector6d offset = ExtrinsicOffset(problem->lidar_from_rig, given);
+  r->extrinsic_halves = CompareExtrinsicHalves(r->extrinsic, offset);
   bool put_back = false;
   if (cross_check && options.extrinsic_cross_check_sigmas > 0) {
-    const Vector6d offset = ExtrinsicOffset(problem->lidar_from_rig, given);
     Vector6d offset_whitened = r->extrinsic.whitening * offset;
     r->extrinsic_cross_check =
         CrossCheckExtrinsic(r->extrinsic, offset, options.extrinsic_cross_check_sigmas,
@@ -347,22 +346,22 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.associate_seconds = seconds_since(associate_start);
     const auto solve_start = Clock::now();
     const bool with_prior = bundle.refine_lidar_from_rig && problem->extrinsic_prior.has_value();
-    // The state the cross-check may put back, to return to if the images
-    // pay for its holds.
     const bool may_cross_check = with_prior && round > 0 && !extrinsic_put_back && !holds_released;
     const size_t distrusted_before = distrusted.size();
-    std::vector<Rigid3d> poses_before;
-    std::vector<Eigen::Vector3d> points_before;
-    Rigid3d lidar_before, right_before;
-    if (may_cross_check) {
-      poses_before = problem->rig_from_world;
-      points_before = problem->points_in_world;
-      lidar_before = problem->lidar_from_rig;
-      right_before = problem->right_from_left;
-    }
+    const Rigid3d lidar_before = problem->lidar_from_rig;
     const bool cross_checked =
         with_prior && HoldUnobservedExtrinsicDirections(bundle, options, may_cross_check,
                                                         &distrusted, problem, &r);
+    // The state before the cross-check's holds (they moved only the
+    // extrinsic), to return to if the images pay for them.
+    std::vector<Rigid3d> poses_before;
+    std::vector<Eigen::Vector3d> points_before;
+    Rigid3d right_before;
+    if (cross_checked) {
+      poses_before = problem->rig_from_world;
+      points_before = problem->points_in_world;
+      right_before = problem->right_from_left;
+    }
     r.before = ComputeJointBundleStats(*problem);
     if (round == 0) result.initial = r.before;
     JointBundleSummary first;
