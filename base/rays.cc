@@ -16,6 +16,17 @@ Ray RayOf(const Rigid3d& cam_from_frame, const Eigen::Vector3d& bearing) {
   return {frame_from_cam.translation, frame_from_cam.rotation * bearing};
 }
 
+double LargestAngleAtPointDeg(const Eigen::Vector3d& point,
+                              const std::vector<Eigen::Vector3d>& centers) {
+  double largest = 0;
+  for (size_t a = 0; a < centers.size(); ++a) {
+    for (size_t b = a + 1; b < centers.size(); ++b) {
+      largest = std::max(largest, AngleDeg(point - centers[a], point - centers[b]));
+    }
+  }
+  return largest;
+}
+
 // Least-squares intersection of the rays: argmin_X sum_r |(I - d d^T)(X - c)|^2
 // (for two rays the midpoint of their common perpendicular). Nullopt if the
 // point is not in front of every ray or the largest angle between two rays
@@ -32,16 +43,13 @@ std::optional<Eigen::Vector3d> TriangulateRays(const std::vector<Ray>& rays,
   }
   const Eigen::Vector3d point = lhs.ldlt().solve(rhs);
   if (!point.allFinite()) return std::nullopt;
-  double max_angle_deg = 0;
-  for (size_t a = 0; a < rays.size(); ++a) {
-    if (!((point - rays[a].center).dot(rays[a].direction) > 0)) {
-      return std::nullopt;
-    }
-    for (size_t b = a + 1; b < rays.size(); ++b) {
-      max_angle_deg = std::max(max_angle_deg, AngleDeg(point - rays[a].center,
-                                                       point - rays[b].center));
-    }
+  std::vector<Eigen::Vector3d> centers;
+  centers.reserve(rays.size());
+  for (const Ray& ray : rays) {
+    if (!((point - ray.center).dot(ray.direction) > 0)) return std::nullopt;
+    centers.push_back(ray.center);
   }
+  const double max_angle_deg = LargestAngleAtPointDeg(point, centers);
   if (!(max_angle_deg > 0) || max_angle_deg < min_angle_deg) {
     return std::nullopt;
   }

@@ -25,6 +25,11 @@ Ray RayOf(const Rigid3d& cam_from_frame, const Eigen::Vector3d& bearing);
 // The angle between two vectors, degrees.
 double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b);
 
+// The largest angle between two of the lines from the centres to the point,
+// degrees (0 for fewer than two centres): the point's triangulation angle.
+double LargestAngleAtPointDeg(const Eigen::Vector3d& point,
+                              const std::vector<Eigen::Vector3d>& centers);
+
 // Least-squares intersection of the rays: argmin_X sum_r |(I - d d^T)(X - c)|^2
 // (for two rays the midpoint of their common perpendicular). Nullopt if the
 // point is not in front of every ray or the largest angle between two rays

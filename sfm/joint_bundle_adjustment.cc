@@ -17,6 +17,7 @@
 #include <Eigen/QR>
 
 #include "base/parallel.h"
+#include "base/rays.h"
 #include "stereo_rig/residuals.h"
 
 namespace colmap_lidar {
@@ -37,6 +38,9 @@ bool JointBundleOptions::Check(std::string* error) const {
   }
   if (min_point_observations < 2) {
     return fail("joint bundle adjustment: min_point_observations must be at least 2");
+  }
+  if (!(min_triangulation_angle_deg >= 0 && min_triangulation_angle_deg < 90)) {
+    return fail("joint bundle adjustment: min_triangulation_angle_deg must be in [0, 90)");
   }
   if (max_num_iterations < 1) {
     return fail("joint bundle adjustment: max_num_iterations must be at least 1");
@@ -947,9 +951,24 @@ OutlierCounts RemoveJointBundleOutliers(JointBundleProblem* problem,
       ++counts.camera;
     }
   }
-  // Points seen too rarely go with all their observations.
+  // Points seen too rarely, or by rays that meet at too small an angle, go
+  // with all their observations (seen set to 0).
   std::vector<int> seen(problem->points_in_world.size(), 0);
   for (const BundleCameraObservation& o : kept_camera) ++seen[o.point];
+  if (options.min_triangulation_angle_deg > 0) {
+    std::vector<std::vector<Eigen::Vector3d>> centers(problem->points_in_world.size());
+    for (const BundleCameraObservation& o : kept_camera) {
+      const Rigid3d cam_from_world =
+          CamFromRig(*problem, o.right) * problem->rig_from_world[static_cast<size_t>(o.station)];
+      centers[o.point].push_back(cam_from_world.Inverse().translation);
+    }
+    for (size_t p = 0; p < seen.size(); ++p) {
+      if (seen[p] > 0 && LargestAngleAtPointDeg(problem->points_in_world[p], centers[p]) <
+                             options.min_triangulation_angle_deg) {
+        seen[p] = 0;
+      }
+    }
+  }
   std::vector<BundleCameraObservation> final_camera;
   final_camera.reserve(kept_camera.size());
   std::vector<bool> had(problem->points_in_world.size(), false);

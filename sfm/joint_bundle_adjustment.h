@@ -159,6 +159,13 @@ struct JointBundleOptions {
   // A point keeps at least this many camera observations, or it is removed
   // with all its observations.
   int min_point_observations = 2;
+  // And a point whose kept camera observations' rays meet at less than
+  // this (their largest angle at the point, degrees) goes too: the
+  // adjustment can move a point with nearly parallel rays far along them,
+  // towards infinity, where it reprojects well and tells nothing; there it
+  // would also make Ceres's relative step size, taken over all parameters,
+  // read as converged after one step. 0: no such test.
+  double min_triangulation_angle_deg = 1.0;
   bool refine_lidar_from_rig = true;
   // The right camera's rotation relative to the left one (the baseline
   // stays as given), where LiDAR or joint residuals are used.
@@ -301,7 +308,8 @@ struct OutlierCounts {
 };
 
 // Removes the observations beyond the thresholds, then the points left with
-// fewer than min_point_observations camera observations (and their joint
+// fewer than min_point_observations camera observations or with rays that
+// meet at less than min_triangulation_angle_deg (and their joint
 // observations). Points are not renumbered: a removed point keeps its slot
 // and simply has no observations left. Orders are kept.
 OutlierCounts RemoveJointBundleOutliers(JointBundleProblem* problem,

@@ -206,6 +206,19 @@ std::optional<TriangulatedTrack> TriangulateTrack(const std::vector<Triangulatio
   Evaluation refined = Evaluate(result.point_in_world, views, track, normalised, focal,
                                 options.max_reprojection_error_px);
   if (refined.inliers.size() < static_cast<size_t>(options.min_num_views)) return std::nullopt;
+  // The sample's rays met at min_triangulation_angle_deg or more, but the
+  // refinement over all inliers can move the point far along rays that are
+  // nearly parallel (a distant point ahead of a driving car), as far as
+  // infinity, where every ray reprojects within the threshold: the
+  // inliers' rays must meet at the minimum angle at the refined point too.
+  std::vector<Eigen::Vector3d> centers;
+  for (size_t k : refined.inliers) {
+    centers.push_back(views[track[k].view].cam_from_world.Inverse().translation);
+  }
+  if (LargestAngleAtPointDeg(result.point_in_world, centers) <
+      options.min_triangulation_angle_deg) {
+    return std::nullopt;
+  }
   result.inliers = std::move(refined.inliers);
   result.mean_error_px = refined.error_sum / static_cast<double>(result.inliers.size());
   return result;

@@ -3,7 +3,9 @@
 // per track two views are sampled, the point is triangulated from their rays
 // (base/rays.h), the views that see it within the reprojection threshold are
 // counted, and the largest such set (at least min_num_views views) is kept
-// and refined.
+// and refined; the refined point's inlier rays must still meet at
+// min_triangulation_angle_deg (refinement can push a point with nearly
+// parallel rays towards infinity).
 //
 // Views are images with known cam_from_world and intrinsics. Errors are in
 // pixels: observations are undistorted once into normalised coordinates and
@@ -36,7 +38,7 @@ std::vector<std::vector<TrackElement>> BuildTracks(const std::vector<TwoViewGeom
 struct TriangulationOptions {
   double max_reprojection_error_px = 4.0;
   int min_num_views = 3;                    // images, at least 2
-  double min_triangulation_angle_deg = 1.0;  // between the rays of the sample
+  double min_triangulation_angle_deg = 1.0;  // between the rays of the sample and the inliers'
   int max_num_samples = 50;                 // view pairs tried per track (all if fewer)
   uint64_t random_seed = 1;
   bool Check(std::string* error) const;

@@ -622,3 +622,69 @@ TEST(ExtrinsicHalves, AChangeMadeByEveryScanShowsInBothHalvesOneMadeByHalfOfThem
 
 }  // namespace
 }  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+// Two points 1e13 m ahead of the first two stations (as the triangulation
+// once made of a distant point ahead of KITTI's car), each reprojecting
+// exactly: their rays meet at nothing like a degree. They go with their
+// observations, the room's points all stay, and the solve recovers the
+// truth from an extrinsic 1 cm / 0.3 deg off.
+// Kept (min_triangulation_angle_deg 0), they dominate Ceres's relative step
+// size: the solve reads as converged after a step or two and stops some
+// 10^5 times farther from the truth.
+TEST(JointBundle, PointsWhoseRaysMeetAtTooSmallAnAngleGoAndNoLongerStopTheSolve) {
+  for (const uint32_t seed : {3u, 8u}) {
+    Scene scene = MakeScene(seed, false, 8, 1, 0.3);
+    // Poses and points true: nothing but the new points is an outlier.
+    scene.start.rig_from_world = scene.truth.rig_from_world;
+    scene.start.points_in_world = scene.truth.points_in_world;
+    const size_t num_room_points = scene.start.points_in_world.size();
+    for (int k = 0; k < 2; ++k) {
+      const Rigid3d world_from_rig = scene.truth.rig_from_world[static_cast<size_t>(k)].Inverse();
+      const Eigen::Vector3d far =
+          world_from_rig * Eigen::Vector3d(0.1 * (k + 1), -0.05, 1e13);
+      for (JointBundleProblem* p : {&scene.truth, &scene.start}) {
+        const size_t index = p->points_in_world.size();
+        p->points_in_world.push_back(far);
+        for (int s = 0; s < 2; ++s) {
+          for (const bool right : {false, true}) {
+            Rigid3d cam_from_world = scene.truth.rig_from_world[static_cast<size_t>(s)];
+            if (right) cam_from_world = scene.truth.right_from_left * cam_from_world;
+            const Eigen::Vector3d c = cam_from_world * far;
+            p->camera.push_back({s, right, index, c.head<2>() / c.z(), 800});
+          }
+        }
+      }
+    }
+    JointBundleOptions options;
+    options.max_num_iterations = 100;
+    for (const double min_angle_deg : {1.0, 0.0}) {
+      JointBundleProblem problem = scene.start;
+      options.min_triangulation_angle_deg = min_angle_deg;
+      const OutlierCounts removed = RemoveJointBundleOutliers(&problem, options);
+      SolveJointBundle(&problem, options);
+      const double extrinsic_m = (problem.lidar_from_rig.translation -
+                                  scene.truth.lidar_from_rig.translation).norm();
+      if (min_angle_deg > 0) {
+        EXPECT_EQ(removed.points, 2u) << "seed " << seed;
+        EXPECT_EQ(removed.camera, 8u) << "seed " << seed;
+        size_t room_points_seen = 0;
+        std::vector<bool> seen(problem.points_in_world.size(), false);
+        for (const BundleCameraObservation& o : problem.camera) seen[o.point] = true;
+        for (size_t p = 0; p < num_room_points; ++p) room_points_seen += seen[p];
+        EXPECT_EQ(room_points_seen, num_room_points) << "seed " << seed;
+        EXPECT_LT(extrinsic_m, 1e-7) << "seed " << seed;
+      } else {
+        EXPECT_EQ(removed.points, 0u) << "seed " << seed;
+        EXPECT_GT(extrinsic_m, 1e-5) << "seed " << seed;  // 21 and 44 micrometres
+      }
+      std::cout << "seed " << seed << " min angle " << min_angle_deg << ": extrinsic "
+                << extrinsic_m * 1000 << " mm off\n";
+    }
+  }
+}
+
+}  // namespace
+}  // namespace colmap_lidar

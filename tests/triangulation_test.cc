@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include "base/rays.h"
+
 namespace colmap_lidar {
 namespace {
 
@@ -141,6 +143,70 @@ TEST(TriangulateTrack, RefusesWhatCannotBeTriangulated) {
   std::string error;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_THROW(TriangulateTrack(s.views, behind, options, 0), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace colmap_lidar
+
+namespace colmap_lidar {
+namespace {
+
+// A car's stereo pair (0.54 m apart) driving 1.5 m a station towards points
+// 140 to 200 m ahead near the focus of expansion, one observation of each
+// track wrong: the rays of the far views are nearly parallel, and the
+// refinement of a hypothesis the wrong observation offers used to run along
+// them as far as infinity (1e13 m away in KITTI 02), where every ray
+// reprojects within the threshold, and be kept. Such a point stopped the
+// joint adjustment: it dominates Ceres's relative step size, which then
+// reads as converged after one step. No point may come out beyond the
+// scene, and whatever comes out has inliers that meet at the minimum angle.
+TEST(TriangulateTrack, AFarPointAheadOfADrivingCarIsNeverPushedToInfinity) {
+  Camera camera;
+  camera.model_id = CameraModelId::kPinhole;
+  camera.width = 1241;
+  camera.height = 376;
+  camera.params = {718.9, 718.9, 607.2, 185.2};
+  std::vector<TriangulationView> views;
+  for (int station = 0; station < 10; ++station) {
+    for (const double x : {0.0, 0.54}) {
+      views.push_back({&camera, Rigid3d(Eigen::Quaterniond::Identity(),
+                                        -Eigen::Vector3d(x, 0, 1.5 * station))});
+    }
+  }
+  int returned = 0, beyond = 0;
+  for (const uint64_t seed : {1u, 2u, 3u}) {
+    std::mt19937 rng(static_cast<uint32_t>(seed));
+    std::normal_distribution<double> noise(0, 0.5);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::uniform_int_distribution<size_t> which(0, views.size() - 1);
+    TriangulationOptions options;
+    options.random_seed = seed;
+    for (int n = 0; n < 300; ++n) {
+      const Eigen::Vector3d point(4 * u(rng), 1 * u(rng), 170 + 30 * u(rng));
+      std::vector<TrackObservation> track;
+      for (size_t v = 0; v < views.size(); ++v) {
+        const Eigen::Vector3d p = views[v].cam_from_world * point;
+        track.push_back({v, camera.ImgFromCam(p.head<2>() / p.z()) +
+                                Eigen::Vector2d(noise(rng), noise(rng))});
+      }
+      // One wrong observation: a pixel 20 to 60 px off.
+      const size_t wrong = which(rng);
+      track[wrong].pixel += Eigen::Vector2d(40 * u(rng) + (u(rng) > 0 ? 20 : -20), 10 * u(rng));
+      const auto result = TriangulateTrack(views, track, options, static_cast<uint64_t>(n));
+      if (!result) continue;
+      ++returned;
+      std::vector<Eigen::Vector3d> centers;
+      for (size_t k : result->inliers) {
+        centers.push_back(views[track[k].view].cam_from_world.Inverse().translation);
+      }
+      if (result->point_in_world.norm() > 250 ||
+          LargestAngleAtPointDeg(result->point_in_world, centers) < 1.0) {
+        ++beyond;
+      }
+    }
+  }
+  EXPECT_GT(returned, 0);  // the threshold's depth ambiguity near the focus of expansion
+  EXPECT_EQ(beyond, 0);
 }
 
 }  // namespace
