@@ -940,6 +940,10 @@ OutlierCounts RemoveJointBundleOutliers(JointBundleProblem* problem,
   const std::vector<double> camera = CameraResiduals(*problem);
   std::vector<BundleCameraObservation> kept_camera;
   kept_camera.reserve(problem->camera.size());
+  // The camera centres of each point's kept observations, for the angle test.
+  const bool test_angle = options.min_triangulation_angle_deg > 0;
+  std::vector<std::vector<Eigen::Vector3d>> centers(test_angle ? problem->points_in_world.size()
+                                                               : 0);
   for (size_t k = 0; k < problem->camera.size(); ++k) {
     const BundleCameraObservation& o = problem->camera[k];
     const Rigid3d cam_from_world =
@@ -947,6 +951,7 @@ OutlierCounts RemoveJointBundleOutliers(JointBundleProblem* problem,
     const bool in_front = (cam_from_world * problem->points_in_world[o.point]).z() > 0;
     if (in_front && camera[k] <= options.max_reprojection_error_px) {
       kept_camera.push_back(o);
+      if (test_angle) centers[o.point].push_back(cam_from_world.Inverse().translation);
     } else {
       ++counts.camera;
     }
@@ -955,13 +960,7 @@ OutlierCounts RemoveJointBundleOutliers(JointBundleProblem* problem,
   // with all their observations (seen set to 0).
   std::vector<int> seen(problem->points_in_world.size(), 0);
   for (const BundleCameraObservation& o : kept_camera) ++seen[o.point];
-  if (options.min_triangulation_angle_deg > 0) {
-    std::vector<std::vector<Eigen::Vector3d>> centers(problem->points_in_world.size());
-    for (const BundleCameraObservation& o : kept_camera) {
-      const Rigid3d cam_from_world =
-          CamFromRig(*problem, o.right) * problem->rig_from_world[static_cast<size_t>(o.station)];
-      centers[o.point].push_back(cam_from_world.Inverse().translation);
-    }
+  if (test_angle) {
     for (size_t p = 0; p < seen.size(); ++p) {
       if (seen[p] > 0 && LargestAngleAtPointDeg(problem->points_in_world[p], centers[p]) <
                              options.min_triangulation_angle_deg) {

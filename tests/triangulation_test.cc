@@ -189,7 +189,7 @@ TEST(TriangulateTrack, AFarPointAheadOfADrivingCarIsNeverPushedToInfinity) {
         track.push_back({v, camera.ImgFromCam(p.head<2>() / p.z()) +
                                 Eigen::Vector2d(noise(rng), noise(rng))});
       }
-      // One wrong observation: a pixel 20 to 60 px off.
+      // One wrong observation: a pixel up to 60 px off across, 10 px up or down.
       const size_t wrong = which(rng);
       track[wrong].pixel += Eigen::Vector2d(40 * u(rng) + (u(rng) > 0 ? 20 : -20), 10 * u(rng));
       const auto result = TriangulateTrack(views, track, options, static_cast<uint64_t>(n));
