@@ -77,6 +77,12 @@ bool ScanPlanesOptions::Check(std::string* error) const {
   if (num_neighbours < 3) return fail("scan planes num_neighbours must be at least 3");
   if (!positive(max_patch_radius)) return fail("scan planes max_patch_radius must be positive");
   if (!positive(max_plane_rms)) return fail("scan planes max_plane_rms must be positive");
+  if (!(max_plane_rms_quantile > 0 && max_plane_rms_quantile <= 1)) {
+    return fail("scan planes max_plane_rms_quantile must be in (0, 1]");
+  }
+  if (!positive(min_plane_rms_limit)) {
+    return fail("scan planes min_plane_rms_limit must be positive");
+  }
   if (!(min_spread_ratio >= 0 && min_spread_ratio < 1)) {
     return fail("scan planes min_spread_ratio must be in [0, 1)");
   }
@@ -167,12 +173,42 @@ ScanPlanes::ScanPlanes(const std::vector<Eigen::Vector3d>& points_in_scan,
   for (size_t i : kept) points.push_back(in_range[i].cast<float>());
   in_range = {};  // freed before the tree is built
   index_ = std::make_shared<const Index>(std::move(points));
+
+  // The scan's own flatness limit: a quantile of the rms of patches at
+  // points spread evenly through the index (i * n / m for m samples of n).
+  plane_rms_limit_ = options_.max_plane_rms;
+  if (options_.max_plane_rms_quantile >= 1) return;
+  const size_t n = index_->points.size();
+  const size_t num_samples = std::min(n, kPlaneRmsSamples);
+  std::vector<double> rms;
+  rms.reserve(num_samples);
+  for (size_t i = 0; i < num_samples; ++i) {
+    const size_t at = static_cast<size_t>(static_cast<unsigned long long>(i) * n / num_samples);
+    if (std::optional<PlanePatch> patch = FitPlane(index_->points[at].cast<double>(), 0)) {
+      rms.push_back(patch->rms);
+    }
+  }
+  if (rms.empty()) return;
+  // The smallest rms at or above the quantile's share of the patches.
+  const size_t rank = std::min(
+      rms.size() - 1,
+      static_cast<size_t>(std::ceil(options_.max_plane_rms_quantile * rms.size())) - 1);
+  std::nth_element(rms.begin(), rms.begin() + static_cast<std::ptrdiff_t>(rank), rms.end());
+  plane_rms_limit_ =
+      std::min(options_.max_plane_rms, std::max(options_.min_plane_rms_limit, rms[rank]));
 }
 
 size_t ScanPlanes::NumPoints() const { return index_ ? index_->points.size() : 0; }
 
 std::optional<PlanePatch> ScanPlanes::NearestPlane(const Eigen::Vector3d& query,
                                                    double max_distance) const {
+  std::optional<PlanePatch> patch = FitPlane(query, max_distance);
+  if (patch && patch->rms > plane_rms_limit_) return std::nullopt;
+  return patch;
+}
+
+std::optional<PlanePatch> ScanPlanes::FitPlane(const Eigen::Vector3d& query,
+                                               double max_distance) const {
   if (!index_ || !query.allFinite() || !(max_distance >= 0)) return std::nullopt;
   // Every indexed point is within max_range of the sensor and every neighbour
   // of a patch within max_patch_radius of the query: a farther query has no
@@ -240,7 +276,6 @@ std::optional<PlanePatch> ScanPlanes::NearestPlane(const Eigen::Vector3d& query,
   // centroid with normal n is n^T C n: the smallest eigenvalue.
   patch.rms = std::sqrt(std::max(0.0, eigenvalues(0)));
   patch.num_points = k;
-  if (patch.rms > options_.max_plane_rms) return std::nullopt;
   return patch;
 }
 

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <iomanip>
 #include <limits>
+#include <optional>
 #include <ostream>
 #include <set>
 
@@ -46,6 +47,9 @@ bool JointRefinementOptions::Check(std::string* error) const {
   }
   if (!(max_hold_camera_rms_increase >= 0)) {
     return fail("joint refinement: max_hold_camera_rms_increase must be a number >= 0");
+  }
+  if (!(max_solve_camera_median_increase >= 0)) {
+    return fail("joint refinement: max_solve_camera_median_increase must be a number >= 0");
   }
   if (!(min_extrinsic_change_over_disagreement >= 0)) {
     return fail("joint refinement: min_extrinsic_change_over_disagreement must not be negative");
@@ -348,6 +352,9 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     const bool with_prior = bundle.refine_lidar_from_rig && problem->extrinsic_prior.has_value();
     const bool may_cross_check = with_prior && round > 0 && !extrinsic_put_back && !holds_released;
     const size_t distrusted_before = distrusted.size();
+    // The round's start, to come back to if its solve fits nothing better.
+    std::optional<JointBundleProblem> round_start;
+    if (options.max_solve_camera_median_increase > 0) round_start = *problem;
     const Rigid3d lidar_before = problem->lidar_from_rig;
     const bool cross_checked =
         with_prior && HoldUnobservedExtrinsicDirections(bundle, options, may_cross_check,
@@ -381,6 +388,30 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     r.num_joint = problem->joint.size();
     r.final_cost = summary.final_cost;
     r.right_rotation_refined = first.right_rotation_refined || summary.right_rotation_refined;
+    if (round_start &&
+        r.after.camera.median >
+            (1 + options.max_solve_camera_median_increase) * r.before.camera.median &&
+        !(r.after.lidar.median < r.before.lidar.median) &&
+        !(r.after.joint.median < r.before.joint.median)) {
+      *problem = std::move(*round_start);
+      distrusted.resize(distrusted_before);
+      result.undone_round = round + 1;
+      result.undone_before = r.before;
+      result.undone_after = r.after;
+      if (log != nullptr) {
+        const std::ios::fmtflags flags = log->flags();
+        const std::streamsize precision = log->precision();
+        *log << std::fixed << std::setprecision(4) << "      round " << round + 1
+             << ": the solve fitted nothing better (median residuals " << r.before.camera.median
+             << " -> " << r.after.camera.median << " px, " << r.before.lidar.median << " -> "
+             << r.after.lidar.median << " m, " << r.before.joint.median << " -> "
+             << r.after.joint.median << " m): undone, the rounds end\n"
+             << std::flush;
+        log->flags(flags);
+        log->precision(precision);
+      }
+      break;
+    }
     if (cross_checked && options.max_hold_camera_rms_increase > 0 && !result.rounds.empty() &&
         r.after.camera.rms >
             (1 + options.max_hold_camera_rms_increase) * result.rounds.back().after.camera.rms) {

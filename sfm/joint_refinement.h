@@ -94,6 +94,18 @@ struct JointRefinementOptions {
   // wrong holds cost them 10% and left the extrinsic 4.3 cm / 0.33 degree
   // off. 0: holds are never released.
   double max_hold_camera_rms_increase = 0.05;
+  // A round whose solve leaves the camera residuals' median more than this
+  // fraction above where the round's solve started, while neither kind of
+  // LiDAR residual's median comes out any lower, fitted nothing better (the
+  // medians, not the RMS: a solve that fits most observations better and
+  // leaves a few outliers far off raises the RMS): its state
+  // (poses, points, extrinsic, observations) is undone and the rounds end.
+  // On the generated sparse loop of seed 5 from 5 cm / 2 degrees off, a
+  // two-station first model's second round ended at a median of 1.55 px
+  // from 0.50 px (LiDAR 4.6 -> 16 mm, joint 2.2 -> 57 mm) with the extrinsic
+  // pulled 7 sigmas away, and the model's extrinsic 8 cm / 1.8 degrees off.
+  // 0: never.
+  double max_solve_camera_median_increase = 0.05;
   // Rounds stop when |cost - previous cost| <= this * previous cost.
   double min_relative_cost_change = 1e-3;
   // The first round starts from the pose graph: a coarse solve (stopping at
@@ -143,6 +155,10 @@ struct JointRefinementRound {
 struct JointRefinementResult {
   JointBundleStats initial, final;
   std::vector<JointRefinementRound> rounds;
+  // The round (1-based) whose solve max_solve_camera_median_increase undid (it
+  // is not in `rounds`), 0 when none; its stats before and after the solve.
+  int undone_round = 0;
+  JointBundleStats undone_before, undone_after;
 };
 
 // The key points of every scan (empty for stations without planes), sampled

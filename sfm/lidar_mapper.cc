@@ -1178,6 +1178,14 @@ class LidarMapper {
                         {"right_turn_deg", r.right_turn_deg},
                         {"right_turn_px", r.right_turn_px}});
     }
+    // The round whose solve fitted nothing better and was undone (not in
+    // `rounds`), with its residuals before and after that solve.
+    Json undone = Json();
+    if (a.refinement.undone_round > 0) {
+      undone = {{"round", a.refinement.undone_round},
+                {"before", StatsJson(a.refinement.undone_before)},
+                {"after", StatsJson(a.refinement.undone_after)}};
+    }
     const Rigid3d change = a.lidar_from_rig_after * a.lidar_from_rig_before.Inverse();
     // What the last round knew of the extrinsic: its standard deviations per
     // axis (rotation of lidar_from_rig about the LiDAR's axes, translation
@@ -1237,6 +1245,7 @@ class LidarMapper {
             {"residuals_before", StatsJson(a.refinement.initial, true)},
             {"residuals_after", StatsJson(a.refinement.final, true)},
             {"rounds", rounds},
+            {"undone_round", undone},
             {"lidar_from_rig_before", a.lidar_from_rig_before.ToParams()},
             {"lidar_from_rig_after", a.lidar_from_rig_after.ToParams()},
             {"lidar_from_rig_change_m", change.translation.norm()},

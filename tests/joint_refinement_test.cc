@@ -291,6 +291,10 @@ TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
        [](JointRefinementOptions* o) { o->extrinsic_cross_check_sigmas = -0.5; }},
       {"max_hold_camera_rms_increase",
        [](JointRefinementOptions* o) { o->max_hold_camera_rms_increase = -0.01; }},
+      {"max_solve_camera_median_increase",
+       [](JointRefinementOptions* o) { o->max_solve_camera_median_increase = -0.01; }},
+      {"max_solve_camera_median_increase",
+       [](JointRefinementOptions* o) { o->max_solve_camera_median_increase = std::nan(""); }},
       {"min_extrinsic_change_over_disagreement",
        [](JointRefinementOptions* o) { o->min_extrinsic_change_over_disagreement = -1; }},
   };
@@ -300,9 +304,10 @@ TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
     EXPECT_FALSE(options.Check(&error)) << b.name;
     EXPECT_NE(error.find(b.name), std::string::npos) << error;
   }
-  // 0 turns the cross-check off: allowed.
+  // 0 turns the cross-check and the undoing of a solve off: allowed.
   JointRefinementOptions off;
   off.extrinsic_cross_check_sigmas = 0;
+  off.max_solve_camera_median_increase = 0;
   EXPECT_TRUE(off.Check(&error)) << error;
 }
 

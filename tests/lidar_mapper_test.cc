@@ -699,7 +699,9 @@ TEST(LidarMapper, PerturbedExtrinsicIsRecoveredAndJointObservationsMatterOnACorr
 // kinds of LiDAR residual agree on a wrong calibration, so the cross-check
 // holds nothing (report.json's residual_kinds_disagree is empty), every
 // direction is observed, and each half of the scans alone asks for the
-// whole correction (halves_of_the_scans).
+// whole correction (halves_of_the_scans). The sparse loop of seed 5
+// rejects all but one motion with the wrong extrinsic: a first model of two
+// stations refines it (ASolveThatFitsNothingBetterIsUndone).
 TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNothing) {
   for (const auto& [trajectory, seed] : std::vector<std::pair<synth::Trajectory, uint32_t>>{
            {synth::Trajectory::kLoop, 3u},
@@ -730,10 +732,15 @@ TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNoth
         const nlohmann::json& o = model["lidar_from_rig_observability"];
         ASSERT_TRUE(o.is_object()) << stage;
         EXPECT_TRUE(o["residual_kinds_disagree"].empty()) << stage << ": " << o.dump();
+        std::cout << stage << ": " << model["num_stations"] << " stations\n";
+        // Two stations are one motion of the rig: the extrinsic's translation
+        // along that motion's rotation axis is not observed (hand-eye
+        // calibration needs two motions about different axes), and the
+        // sparse loop's seed 5 has such a first model.
+        if (model["num_stations"].get<int>() < 3) continue;
         EXPECT_TRUE(o["held"].empty()) << stage << ": " << o.dump();
         // Each half of the scans alone asks for the whole correction.
         const nlohmann::json& h = o["halves_of_the_scans"];
-        std::cout << stage << ": " << model["num_stations"] << " stations\n";
         if (model["num_stations"].get<int>() < 4) continue;  // no halves to compare
         ASSERT_TRUE(h.is_object()) << stage << ": " << o.dump();
         std::cout << stage << ": halves of the scans " << h.dump() << "\n";
@@ -750,9 +757,65 @@ TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNoth
   }
 }
 
+// The sparse loop of seed 5 from 5 cm / 2 degrees off, with planes no
+// rougher than 95% of each scan's own (plane_rms_quantile 0.95): the wrong
+// extrinsic leaves one valid motion, and the two-station model it makes
+// refines the extrinsic. Its second round's solve ends with every median
+// residual higher (camera 0.50 -> 1.55 px, joint 2 -> 57 mm) and the
+// extrinsic pulled 7 sigmas away; undone, the extrinsic comes back within a
+// centimetre. Kept (max_solve_camera_median_increase 0), the pull test
+// holds two directions at rig.json's wrong value and the model's extrinsic
+// ends 8.5 cm off. One thread: with two, the kept run's round-off decided
+// between a model 8 cm off and a second validation that keeps no motion.
+TEST(LidarMapper, ASolveThatFitsNothingBetterIsUndone) {
+  TempDir dir;
+  GeneratedInput in = Generate(dir, synth::Trajectory::kSparse, 5, 10, {}, 0.05, 2.0);
+  double error_m[2] = {0, 0};
+  for (int undo = 1; undo >= 0; --undo) {
+    SCOPED_TRACE(undo ? "undone" : "kept");
+    LidarMapperOptions options;
+    options.num_threads = 1;
+    options.planes.max_plane_rms_quantile = 0.95;
+    if (!undo) options.refinement.max_solve_camera_median_increase = 0;
+    in.paths.output_path = dir.File(undo ? "undone" : "kept");
+    std::ostringstream out, err;
+    ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
+    const RigConfig refined = ReadRigConfig(in.paths.output_path + "/0/rig.json");
+    error_m[undo] =
+        (refined.lidar_from_rig->translation - in.world.lidar_from_rig.translation).norm();
+    std::cout << (undo ? "undone: " : "kept: ") << error_m[undo] << " m\n";
+    const nlohmann::json report =
+        nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
+    int undone_rounds = 0;
+    for (const auto& [stage, value] : report["stages"].items()) {
+      if (!value.contains("models")) continue;
+      for (const nlohmann::json& model : value["models"]) {
+        if (!model.contains("undone_round") || model["undone_round"].is_null()) continue;
+        ++undone_rounds;
+        const nlohmann::json& u = model["undone_round"];
+        EXPECT_GE(u["round"].get<int>(), 2) << u.dump();
+        EXPECT_GT(u["after"]["camera_px"]["median"].get<double>(),
+                  1.05 * u["before"]["camera_px"]["median"].get<double>())
+            << u.dump();
+      }
+    }
+    if (undo) {
+      EXPECT_GE(undone_rounds, 1);
+      EXPECT_THAT(out.str(), HasSubstr("fitted nothing better")) << out.str();
+    } else {
+      EXPECT_EQ(undone_rounds, 0);
+      EXPECT_THAT(out.str(), Not(HasSubstr("fitted nothing better")));
+    }
+  }
+  EXPECT_LT(error_m[1], 0.01);
+  EXPECT_GT(error_m[0], 0.05);
+}
+
 // The loop of seed 14 from 5 cm / 2 degrees off, every key point of its
-// scans used (max_key_points_per_scan 2000, not 400): in the second pass
-// the cross-check holds two directions where the LiDAR-LiDAR residuals,
+// scans used (max_key_points_per_scan 2000, not 400) and planes as rough
+// as max_plane_rms allows (plane_rms_quantile 1; with each scan's own limit
+// the LiDAR-LiDAR residuals are not in error here and nothing is held): in
+// the second pass the cross-check holds two directions where the LiDAR-LiDAR residuals,
 // not the calibration, are in error; the images pay for it (camera RMS up
 // by about 10%), the holds are released and the extrinsic comes back
 // within a centimetre. Never released (max_hold_camera_rms_increase 0),
@@ -765,6 +828,7 @@ TEST(LidarMapper, HoldsTheImagesPayForAreReleased) {
     LidarMapperOptions options;
     options.num_threads = 2;
     options.refinement.max_key_points_per_scan = 2000;
+    options.planes.max_plane_rms_quantile = 1;
     if (kept == 1) options.refinement.max_hold_camera_rms_increase = 0;
     in.paths.output_path = dir.File(kept == 0 ? "released" : "kept");
     std::ostringstream out, err;

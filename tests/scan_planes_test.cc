@@ -55,6 +55,16 @@ ScanPlanesOptions WideOptions() {
   return options;
 }
 
+// WideOptions with max_plane_rms as the only flatness limit: the scan's own
+// (a quantile of its patches' rms) would refuse the roughest few percent of
+// the patches of a uniformly noisy surface, which the tests of the fit and
+// of the key points do not want.
+ScanPlanesOptions WideOptionsWithoutScanLimit() {
+  ScanPlanesOptions options = WideOptions();
+  options.max_plane_rms_quantile = 1;
+  return options;
+}
+
 TEST(ScanPlanes, PlaneOfAWallIsItsNormalAndCentre) {
   std::mt19937 rng(7);
   const ScanPlanes planes(Wall(/*noise=*/0.005, &rng), WideOptions());
@@ -178,6 +188,7 @@ TEST(ScanPlanes, CornerOfTwoWallsIsTooRoughForAPlane) {
   const Eigen::Vector3d on_edge(5, 5, 0.01);
   ScanPlanesOptions loose;
   loose.max_plane_rms = 1;
+  loose.max_plane_rms_quantile = 1;  // the noiseless walls' own limit is the 5 mm floor
   // The best plane through the 10 points around the edge cuts it at about
   // 45 degrees and misses them by millimetres.
   const std::optional<PlanePatch> rough = ScanPlanes(Corner(), loose).NearestPlane(on_edge, 0.1);
@@ -196,6 +207,88 @@ TEST(ScanPlanes, CornerOfTwoWallsIsTooRoughForAPlane) {
   const std::optional<PlanePatch> wall_y = planes.NearestPlane(Eigen::Vector3d(4, 4.97, 0), 0.1);
   ASSERT_TRUE(wall_y.has_value());
   EXPECT_LT(AngleDeg(wall_y->normal, Eigen::Vector3d(0, -1, 0)), 1e-6);
+}
+
+// The wall x = 5 (|y|, |z| <= 1, 5 mm noise) with a 0.4 m square sign 3 cm
+// in front of it (y in [0, 0.4], z in [0.3, 0.7]); the wall behind the sign
+// is hidden from the sensor at the origin.
+std::vector<Eigen::Vector3d> WallWithSign(uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::vector<Eigen::Vector3d> points;
+  for (const Eigen::Vector3d& p : Wall(0.005, &rng)) {
+    const bool behind_sign = p.y() >= 0 && p.y() <= 0.4 && p.z() >= 0.3 && p.z() <= 0.7;
+    if (!behind_sign) points.push_back(p);
+  }
+  const std::vector<Eigen::Vector3d> sign =
+      GridOnPlane(Eigen::Vector3d(4.97, 0, 0.3), Eigen::Vector3d::UnitY(),
+                  Eigen::Vector3d::UnitZ(), 21, 21, 0.02, 0.005, &rng);
+  points.insert(points.end(), sign.begin(), sign.end());
+  return points;
+}
+
+TEST(ScanPlanes, APatchAcrossAStepIsRougherThanTheScansOwnLimitAndRefused) {
+  for (const uint32_t seed : {1u, 2u, 3u}) {
+    SCOPED_TRACE(seed);
+    const std::vector<Eigen::Vector3d> points = WallWithSign(seed);
+    const ScanPlanes planes(points, ScanPlanesOptions());  // 20 neighbours, 3 cm at most
+    // 5 mm of noise: patches of 20 points have an rms of about 4.6 mm, and
+    // the default quantile (with the few that straddle the sign's edge) is a
+    // little above.
+    EXPECT_GT(planes.plane_rms_limit(), 0.005);
+    EXPECT_LT(planes.plane_rms_limit(), 0.008);
+
+    // On the sign's edge half the patch is on the sign and half on the wall:
+    // a plane tilted by degrees, 7-9 mm rough, within max_plane_rms.
+    const Eigen::Vector3d on_edge(4.985, 0.0, 0.5);
+    EXPECT_FALSE(planes.NearestPlane(on_edge, 0.1).has_value());
+    ScanPlanesOptions max_only;
+    max_only.max_plane_rms_quantile = 1;
+    const std::optional<PlanePatch> tilted = ScanPlanes(points, max_only).NearestPlane(on_edge, 0.1);
+    ASSERT_TRUE(tilted.has_value());
+    EXPECT_GT(tilted->rms, planes.plane_rms_limit());
+    EXPECT_GT(AngleDeg(tilted->normal, Eigen::Vector3d(-1, 0, 0)), 5.0);
+
+    // Off the edge, the wall and the sign are planes with the wall's normal.
+    for (const Eigen::Vector3d& query :
+         {Eigen::Vector3d(4.99, -0.5, -0.5), Eigen::Vector3d(4.96, 0.2, 0.5)}) {
+      const std::optional<PlanePatch> flat = planes.NearestPlane(query, 0.1);
+      ASSERT_TRUE(flat.has_value()) << query.transpose();
+      EXPECT_LT(AngleDeg(flat->normal, Eigen::Vector3d(-1, 0, 0)), 10.0);
+      EXPECT_LT(flat->rms, planes.plane_rms_limit());
+    }
+  }
+}
+
+TEST(ScanPlanes, TheScansOwnLimitStaysWithinItsBounds) {
+  std::mt19937 rng(5);
+  // A noiseless wall: every patch fits exactly; the limit is the floor.
+  ScanPlanesOptions options;
+  EXPECT_EQ(ScanPlanes(Wall(0, &rng), options).plane_rms_limit(), options.min_plane_rms_limit);
+  // 10 cm of noise: every patch is rougher than max_plane_rms, which bounds
+  // the limit (and then refuses them all).
+  const ScanPlanes noisy(Wall(0.1, &rng), options);
+  EXPECT_EQ(noisy.plane_rms_limit(), options.max_plane_rms);
+  EXPECT_FALSE(noisy.NearestPlane(Eigen::Vector3d(4.99, 0, 0), 0.1).has_value());
+  // A bound below the floor wins.
+  options.max_plane_rms = 0.001;
+  EXPECT_EQ(ScanPlanes(Wall(0, &rng), options).plane_rms_limit(), 0.001);
+  // Quantile 1: max_plane_rms alone.
+  options.max_plane_rms = 0.03;
+  options.max_plane_rms_quantile = 1;
+  EXPECT_EQ(ScanPlanes(Wall(0.005, &rng), options).plane_rms_limit(), 0.03);
+  // Fewer points than samples, and points with no plane at all.
+  options.max_plane_rms_quantile = 0.95;
+  std::vector<Eigen::Vector3d> few;  // 3 x 11 points of the noisy wall
+  for (const Eigen::Vector3d& p : Wall(0.005, &rng)) {
+    if (p.y() < -0.95 && p.z() < -0.79) few.push_back(p);
+  }
+  ASSERT_EQ(few.size(), 33u);
+  const ScanPlanes small(few, options);
+  EXPECT_GE(small.plane_rms_limit(), options.min_plane_rms_limit);
+  EXPECT_LT(small.plane_rms_limit(), 0.008);
+  std::vector<Eigen::Vector3d> line;
+  for (int i = 0; i < 50; ++i) line.emplace_back(5, -1 + 0.02 * i, 0);
+  EXPECT_EQ(ScanPlanes(line, options).plane_rms_limit(), options.max_plane_rms);
 }
 
 TEST(ScanPlanes, SparseCloudWithFarNeighboursHasNoPlane) {
@@ -336,7 +429,7 @@ std::set<std::array<double, 3>> PointSet(const std::vector<ScanPlanes::KeyPoint>
 }
 
 TEST(ScanPlanes, KeyPointsAreOnePerVoxelWithTheirSurfaceNormal) {
-  const ScanPlanes planes(WallAndGround(), WideOptions());
+  const ScanPlanes planes(WallAndGround(), WideOptionsWithoutScanLimit());
   const double spacing = 0.5;
   const std::vector<ScanPlanes::KeyPoint> all = planes.SampleKeyPoints(spacing, 100000, 1);
   EXPECT_EQ(all.size(), kSceneVoxels);
@@ -358,7 +451,7 @@ TEST(ScanPlanes, KeyPointsAreOnePerVoxelWithTheirSurfaceNormal) {
 }
 
 TEST(ScanPlanes, KeyPointsAreCappedBySeededSubsample) {
-  const ScanPlanes planes(WallAndGround(), WideOptions());
+  const ScanPlanes planes(WallAndGround(), WideOptionsWithoutScanLimit());
   const double spacing = 0.5;
   const std::set<std::array<double, 3>> all = PointSet(planes.SampleKeyPoints(spacing, 100000, 1));
   ASSERT_EQ(all.size(), kSceneVoxels);
@@ -406,6 +499,12 @@ TEST(ScanPlanesOptions, BadValuesAreRejectedNamingTheOption) {
       {"max_patch_radius", [](ScanPlanesOptions* o) { o->max_patch_radius = 0; }},
       {"max_patch_radius", [](ScanPlanesOptions* o) { o->max_patch_radius = std::nan(""); }},
       {"max_plane_rms", [](ScanPlanesOptions* o) { o->max_plane_rms = -0.01; }},
+      {"max_plane_rms_quantile", [](ScanPlanesOptions* o) { o->max_plane_rms_quantile = 0; }},
+      {"max_plane_rms_quantile",
+       [](ScanPlanesOptions* o) { o->max_plane_rms_quantile = 1.01; }},
+      {"max_plane_rms_quantile",
+       [](ScanPlanesOptions* o) { o->max_plane_rms_quantile = std::nan(""); }},
+      {"min_plane_rms_limit", [](ScanPlanesOptions* o) { o->min_plane_rms_limit = 0; }},
       {"min_range", [](ScanPlanesOptions* o) { o->min_range = 0; }},
       {"max_range",
        [](ScanPlanesOptions* o) { o->max_range = std::numeric_limits<double>::infinity(); }},

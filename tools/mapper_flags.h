@@ -208,6 +208,9 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
       {"--BundleAdjustment.max_hold_camera_rms_increase", &r.max_hold_camera_rms_increase,
        "the cross-check's holds are undone when the camera residuals' RMS rises by more than "
        "this fraction under them (0: never)"},
+      {"--BundleAdjustment.max_solve_camera_median_increase", &r.max_solve_camera_median_increase,
+       "a round whose solve raises the camera residuals' median by more than this fraction "
+       "while no LiDAR residuals' median falls is undone and the rounds end (0 = never)"},
       {"--BundleAdjustment.min_extrinsic_change_over_disagreement",
        &r.min_extrinsic_change_over_disagreement,
        "the cross-check holds nothing when lidar_from_rig's change (in rig.json's sigmas) is at "
@@ -233,6 +236,11 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
        "scan points of a local plane"},
       {"--BundleAdjustment.max_plane_rms", &m.planes.max_plane_rms,
        "flatness a local plane needs, m"},
+      {"--BundleAdjustment.max_plane_rms_quantile", &m.planes.max_plane_rms_quantile,
+       "each scan's planes may be as rough as this quantile of its own patches' rms, within "
+       "[min_plane_rms_limit, max_plane_rms] (1 = max_plane_rms alone)"},
+      {"--BundleAdjustment.min_plane_rms_limit", &m.planes.min_plane_rms_limit,
+       "a scan's own flatness limit is never below this, m"},
       {"--BundleAdjustment.plane_voxel_size", &m.planes.index_voxel_size,
        "scans thinned to one point per voxel of this side before their planes are indexed, m "
        "(0 = every point)"},
