@@ -100,7 +100,8 @@ struct JointRefinementOptions {
   // medians, not the RMS: a solve that fits most observations better and
   // leaves a few outliers far off raises the RMS): its state
   // (poses, points, extrinsic, observations) is undone and the rounds end.
-  // On the generated sparse loop of seed 5 from 5 cm / 2 degrees off, a
+  // On the generated sparse loop of seed 5 from 5 cm / 2 degrees off (with
+  // planes at max_plane_rms_quantile 0.95), a
   // two-station first model's second round ended at a median of 1.55 px
   // from 0.50 px (LiDAR 4.6 -> 16 mm, joint 2.2 -> 57 mm) with the extrinsic
   // pulled 7 sigmas away, and the model's extrinsic 8 cm / 1.8 degrees off.
