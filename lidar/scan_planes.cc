@@ -203,7 +203,7 @@ size_t ScanPlanes::NumPoints() const { return index_ ? index_->points.size() : 0
 std::optional<PlanePatch> ScanPlanes::NearestPlane(const Eigen::Vector3d& query,
                                                    double max_distance) const {
   std::optional<PlanePatch> patch = FitPlane(query, max_distance);
-  if (patch && patch->rms > plane_rms_limit_) return std::nullopt;
+  if (patch && patch->rms > options_.max_plane_rms) return std::nullopt;
   return patch;
 }
 

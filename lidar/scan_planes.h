@@ -34,22 +34,25 @@ struct ScanPlanesOptions {
   int num_neighbours = 20;
   double max_patch_radius = 0.5;  // m: the k-th neighbour farther than this -> no patch
   double max_plane_rms = 0.03;    // m: a flatter fit is needed
-  // Each scan's own flatness limit, below max_plane_rms where the scan is
-  // finer than that. When a scan is indexed, patches are fitted at up to
+  // Each scan's own flatness limit (plane_rms_limit()), below max_plane_rms
+  // where the scan is finer than that; the joint residuals take only planes
+  // within it (sfm/joint_refinement.h), NearestPlane and the key points
+  // max_plane_rms alone. When a scan is indexed, patches are fitted at up to
   // kPlaneRmsSamples of its indexed points, spread evenly through the index,
   // and the limit is this quantile of their rms, clamped to
   // [min_plane_rms_limit, max_plane_rms] (max_plane_rms wins where the two
-  // cross). Most patches lie on one surface and their rms is the scan's range
-  // noise; a patch that straddles a step (a sign a few centimetres off its
-  // wall, a box on a floor) is rougher than those, and its plane is tilted
-  // towards the step: such patches biased the joint residuals and the
+  // cross). Most patches lie on one surface and their rms is the scan's
+  // range noise; a patch that straddles a step (a sign a few centimetres off
+  // its wall, a box on a floor) is rougher, and its plane is tilted towards
+  // the step, where the images' texture is: such joint residuals biased the
   // extrinsic by a centimetre vertically on the generated 30-station sparse
-  // and corridor scenes (9.4 and 6.6 mm; docs/BENCHMARKS.md, issue 16,
-  // fifth part). 0.97 leaves 4.2 and 3.8 mm; 0.95 leaves 1.6 and 0.8 mm but
-  // bent one generated 10-station loop by 2 cm (rigid ATE 18 mm against
-  // 5 mm), and more so below. KITTI's scans are rougher: their 95% quantile
-  // is 8-9 cm, so max_plane_rms decides there. 1 = max_plane_rms alone.
-  double max_plane_rms_quantile = 0.97;
+  // and corridor scenes (9.4 and 6.6 mm; 1.4 and 0.8 mm with the limit;
+  // docs/BENCHMARKS.md, issue 16, fifth part). The LiDAR-LiDAR residuals
+  // keep such patches: corners and steps are what they see along a wall, and
+  // without them a generated 10-station loop bent by 2 cm. KITTI's scans are
+  // rougher (their 95% quantile is 8-9 cm): max_plane_rms decides there.
+  // 1 = max_plane_rms alone.
+  double max_plane_rms_quantile = 0.95;
   double min_plane_rms_limit = 0.005;  // m: the limit is never below this
   // The patch's spread across (square root of the middle eigenvalue of its
   // covariance) must be at least this fraction of its spread along (the
@@ -82,8 +85,8 @@ class ScanPlanes {
   // Points in the index.
   size_t NumPoints() const;
   const ScanPlanesOptions& options() const { return options_; }
-  // The rms a patch of this scan may have (ScanPlanesOptions::
-  // max_plane_rms_quantile), m.
+  // The scan's own flatness limit (ScanPlanesOptions::
+  // max_plane_rms_quantile), m; NearestPlane does not apply it.
   double plane_rms_limit() const { return plane_rms_limit_; }
   // Patches fitted to find plane_rms_limit.
   static constexpr size_t kPlaneRmsSamples = 2000;
@@ -96,7 +99,7 @@ class ScanPlanes {
   // max_distance from `query`, the farthest of the neighbours is farther than
   // max_patch_radius from `query`, fewer than 3 points or points on one line
   // (no plane through them is defined), or the fit's rms exceeds
-  // plane_rms_limit().
+  // max_plane_rms.
   //
   // Thread-safe: const and without shared mutable state. The KD-tree search
   // (FLANN's exact single-index k-NN, one core) only reads the tree; its
@@ -126,7 +129,7 @@ class ScanPlanes {
   // in scan_planes.cc.
   struct Index;
 
-  // NearestPlane without the flatness limit.
+  // NearestPlane without max_plane_rms.
   std::optional<PlanePatch> FitPlane(const Eigen::Vector3d& query, double max_distance) const;
 
   ScanPlanesOptions options_;

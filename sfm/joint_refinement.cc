@@ -157,9 +157,12 @@ std::vector<JointPlaneObservation> AssociateJointObservations(
     for (const InScan& in_scan : by_distance) {
       if (per_point[p].size() >= max_stations) break;
       const int s = in_scan.station;
-      const auto patch = planes_by_station[static_cast<size_t>(s)]->NearestPlane(
-          in_scan.point_in_lidar, options.max_association_distance);
-      if (!patch) continue;
+      const ScanPlanes& planes = *planes_by_station[static_cast<size_t>(s)];
+      const auto patch = planes.NearestPlane(in_scan.point_in_lidar,
+                                             options.max_association_distance);
+      // Only planes as flat as the scan's own surfaces (a patch across a
+      // step tilts towards it, and the texture sits at such steps).
+      if (!patch || patch->rms > planes.plane_rms_limit()) continue;
       per_point[p].push_back({p, s, patch->center, patch->normal});
     }
   });

@@ -200,7 +200,8 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
                                     const JointRefinementOptions& options, std::ostream* log);
 
 // The associations of one round at the problem's current state (exposed for
-// tests): LiDAR observations and joint observations.
+// tests): LiDAR observations (planes within max_plane_rms) and joint
+// observations (planes also within the scan's own plane_rms_limit()).
 std::vector<LidarPlaneObservation> AssociateLidarObservations(
     const JointBundleProblem& problem, const std::vector<int>& stations,
     const std::vector<const ScanPlanes*>& planes_by_station,

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -273,6 +274,69 @@ namespace colmap_lidar {
 namespace {
 
 // Each of the extrinsic's thresholds is checked, the message naming it.
+// The room with a 1 x 1 m sign 6 cm in front of the wall y = 4 (x in
+// [0, 1], z in [1, 2]; the wall behind it hidden), scanned from each
+// station: a visual point on the sign's edge, whose patch straddles the
+// step (within max_plane_rms, but rougher than the scans' own limit, which
+// the room's edges put at about 1 cm), takes no joint observation; one on
+// the open wall takes one in every scan. NearestPlane, which the LiDAR-LiDAR
+// residuals use, still gives the edge's plane.
+TEST(JointRefinement, JointObservationsTakeOnlyPlanesAsFlatAsTheScansOwn) {
+  Room room = MakeRoom();
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0, 0.003);
+  std::vector<Eigen::Vector3d> world;
+  for (const Eigen::Vector3d& x : RoomPoints(rng)) {
+    const bool behind_sign = std::abs(x.y() - 4) < 0.02 && x.x() >= -0.001 && x.x() <= 1.001 &&
+                             x.z() >= 0.999 && x.z() <= 2.001;
+    if (!behind_sign) world.push_back(x);
+  }
+  for (double a = 0; a <= 1.0001; a += 0.05) {
+    for (double z = 1; z <= 2.0001; z += 0.05) world.emplace_back(a, 3.94 + noise(rng), z);
+  }
+  const Eigen::Vector3d on_edge(0.0, 3.97, 1.5), on_wall(-2.0, 4.0, 1.5);
+  room.problem.points_in_world[0] = on_edge;
+  room.problem.points_in_world[1] = on_wall;
+  JointRefinementOptions options;
+  options.max_joint_stations_per_point = 0;  // every scan
+  for (const double quantile : {0.95, 1.0}) {
+    SCOPED_TRACE(quantile);
+    ScanPlanesOptions planes_options;
+    planes_options.max_plane_rms_quantile = quantile;
+    std::vector<ScanPlanes> scans;
+    for (int s = 0; s < 3; ++s) {
+      const Rigid3d lidar_from_world =
+          room.problem.lidar_from_rig * room.problem.rig_from_world[static_cast<size_t>(s)];
+      std::vector<Eigen::Vector3d> scan;
+      for (const Eigen::Vector3d& x : world) scan.push_back(lidar_from_world * x);
+      scans.emplace_back(scan, planes_options);
+    }
+    const std::vector<const ScanPlanes*> planes = {&scans[0], &scans[1], &scans[2]};
+    int edge = 0, wall = 0;
+    for (const JointPlaneObservation& o :
+         AssociateJointObservations(room.problem, planes, options)) {
+      edge += o.point == 0;
+      wall += o.point == 1;
+    }
+    EXPECT_EQ(wall, 3);
+    EXPECT_EQ(edge, quantile < 1 ? 0 : 3);
+    for (int s = 0; s < 3; ++s) {
+      const Rigid3d lidar_from_world =
+          room.problem.lidar_from_rig * room.problem.rig_from_world[static_cast<size_t>(s)];
+      const std::optional<PlanePatch> patch =
+          scans[static_cast<size_t>(s)].NearestPlane(lidar_from_world * on_edge, 0.1);
+      ASSERT_TRUE(patch.has_value()) << s;
+      const double limit = scans[static_cast<size_t>(s)].plane_rms_limit();
+      if (quantile < 1) {
+        EXPECT_GT(patch->rms, limit) << s;
+        EXPECT_GT(limit, planes_options.min_plane_rms_limit) << s;
+      } else {
+        EXPECT_EQ(limit, planes_options.max_plane_rms) << s;
+      }
+    }
+  }
+}
+
 TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
   std::string error;
   EXPECT_TRUE(JointRefinementOptions().Check(&error)) << error;

@@ -757,65 +757,64 @@ TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNoth
   }
 }
 
-// The sparse loop of seed 5 from 5 cm / 2 degrees off, with planes no
-// rougher than 95% of each scan's own (plane_rms_quantile 0.95): the wrong
-// extrinsic leaves one valid motion, and the two-station model it makes
-// refines the extrinsic. Its second round's solve ends with every median
-// residual higher (camera 0.50 -> 1.55 px, joint 2 -> 57 mm) and the
-// extrinsic pulled 7 sigmas away; undone, the extrinsic comes back within a
-// centimetre. Kept (max_solve_camera_median_increase 0), the pull test
-// holds two directions at rig.json's wrong value and the model's extrinsic
-// ends 8.5 cm off. One thread: with two, the kept run's round-off decided
-// between a model 8 cm off and a second validation that keeps no motion.
+// The sparse loop of seed 5 from 5 cm / 2 degrees off, with every plane no
+// rougher than 2 cm (max_plane_rms 0.02, the scans' own limit off): the
+// wrong extrinsic leaves one valid motion, and the two-station model it
+// makes refines the extrinsic. Its second round's solve ends with every
+// median residual higher (the camera's 0.50 -> 1.5 px) and the extrinsic
+// pulled far off; undone, the extrinsic comes back within a centimetre.
+// Kept (max_solve_camera_median_increase 0), the pull test holds two
+// directions at rig.json's wrong value and the validation again keeps no
+// motion: the run ends with nothing to reconstruct. One thread: with two,
+// such a chaotic run's round-off can decide the outcome.
 TEST(LidarMapper, ASolveThatFitsNothingBetterIsUndone) {
   TempDir dir;
   GeneratedInput in = Generate(dir, synth::Trajectory::kSparse, 5, 10, {}, 0.05, 2.0);
-  double error_m[2] = {0, 0};
-  for (int undo = 1; undo >= 0; --undo) {
-    SCOPED_TRACE(undo ? "undone" : "kept");
-    LidarMapperOptions options;
-    options.num_threads = 1;
-    options.planes.max_plane_rms_quantile = 0.95;
-    if (!undo) options.refinement.max_solve_camera_median_increase = 0;
-    in.paths.output_path = dir.File(undo ? "undone" : "kept");
-    std::ostringstream out, err;
-    ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
-    const RigConfig refined = ReadRigConfig(in.paths.output_path + "/0/rig.json");
-    error_m[undo] =
-        (refined.lidar_from_rig->translation - in.world.lidar_from_rig.translation).norm();
-    std::cout << (undo ? "undone: " : "kept: ") << error_m[undo] << " m\n";
-    const nlohmann::json report =
-        nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
-    int undone_rounds = 0;
-    for (const auto& [stage, value] : report["stages"].items()) {
-      if (!value.contains("models")) continue;
-      for (const nlohmann::json& model : value["models"]) {
-        if (!model.contains("undone_round") || model["undone_round"].is_null()) continue;
-        ++undone_rounds;
-        const nlohmann::json& u = model["undone_round"];
-        EXPECT_GE(u["round"].get<int>(), 2) << u.dump();
-        EXPECT_GT(u["after"]["camera_px"]["median"].get<double>(),
-                  1.05 * u["before"]["camera_px"]["median"].get<double>())
-            << u.dump();
-      }
-    }
-    if (undo) {
-      EXPECT_GE(undone_rounds, 1);
-      EXPECT_THAT(out.str(), HasSubstr("fitted nothing better")) << out.str();
-    } else {
-      EXPECT_EQ(undone_rounds, 0);
-      EXPECT_THAT(out.str(), Not(HasSubstr("fitted nothing better")));
+  LidarMapperOptions options;
+  options.num_threads = 1;
+  options.planes.max_plane_rms = 0.02;
+  options.planes.max_plane_rms_quantile = 1;
+  in.paths.output_path = dir.File("undone");
+  std::ostringstream out, err;
+  ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
+  const RigConfig refined = ReadRigConfig(in.paths.output_path + "/0/rig.json");
+  const double error_m =
+      (refined.lidar_from_rig->translation - in.world.lidar_from_rig.translation).norm();
+  std::cout << "undone: " << error_m << " m\n";
+  EXPECT_LT(error_m, 0.01);
+  EXPECT_THAT(out.str(), HasSubstr("fitted nothing better")) << out.str();
+  const nlohmann::json report =
+      nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
+  int undone_rounds = 0;
+  for (const auto& [stage, value] : report["stages"].items()) {
+    if (!value.contains("models")) continue;
+    for (const nlohmann::json& model : value["models"]) {
+      ASSERT_TRUE(model.contains("undone_round")) << model.dump();
+      if (model["undone_round"].is_null()) continue;
+      ++undone_rounds;
+      const nlohmann::json& u = model["undone_round"];
+      EXPECT_GE(u["round"].get<int>(), 2) << u.dump();
+      EXPECT_GT(u["after"]["camera_px"]["median"].get<double>(),
+                1.05 * u["before"]["camera_px"]["median"].get<double>())
+          << u.dump();
     }
   }
-  EXPECT_LT(error_m[1], 0.01);
-  EXPECT_GT(error_m[0], 0.05);
+  EXPECT_GE(undone_rounds, 1);
+
+  options.refinement.max_solve_camera_median_increase = 0;
+  in.paths.output_path = dir.File("kept");
+  std::ostringstream kept_out, kept_err;
+  EXPECT_EQ(RunLidarMapper(in.paths, options, kept_out, kept_err), 1) << kept_out.str();
+  EXPECT_THAT(kept_err.str(), HasSubstr("nothing to reconstruct")) << kept_err.str();
+  EXPECT_THAT(kept_out.str(), Not(HasSubstr("fitted nothing better")));
 }
 
 // The loop of seed 14 from 5 cm / 2 degrees off, every key point of its
-// scans used (max_key_points_per_scan 2000, not 400) and planes as rough
-// as max_plane_rms allows (plane_rms_quantile 1; with each scan's own limit
-// the LiDAR-LiDAR residuals are not in error here and nothing is held): in
-// the second pass the cross-check holds two directions where the LiDAR-LiDAR residuals,
+// scans used (max_key_points_per_scan 2000, not 400) and joint planes as
+// rough as max_plane_rms allows (max_plane_rms_quantile 1; with the scans'
+// own limit the second pass's hold costs the images 4.8%, is kept, and the
+// extrinsic ends 3.5 cm off: docs/BENCHMARKS.md): in the second pass
+// the cross-check holds two directions where the LiDAR-LiDAR residuals,
 // not the calibration, are in error; the images pay for it (camera RMS up
 // by about 10%), the holds are released and the extrinsic comes back
 // within a centimetre. Never released (max_hold_camera_rms_increase 0),

@@ -55,16 +55,6 @@ ScanPlanesOptions WideOptions() {
   return options;
 }
 
-// WideOptions with max_plane_rms as the only flatness limit: the scan's own
-// (a quantile of its patches' rms) would refuse the roughest few percent of
-// the patches of a uniformly noisy surface, which the tests of the fit and
-// of the key points do not want.
-ScanPlanesOptions WideOptionsWithoutScanLimit() {
-  ScanPlanesOptions options = WideOptions();
-  options.max_plane_rms_quantile = 1;
-  return options;
-}
-
 TEST(ScanPlanes, PlaneOfAWallIsItsNormalAndCentre) {
   std::mt19937 rng(7);
   const ScanPlanes planes(Wall(/*noise=*/0.005, &rng), WideOptions());
@@ -188,7 +178,6 @@ TEST(ScanPlanes, CornerOfTwoWallsIsTooRoughForAPlane) {
   const Eigen::Vector3d on_edge(5, 5, 0.01);
   ScanPlanesOptions loose;
   loose.max_plane_rms = 1;
-  loose.max_plane_rms_quantile = 1;  // the noiseless walls' own limit is the 5 mm floor
   // The best plane through the 10 points around the edge cuts it at about
   // 45 degrees and misses them by millimetres.
   const std::optional<PlanePatch> rough = ScanPlanes(Corner(), loose).NearestPlane(on_edge, 0.1);
@@ -226,11 +215,10 @@ std::vector<Eigen::Vector3d> WallWithSign(uint32_t seed) {
   return points;
 }
 
-TEST(ScanPlanes, APatchAcrossAStepIsRougherThanTheScansOwnLimitAndRefused) {
+TEST(ScanPlanes, APatchAcrossAStepIsRougherThanTheScansOwnLimit) {
   for (const uint32_t seed : {1u, 2u, 3u}) {
     SCOPED_TRACE(seed);
-    const std::vector<Eigen::Vector3d> points = WallWithSign(seed);
-    const ScanPlanes planes(points, ScanPlanesOptions());  // 20 neighbours, 3 cm at most
+    const ScanPlanes planes(WallWithSign(seed), ScanPlanesOptions());  // 20 neighbours
     // 5 mm of noise: patches of 20 points have an rms of about 4.6 mm, and
     // the default quantile (with the few that straddle the sign's edge) is a
     // little above.
@@ -238,17 +226,16 @@ TEST(ScanPlanes, APatchAcrossAStepIsRougherThanTheScansOwnLimitAndRefused) {
     EXPECT_LT(planes.plane_rms_limit(), 0.008);
 
     // On the sign's edge half the patch is on the sign and half on the wall:
-    // a plane tilted by degrees, 7-9 mm rough, within max_plane_rms.
-    const Eigen::Vector3d on_edge(4.985, 0.0, 0.5);
-    EXPECT_FALSE(planes.NearestPlane(on_edge, 0.1).has_value());
-    ScanPlanesOptions max_only;
-    max_only.max_plane_rms_quantile = 1;
-    const std::optional<PlanePatch> tilted = ScanPlanes(points, max_only).NearestPlane(on_edge, 0.1);
+    // a plane tilted by degrees and rougher than the scan's own limit, but
+    // within max_plane_rms, which alone NearestPlane applies.
+    const std::optional<PlanePatch> tilted =
+        planes.NearestPlane(Eigen::Vector3d(4.985, 0.0, 0.5), 0.1);
     ASSERT_TRUE(tilted.has_value());
     EXPECT_GT(tilted->rms, planes.plane_rms_limit());
     EXPECT_GT(AngleDeg(tilted->normal, Eigen::Vector3d(-1, 0, 0)), 5.0);
 
-    // Off the edge, the wall and the sign are planes with the wall's normal.
+    // Off the edge, the wall and the sign are planes with the wall's normal,
+    // within the limit.
     for (const Eigen::Vector3d& query :
          {Eigen::Vector3d(4.99, -0.5, -0.5), Eigen::Vector3d(4.96, 0.2, 0.5)}) {
       const std::optional<PlanePatch> flat = planes.NearestPlane(query, 0.1);
@@ -429,7 +416,7 @@ std::set<std::array<double, 3>> PointSet(const std::vector<ScanPlanes::KeyPoint>
 }
 
 TEST(ScanPlanes, KeyPointsAreOnePerVoxelWithTheirSurfaceNormal) {
-  const ScanPlanes planes(WallAndGround(), WideOptionsWithoutScanLimit());
+  const ScanPlanes planes(WallAndGround(), WideOptions());
   const double spacing = 0.5;
   const std::vector<ScanPlanes::KeyPoint> all = planes.SampleKeyPoints(spacing, 100000, 1);
   EXPECT_EQ(all.size(), kSceneVoxels);
@@ -451,7 +438,7 @@ TEST(ScanPlanes, KeyPointsAreOnePerVoxelWithTheirSurfaceNormal) {
 }
 
 TEST(ScanPlanes, KeyPointsAreCappedBySeededSubsample) {
-  const ScanPlanes planes(WallAndGround(), WideOptionsWithoutScanLimit());
+  const ScanPlanes planes(WallAndGround(), WideOptions());
   const double spacing = 0.5;
   const std::set<std::array<double, 3>> all = PointSet(planes.SampleKeyPoints(spacing, 100000, 1));
   ASSERT_EQ(all.size(), kSceneVoxels);
