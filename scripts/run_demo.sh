@@ -3,8 +3,9 @@
 # synthetic scene (a 12-station corridor with repeated signs at different
 # heights: 24 images, 12 LiDAR scans, ground truth), runs `colmap_lidar_mapper automatic` on it
 # (COLMAP's own feature extraction and matching, then relative motions, LiDAR
-# validation, global poses, RANSAC triangulation; the joint bundle adjustment
-# is still to come), says where the model is, scores it against the ground
+# validation, global poses, RANSAC triangulation, the joint bundle adjustment
+# with the extrinsic refined from rig.json's 5 cm / 2 degree error), says
+# where the model is, scores it against the ground
 # truth and lets COLMAP's model_analyzer count it. (Signs at one height on a
 # straight corridor are the case the LiDAR cannot tell apart: see
 # docs/VALIDATION.md.)
