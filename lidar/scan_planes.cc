@@ -183,7 +183,7 @@ ScanPlanes::ScanPlanes(const std::vector<Eigen::Vector3d>& points_in_scan,
   std::vector<double> rms;
   rms.reserve(num_samples);
   for (size_t i = 0; i < num_samples; ++i) {
-    const size_t at = static_cast<size_t>(static_cast<unsigned long long>(i) * n / num_samples);
+    const size_t at = i * n / num_samples;  // i < 2000: no overflow
     if (std::optional<PlanePatch> patch = FitPlane(index_->points[at].cast<double>(), 0)) {
       rms.push_back(patch->rms);
     }

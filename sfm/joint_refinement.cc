@@ -244,6 +244,25 @@ bool PutBackPulledExtrinsic(const JointRefinementOptions& options,
   return true;
 }
 
+// Keeps a stream's flags and precision through a scope, so that the rounds'
+// fixed-point log lines leave the caller's formatting as it was.
+class StreamFormatKept {
+ public:
+  explicit StreamFormatKept(std::ostream& stream)
+      : stream_(stream), flags_(stream.flags()), precision_(stream.precision()) {}
+  ~StreamFormatKept() {
+    stream_.flags(flags_);
+    stream_.precision(precision_);
+  }
+  StreamFormatKept(const StreamFormatKept&) = delete;
+  StreamFormatKept& operator=(const StreamFormatKept&) = delete;
+
+ private:
+  std::ostream& stream_;
+  std::ios::fmtflags flags_;
+  std::streamsize precision_;
+};
+
 // The round's lines on the extrinsic: what was pulled, what is observed
 // and held, the standard deviations.
 void LogExtrinsic(const JointRefinementRound& r, std::ostream& log) {
@@ -402,16 +421,13 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
       result.undone_before = r.before;
       result.undone_after = r.after;
       if (log != nullptr) {
-        const std::ios::fmtflags flags = log->flags();
-        const std::streamsize precision = log->precision();
+        const StreamFormatKept kept(*log);
         *log << std::fixed << std::setprecision(4) << "      round " << round + 1
              << ": the solve fitted nothing better (median residuals " << r.before.camera.median
              << " -> " << r.after.camera.median << " px, " << r.before.lidar.median << " -> "
              << r.after.lidar.median << " m, " << r.before.joint.median << " -> "
              << r.after.joint.median << " m): undone, the rounds end\n"
              << std::flush;
-        log->flags(flags);
-        log->precision(precision);
       }
       break;
     }
@@ -454,8 +470,7 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     }
     result.rounds.push_back(r);
     if (log != nullptr) {
-      const std::ios::fmtflags flags = log->flags();
-      const std::streamsize precision = log->precision();
+      const StreamFormatKept kept(*log);
       *log << std::fixed << std::setprecision(4);
       *log << "      round " << round + 1 << ": " << r.num_camera << " camera, " << r.num_lidar
            << " LiDAR, " << r.num_joint << " joint observations; removed " << r.removed.camera
@@ -476,8 +491,6 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
         }
       }
       *log << std::flush;
-      log->flags(flags);
-      log->precision(precision);
     }
     const bool settled = previous_cost >= 0 && std::abs(summary.final_cost - previous_cost) <=
                                                    options.min_relative_cost_change * previous_cost;

@@ -52,6 +52,18 @@ struct GeneratedInput {
 // points), scans, rig.json (the true rig, its lidar_from_rig turned by
 // `extrinsic_error_deg` and moved by `extrinsic_error_m` if asked) and the
 // true model.
+// Every model of every stage of a report.json (the stages that have
+// models), with its stage's name.
+std::vector<std::pair<std::string, const nlohmann::json*>> ModelReports(
+    const nlohmann::json& report) {
+  std::vector<std::pair<std::string, const nlohmann::json*>> models;
+  for (const auto& [stage, value] : report["stages"].items()) {
+    if (!value.contains("models")) continue;
+    for (const nlohmann::json& model : value["models"]) models.emplace_back(stage, &model);
+  }
+  return models;
+}
+
 GeneratedInput Generate(const TempDir& dir, synth::Trajectory trajectory, uint32_t seed,
                         int num_stations, const std::vector<int>& scanless_stations = {},
                         double extrinsic_error_m = 0, double extrinsic_error_deg = 0,
@@ -725,32 +737,30 @@ TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNoth
     EXPECT_LT(deg, 0.2);
     const nlohmann::json report =
         nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
-    for (const auto& [stage, value] : report["stages"].items()) {
-      if (!value.contains("models")) continue;
-      for (const nlohmann::json& model : value["models"]) {
-        if (!model.contains("lidar_from_rig_observability")) continue;
-        const nlohmann::json& o = model["lidar_from_rig_observability"];
-        ASSERT_TRUE(o.is_object()) << stage;
-        EXPECT_TRUE(o["residual_kinds_disagree"].empty()) << stage << ": " << o.dump();
-        std::cout << stage << ": " << model["num_stations"] << " stations\n";
-        // Two stations are one motion of the rig: the extrinsic's translation
-        // along that motion's rotation axis is not observed (hand-eye
-        // calibration needs two motions about different axes), and the
-        // sparse loop's seed 5 has such a first model.
-        if (model["num_stations"].get<int>() < 3) continue;
-        EXPECT_TRUE(o["held"].empty()) << stage << ": " << o.dump();
-        // Each half of the scans alone asks for the whole correction.
-        const nlohmann::json& h = o["halves_of_the_scans"];
-        if (model["num_stations"].get<int>() < 4) continue;  // no halves to compare
-        ASSERT_TRUE(h.is_object()) << stage << ": " << o.dump();
-        std::cout << stage << ": halves of the scans " << h.dump() << "\n";
-        const double change = h["change_sigmas"].get<double>();
-        EXPECT_GT(change, 1.0) << h.dump();
-        for (const std::string half : {"first_half", "second_half"}) {
-          EXPECT_NEAR(h[half + "_sigmas"].get<double>(), change,
-                      3 * h[half + "_sigma"].get<double>() + 0.1 * change)
-              << half << ": " << h.dump();
-        }
+    for (const auto& [stage, model_report] : ModelReports(report)) {
+      const nlohmann::json& model = *model_report;
+      if (!model.contains("lidar_from_rig_observability")) continue;
+      const nlohmann::json& o = model["lidar_from_rig_observability"];
+      ASSERT_TRUE(o.is_object()) << stage;
+      EXPECT_TRUE(o["residual_kinds_disagree"].empty()) << stage << ": " << o.dump();
+      std::cout << stage << ": " << model["num_stations"] << " stations\n";
+      // Two stations are one motion of the rig: the extrinsic's translation
+      // along that motion's rotation axis is not observed (hand-eye
+      // calibration needs two motions about different axes), and the
+      // sparse loop's seed 5 has such a first model.
+      if (model["num_stations"].get<int>() < 3) continue;
+      EXPECT_TRUE(o["held"].empty()) << stage << ": " << o.dump();
+      // Each half of the scans alone asks for the whole correction.
+      const nlohmann::json& h = o["halves_of_the_scans"];
+      if (model["num_stations"].get<int>() < 4) continue;  // no halves to compare
+      ASSERT_TRUE(h.is_object()) << stage << ": " << o.dump();
+      std::cout << stage << ": halves of the scans " << h.dump() << "\n";
+      const double change = h["change_sigmas"].get<double>();
+      EXPECT_GT(change, 1.0) << h.dump();
+      for (const std::string half : {"first_half", "second_half"}) {
+        EXPECT_NEAR(h[half + "_sigmas"].get<double>(), change,
+                    3 * h[half + "_sigma"].get<double>() + 0.1 * change)
+            << half << ": " << h.dump();
       }
     }
     EXPECT_THAT(err.str(), Not(HasSubstr("LiDAR-LiDAR residuals put"))) << err.str();
@@ -786,18 +796,15 @@ TEST(LidarMapper, ASolveThatFitsNothingBetterIsUndone) {
   const nlohmann::json report =
       nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
   int undone_rounds = 0;
-  for (const auto& [stage, value] : report["stages"].items()) {
-    if (!value.contains("models")) continue;
-    for (const nlohmann::json& model : value["models"]) {
-      ASSERT_TRUE(model.contains("undone_round")) << model.dump();
-      if (model["undone_round"].is_null()) continue;
-      ++undone_rounds;
-      const nlohmann::json& u = model["undone_round"];
-      EXPECT_GE(u["round"].get<int>(), 2) << u.dump();
-      EXPECT_GT(u["after"]["camera_px"]["median"].get<double>(),
-                1.05 * u["before"]["camera_px"]["median"].get<double>())
-          << u.dump();
-    }
+  for (const auto& [stage, model] : ModelReports(report)) {
+    ASSERT_TRUE(model->contains("undone_round")) << stage << ": " << model->dump();
+    const nlohmann::json& u = (*model)["undone_round"];
+    if (u.is_null()) continue;
+    ++undone_rounds;
+    EXPECT_GE(u["round"].get<int>(), 2) << u.dump();
+    EXPECT_GT(u["after"]["camera_px"]["median"].get<double>(),
+              1.05 * u["before"]["camera_px"]["median"].get<double>())
+        << u.dump();
   }
   EXPECT_GE(undone_rounds, 1);
 
@@ -839,13 +846,10 @@ TEST(LidarMapper, HoldsTheImagesPayForAreReleased) {
     const nlohmann::json report =
         nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
     size_t released = 0;
-    for (const auto& [stage, value] : report["stages"].items()) {
-      if (!value.contains("models")) continue;
-      for (const nlohmann::json& model : value["models"]) {
-        if (!model.contains("lidar_from_rig_observability")) continue;
-        const nlohmann::json& o = model["lidar_from_rig_observability"];
-        if (o.is_object()) released += o["holds_released_for_the_images"].size();
-      }
+    for (const auto& [stage, model] : ModelReports(report)) {
+      if (!model->contains("lidar_from_rig_observability")) continue;
+      const nlohmann::json& o = (*model)["lidar_from_rig_observability"];
+      if (o.is_object()) released += o["holds_released_for_the_images"].size();
     }
     if (kept == 0) {
       EXPECT_THAT(out.str(), HasSubstr("cost the images")) << out.str();

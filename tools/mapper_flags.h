@@ -237,8 +237,8 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
       {"--BundleAdjustment.max_plane_rms", &m.planes.max_plane_rms,
        "flatness a local plane needs, m"},
       {"--BundleAdjustment.max_plane_rms_quantile", &m.planes.max_plane_rms_quantile,
-       "each scan's planes may be as rough as this quantile of its own patches' rms, within "
-       "[min_plane_rms_limit, max_plane_rms] (1 = max_plane_rms alone)"},
+       "the joint residuals take only planes as flat as this quantile of the scan's own "
+       "patches' rms, within [min_plane_rms_limit, max_plane_rms] (1 = max_plane_rms alone)"},
       {"--BundleAdjustment.min_plane_rms_limit", &m.planes.min_plane_rms_limit,
        "a scan's own flatness limit is never below this, m"},
       {"--BundleAdjustment.plane_voxel_size", &m.planes.index_voxel_size,
