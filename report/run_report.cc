@@ -385,6 +385,26 @@ std::string AdjustmentSection(const Json& report) {
       }
       html << "</p>\n";
     }
+    const Json test = a.value("lidar_from_rig_calibration_test", Json());
+    if (test.is_object()) {
+      auto medians = [&](const char* which) {
+        const Json stats = test.value(which, Json::object());
+        auto median = [&](const char* kind) {
+          return NumberOrDash(stats.value(kind, Json::object()).value("median", Json()));
+        };
+        return median("camera_px") + " px, " + median("lidar_m") + " m, " + median("joint_m") +
+               " m";
+      };
+      html << "<p class=\"extrinsic\">The calibration test: solved again with rig.json's "
+              "lidar_from_rig held, the medians of the camera, LiDAR-LiDAR and joint residuals "
+           << medians("given") << " against " << medians("refined")
+           << " with the refined one; the largest fall "
+           << FormatNumber(100 * test.value("gain", 0.0), 2) << "%: "
+           << (test.value("refined_kept", true)
+                   ? "the refined extrinsic fits better and is kept."
+                   : "<b>the refined extrinsic fits no better; rig.json's is kept</b>.")
+           << "</p>\n";
+    }
   }
   return html.str();
 }

@@ -51,6 +51,9 @@ bool JointRefinementOptions::Check(std::string* error) const {
   if (!(max_solve_camera_median_increase >= 0)) {
     return fail("joint refinement: max_solve_camera_median_increase must be a number >= 0");
   }
+  if (!(min_extrinsic_fit_gain >= 0 && min_extrinsic_fit_gain < 1)) {
+    return fail("joint refinement: min_extrinsic_fit_gain must be in [0, 1)");
+  }
   if (!(min_extrinsic_change_over_disagreement >= 0)) {
     return fail("joint refinement: min_extrinsic_change_over_disagreement must not be negative");
   }
@@ -311,6 +314,58 @@ void LogExtrinsic(const JointRefinementRound& r, std::ostream& log) {
   }
 }
 
+// The calibration test (JointRefinementOptions::min_extrinsic_fit_gain):
+// the refined state solved again with the given extrinsic held; the
+// refined extrinsic stays only where some kind of residual fits better.
+void TestRefinedExtrinsicAgainstGiven(const JointBundleOptions& bundle,
+                                      const JointRefinementOptions& options,
+                                      JointBundleProblem* problem, JointRefinementResult* result,
+                                      std::ostream* log) {
+  const Rigid3d& given = problem->extrinsic_prior->lidar_from_rig;
+  if (ExtrinsicOffset(problem->lidar_from_rig, given).norm() == 0) return;
+  JointRefinementResult::ExtrinsicFitTest& test = result->extrinsic_fit;
+  test.tested = true;
+  test.refined = ComputeJointBundleStats(*problem);
+  JointBundleProblem with_given = *problem;
+  with_given.lidar_from_rig = given;
+  with_given.extrinsic_held_rows = Eigen::MatrixXd(0, 6);
+  JointBundleOptions held = bundle;
+  held.refine_lidar_from_rig = false;
+  const auto start = std::chrono::steady_clock::now();
+  SolveJointBundle(&with_given, held);
+  test.solve_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  test.given = ComputeJointBundleStats(with_given);
+  test.gain = -1;
+  const std::pair<const ResidualStats*, const ResidualStats*> kinds[] = {
+      {&test.refined.camera, &test.given.camera},
+      {&test.refined.lidar, &test.given.lidar},
+      {&test.refined.joint, &test.given.joint}};
+  for (const auto& [refined, with] : kinds) {
+    if (refined->count == 0 || !(with->median > 0)) continue;
+    test.gain = std::max(test.gain, 1 - refined->median / with->median);
+  }
+  test.refined_kept = test.gain >= options.min_extrinsic_fit_gain;
+  if (log != nullptr) {
+    const StreamFormatKept kept(*log);
+    *log << std::fixed << std::setprecision(4)
+         << "      lidar_from_rig: the refined extrinsic against rig.json's, held (median "
+            "residuals "
+         << test.refined.camera.median << " against " << test.given.camera.median << " px, "
+         << test.refined.lidar.median << " against " << test.given.lidar.median << " m, "
+         << test.refined.joint.median << " against " << test.given.joint.median
+         << " m; best gain " << std::setprecision(1) << 100 * test.gain << "%; solve "
+         << test.solve_seconds << " s): ";
+    if (test.refined_kept) {
+      *log << "the refined one fits better, kept\n" << std::flush;
+    } else {
+      *log << "it fits no better than by " << 100 * options.min_extrinsic_fit_gain
+           << "%, rig.json's kept\n" << std::flush;
+    }
+  }
+  if (!test.refined_kept) *problem = std::move(with_given);
+}
+
 }  // namespace
 
 JointRefinementResult RefineJointly(JointBundleProblem* problem,
@@ -504,6 +559,10 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
       continue;
     }
     if (settled) break;
+  }
+  if (bundle.refine_lidar_from_rig && problem->extrinsic_prior.has_value() &&
+      options.min_extrinsic_fit_gain > 0) {
+    TestRefinedExtrinsicAgainstGiven(bundle, options, problem, &result, log);
   }
   result.final = ComputeJointBundleStats(*problem);
   return result;

@@ -107,6 +107,20 @@ struct JointRefinementOptions {
   // pulled 7 sigmas away, and the model's extrinsic 8 cm / 1.8 degrees off.
   // 0: never.
   double max_solve_camera_median_increase = 0.05;
+  // After the rounds, when the extrinsic moved from the given value: the
+  // calibration test. The state is solved once more with lidar_from_rig
+  // held at the given value (the same observations, from the refined
+  // state), and the refined extrinsic is kept only when it fits the
+  // observations better: the median of at least one kind of residual
+  // (camera, LiDAR-LiDAR, joint) lower by at least this fraction than with
+  // the given one. Otherwise the given calibration explains the data as
+  // well, the move is what the observations' systematic errors (or noise)
+  // make of a free extrinsic, and the solve with the given value is kept.
+  // KITTI 02 with its own calibration: 0.3-5.5% over 8 RANSAC seeds (the
+  // rounds had moved it 1.9-5.5 cm); the same with rig.json 5.8 cm / 2
+  // degrees off: 71-76%; generated corridors 5 cm / 2 degrees off: 76-88%,
+  // 1 cm / 0.25 degree off: 29%, true: 0.1%. 0: no test.
+  double min_extrinsic_fit_gain = 0.1;
   // Rounds stop when |cost - previous cost| <= this * previous cost.
   double min_relative_cost_change = 1e-3;
   // The first round starts from the pose graph: a coarse solve (stopping at
@@ -160,6 +174,18 @@ struct JointRefinementResult {
   // is not in `rounds`), 0 when none; its stats before and after the solve.
   int undone_round = 0;
   JointBundleStats undone_before, undone_after;
+  // The calibration test (min_extrinsic_fit_gain): whether it ran, the
+  // residuals with the refined extrinsic and with the given one held (the
+  // same observations), the largest relative fall of a kind's median from
+  // the given to the refined, whether the refined one was kept, and the
+  // time of the solve with the given one.
+  struct ExtrinsicFitTest {
+    bool tested = false;
+    JointBundleStats refined, given;
+    double gain = 0;
+    bool refined_kept = true;
+    double solve_seconds = 0;  // the solve with the given extrinsic
+  } extrinsic_fit;
 };
 
 // The key points of every scan (empty for stations without planes), sampled

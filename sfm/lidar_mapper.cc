@@ -1186,6 +1186,17 @@ class LidarMapper {
                 {"before", StatsJson(a.refinement.undone_before)},
                 {"after", StatsJson(a.refinement.undone_after)}};
     }
+    // The calibration test after the rounds: the residuals with the refined
+    // extrinsic and with rig.json's held, and which one the model keeps.
+    Json calibration_test = Json();
+    if (a.refinement.extrinsic_fit.tested) {
+      const JointRefinementResult::ExtrinsicFitTest& t = a.refinement.extrinsic_fit;
+      calibration_test = {{"refined", StatsJson(t.refined)},
+                           {"given", StatsJson(t.given)},
+                           {"gain", t.gain},
+                           {"refined_kept", t.refined_kept},
+                           {"solve_seconds", t.solve_seconds}};
+    }
     const Rigid3d change = a.lidar_from_rig_after * a.lidar_from_rig_before.Inverse();
     // What the last round knew of the extrinsic: its standard deviations per
     // axis (rotation of lidar_from_rig about the LiDAR's axes, translation
@@ -1251,6 +1262,7 @@ class LidarMapper {
             {"lidar_from_rig_change_m", change.translation.norm()},
             {"lidar_from_rig_change_deg", RotationAngleDeg(change.rotation)},
             {"lidar_from_rig_observability", extrinsic},
+            {"lidar_from_rig_calibration_test", calibration_test},
             {"right_from_left_before", a.right_from_left_before.ToParams()},
             {"right_from_left_after", a.right_from_left_after.ToParams()},
             {"right_from_left_change_deg",

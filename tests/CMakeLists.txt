@@ -10,7 +10,12 @@ endif()
 
 # colmap_lidar_add_test(NAME SOURCES ... LIBS ...)
 function(colmap_lidar_add_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "COST" "SOURCES;LIBS" ${ARGN})
+  # COST: ctest starts costlier tests first under --parallel (a clean build
+  # has no timing history to go by).
+  if(NOT ARG_COST)
+    set(ARG_COST 0)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} test_support GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
@@ -20,7 +25,8 @@ function(colmap_lidar_add_test name)
     COLMAP_LIDAR_TOOLS_DIR="$<TARGET_FILE_DIR:colmap_lidar_mapper>")
   add_dependencies(${name} colmap_lidar_mapper colmap_lidar_synth colmap_lidar_eval
                    colmap_lidar_match_report colmap_lidar_convert_kitti)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${colmap_lidar_test_timeout})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT ${colmap_lidar_test_timeout} COST ${ARG_COST})
 endfunction()
 
 # Helpers shared by the tests: temporary folders, running programs.
@@ -33,7 +39,7 @@ target_link_libraries(test_support PUBLIC GTest::gtest GTest::gmock)
 # of datasets/ serve as test data for the layers below them. Integration
 # tests, apart: the programs and COLMAP itself (colmap_interop_test,
 # mapper_cli_test, tools_cli_test) and the whole pipeline end to end
-# (lidar_mapper_test).
+# (lidar_mapper_test; on KITTI's real data, kitti_sequence_test).
 colmap_lidar_add_test(base_test
   SOURCES rigid3_test.cc parallel_test.cc union_find_test.cc csv_test.cc rays_test.cc
           recording_stream_test.cc
@@ -84,6 +90,13 @@ colmap_lidar_add_test(tools_cli_test
 colmap_lidar_add_test(lidar_mapper_test
   SOURCES lidar_mapper_test.cc
   LIBS sfm eval datasets nlohmann_json::nlohmann_json)
+
+# KITTI 02 end to end (COLMAP's extraction and matching, the mapper twice:
+# about 2.5 minutes), skipped where ../shared has no sample; started first.
+colmap_lidar_add_test(kitti_sequence_test
+  SOURCES kitti_sequence_test.cc
+  LIBS colmap_ext eval
+  COST 900)
 
 # Fuzz targets; as tests, each replays its seed corpus.
 add_subdirectory(fuzz)

@@ -4,6 +4,7 @@
 #include "sfm/joint_refinement.h"
 
 #include <cmath>
+#include <iostream>
 #include <memory>
 #include <optional>
 #include <random>
@@ -337,6 +338,70 @@ TEST(JointRefinement, JointObservationsTakeOnlyPlanesAsFlatAsTheScansOwn) {
   }
 }
 
+// The calibration test (min_extrinsic_fit_gain). With rig.json's extrinsic
+// true and noisy images, the rounds move it by what the noise makes of a
+// free extrinsic; solved again with the given value held, every kind of
+// residual fits as well, so the given value comes back exactly. From an
+// extrinsic 5 cm / 2 degrees off, the refined one fits far better and stays.
+TEST(JointRefinement, ARefinedExtrinsicThatFitsNoBetterGivesWayToTheCalibration) {
+  const Room room = MakeRoom();
+  const Rigid3d truth = room.problem.lidar_from_rig;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> pixel(0, 0.5);
+  JointBundleProblem noisy = room.problem;
+  for (BundleCameraObservation& o : noisy.camera) {
+    o.xy += Eigen::Vector2d(pixel(rng), pixel(rng)) / o.focal_px;
+  }
+  JointRefinementOptions options;
+  options.num_threads = 2;
+  options.max_association_distance = 0.3;
+  {
+    SCOPED_TRACE("the calibration true");
+    noisy.extrinsic_prior.emplace();
+    noisy.extrinsic_prior->lidar_from_rig = truth;
+    JointBundleProblem untested = noisy;
+    JointRefinementOptions no_test = options;
+    no_test.min_extrinsic_fit_gain = 0;
+    const JointRefinementResult free = RefineJointly(&untested, {0, 1, 2}, room.planes, no_test, nullptr);
+    EXPECT_FALSE(free.extrinsic_fit.tested);
+    const Vector6d moved = ExtrinsicOffset(untested.lidar_from_rig, truth);
+    std::cout << "untested, the extrinsic moved by " << 1000 * moved.tail<3>().norm() << " mm, "
+              << moved.head<3>().norm() * 180 / M_PI << " deg\n";
+    EXPECT_GT(moved.norm(), 0);
+    JointBundleProblem tested = noisy;
+    const JointRefinementResult result = RefineJointly(&tested, {0, 1, 2}, room.planes, options, nullptr);
+    ASSERT_TRUE(result.extrinsic_fit.tested);
+    std::cout << "calibration test: gain " << result.extrinsic_fit.gain << "\n";
+    EXPECT_LT(result.extrinsic_fit.gain, options.min_extrinsic_fit_gain);
+    EXPECT_FALSE(result.extrinsic_fit.refined_kept);
+    EXPECT_EQ(ExtrinsicOffset(tested.lidar_from_rig, truth).norm(), 0);
+    // The poses solved with it: as close to the truth as without the test.
+    for (int s = 1; s < 3; ++s) {
+      const Rigid3d error = tested.rig_from_world[static_cast<size_t>(s)] *
+                            room.problem.rig_from_world[static_cast<size_t>(s)].Inverse();
+      EXPECT_LT(error.translation.norm(), 0.003) << s;
+    }
+    EXPECT_EQ(result.final.camera.median, result.extrinsic_fit.given.camera.median);
+  }
+  {
+    SCOPED_TRACE("the calibration 5 cm / 2 degrees off");
+    JointBundleProblem off = noisy;
+    off.lidar_from_rig =
+        Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(2 * M_PI / 180,
+                                                     Eigen::Vector3d(1, 2, 3).normalized())),
+                Eigen::Vector3d(0.03, -0.03, 0.03)) *
+        truth;
+    off.extrinsic_prior->lidar_from_rig = off.lidar_from_rig;
+    const JointRefinementResult result = RefineJointly(&off, {0, 1, 2}, room.planes, options, nullptr);
+    ASSERT_TRUE(result.extrinsic_fit.tested);
+    std::cout << "calibration test: gain " << result.extrinsic_fit.gain << "\n";
+    EXPECT_GT(result.extrinsic_fit.gain, 0.5);
+    EXPECT_TRUE(result.extrinsic_fit.refined_kept);
+    EXPECT_LT((off.lidar_from_rig.translation - truth.translation).norm(), 0.01);
+    EXPECT_LT(RotationDistanceDeg(off.lidar_from_rig.rotation, truth.rotation), 0.2);
+  }
+}
+
 TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
   std::string error;
   EXPECT_TRUE(JointRefinementOptions().Check(&error)) << error;
@@ -361,6 +426,9 @@ TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
        [](JointRefinementOptions* o) { o->max_solve_camera_median_increase = std::nan(""); }},
       {"min_extrinsic_change_over_disagreement",
        [](JointRefinementOptions* o) { o->min_extrinsic_change_over_disagreement = -1; }},
+      {"min_extrinsic_fit_gain", [](JointRefinementOptions* o) { o->min_extrinsic_fit_gain = 1; }},
+      {"min_extrinsic_fit_gain",
+       [](JointRefinementOptions* o) { o->min_extrinsic_fit_gain = std::nan(""); }},
   };
   for (const Bad& b : bad) {
     JointRefinementOptions options;
@@ -372,6 +440,7 @@ TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
   JointRefinementOptions off;
   off.extrinsic_cross_check_sigmas = 0;
   off.max_solve_camera_median_increase = 0;
+  off.min_extrinsic_fit_gain = 0;
   EXPECT_TRUE(off.Check(&error)) << error;
 }
 

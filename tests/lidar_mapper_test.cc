@@ -690,6 +690,20 @@ TEST(LidarMapper, PerturbedExtrinsicIsRecoveredAndJointObservationsMatterOnACorr
                                             std::nullopt, std::nullopt);
     ASSERT_TRUE(e.rigid.has_value());
     EXPECT_LT(e.rigid->ate_rmse_m, 0.01);
+    // The calibration test found the refined extrinsic fitting far better
+    // than rig.json's (a kind's median lower by more than half) and kept it.
+    const auto report =
+        nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
+    int tests = 0;
+    for (const auto& [stage, model] : ModelReports(report)) {
+      const nlohmann::json& test = (*model)["lidar_from_rig_calibration_test"];
+      if (test.is_null()) continue;
+      ++tests;
+      EXPECT_TRUE(test["refined_kept"].get<bool>()) << stage << ": " << test.dump();
+      EXPECT_GT(test["gain"].get<double>(), 0.5) << stage << ": " << test.dump();
+    }
+    EXPECT_GE(tests, 1);
+    EXPECT_THAT(out.str(), HasSubstr("the refined one fits better, kept"));
 
     options.refinement.bundle.use_joint = false;
     in.paths.output_path = dir.File("out_without_joint");

@@ -201,6 +201,17 @@ void WriteFakeRun(const std::string& out, const FakeRun& run) {
              {"lidar_lidar_alone_sigma", 0.06}, {"joint_alone_sigma", 0.03},
              {"sigma_of_difference", 0.07}}}},
           {"holds_released_for_the_images", {"translation along z"}}};
+      // And of the calibration test after the rounds.
+      adjustment.back()["lidar_from_rig_calibration_test"] = {
+          {"refined", {{"camera_px", {{"count", 990}, {"rms", 0.5}, {"median", 0.3}}},
+                       {"lidar_m", {{"count", 495}, {"rms", 0.01}, {"median", 0.0104}}},
+                       {"joint_m", {{"count", 90}, {"rms", 0.01}, {"median", 0.0054}}}}},
+          {"given", {{"camera_px", {{"count", 990}, {"rms", 0.5}, {"median", 0.301}}},
+                     {"lidar_m", {{"count", 495}, {"rms", 0.01}, {"median", 0.0105}}},
+                     {"joint_m", {{"count", 90}, {"rms", 0.01}, {"median", 0.0055}}}}},
+          {"gain", 0.018},
+          {"refined_kept", false},
+          {"solve_seconds", 1.0}};
     }
   }
   stages["joint bundle adjustment (camera, LiDAR and joint residuals)"] = {{"seconds", 9.0}, {"models", adjustment}};
@@ -270,6 +281,12 @@ TEST(RunReport, WellFormedWithOneFigurePerModelAndEveryRejectedPairWithItsReason
                               "and was released."));
   EXPECT_THAT(html, HasSubstr("<b>Along rotation about -y the LiDAR-LiDAR residuals put it 1.2 "
                               "sigmas of the calibration away, the joint ones -0.02</b>"));
+  EXPECT_THAT(html, HasSubstr("The calibration test: solved again with rig.json's lidar_from_rig "
+                              "held, the medians of the camera, LiDAR-LiDAR and joint residuals "
+                              "0.301 px, 0.0105 m, 0.0055 m against 0.3 px, 0.0104 m, 0.0054 m "
+                              "with the refined one; the largest fall 1.8%: <b>the refined "
+                              "extrinsic fits no better; rig.json's is kept</b>."));
+  EXPECT_EQ(Count(html, "The calibration test"), 1u);  // model 1 has none
   // Histograms before and after, stage times.
   EXPECT_EQ(Count(html, "<figure class=\"histogram\">"), 4u);
   EXPECT_EQ(Count(html, "<figure class=\"times\">"), 1u);

@@ -211,6 +211,10 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
       {"--BundleAdjustment.max_solve_camera_median_increase", &r.max_solve_camera_median_increase,
        "a round whose solve raises the camera residuals' median by more than this fraction "
        "while no LiDAR residuals' median falls is undone and the rounds end (0 = never)"},
+      {"--BundleAdjustment.min_extrinsic_fit_gain", &r.min_extrinsic_fit_gain,
+       "after the rounds, the refined lidar_from_rig is kept only when some kind of residual's "
+       "median is lower by at least this fraction than with rig.json's value held; otherwise "
+       "rig.json's value is kept (0: no test)"},
       {"--BundleAdjustment.min_extrinsic_change_over_disagreement",
        &r.min_extrinsic_change_over_disagreement,
        "the cross-check holds nothing when lidar_from_rig's change (in rig.json's sigmas) is at "
