@@ -362,20 +362,23 @@ TEST(JointRefinement, ARefinedExtrinsicThatFitsNoBetterGivesWayToTheCalibration)
     JointBundleProblem untested = noisy;
     JointRefinementOptions no_test = options;
     no_test.min_extrinsic_fit_gain = 0;
-    const JointRefinementResult free = RefineJointly(&untested, {0, 1, 2}, room.planes, no_test, nullptr);
+    const JointRefinementResult free =
+        RefineJointly(&untested, {0, 1, 2}, room.planes, no_test, nullptr);
     EXPECT_FALSE(free.extrinsic_fit.tested);
     const Vector6d moved = ExtrinsicOffset(untested.lidar_from_rig, truth);
     std::cout << "untested, the extrinsic moved by " << 1000 * moved.tail<3>().norm() << " mm, "
               << moved.head<3>().norm() * 180 / M_PI << " deg\n";
     EXPECT_GT(moved.norm(), 0);
     JointBundleProblem tested = noisy;
-    const JointRefinementResult result = RefineJointly(&tested, {0, 1, 2}, room.planes, options, nullptr);
+    const JointRefinementResult result =
+        RefineJointly(&tested, {0, 1, 2}, room.planes, options, nullptr);
     ASSERT_TRUE(result.extrinsic_fit.tested);
     std::cout << "calibration test: gain " << result.extrinsic_fit.gain << "\n";
     EXPECT_LT(result.extrinsic_fit.gain, options.min_extrinsic_fit_gain);
     EXPECT_FALSE(result.extrinsic_fit.refined_kept);
     EXPECT_EQ(ExtrinsicOffset(tested.lidar_from_rig, truth).norm(), 0);
-    // The poses solved with it: as close to the truth as without the test.
+    // The poses, solved with it, within 3 mm of the truth; the final
+    // residuals are that solve's.
     for (int s = 1; s < 3; ++s) {
       const Rigid3d error = tested.rig_from_world[static_cast<size_t>(s)] *
                             room.problem.rig_from_world[static_cast<size_t>(s)].Inverse();
@@ -392,7 +395,8 @@ TEST(JointRefinement, ARefinedExtrinsicThatFitsNoBetterGivesWayToTheCalibration)
                 Eigen::Vector3d(0.03, -0.03, 0.03)) *
         truth;
     off.extrinsic_prior->lidar_from_rig = off.lidar_from_rig;
-    const JointRefinementResult result = RefineJointly(&off, {0, 1, 2}, room.planes, options, nullptr);
+    const JointRefinementResult result =
+        RefineJointly(&off, {0, 1, 2}, room.planes, options, nullptr);
     ASSERT_TRUE(result.extrinsic_fit.tested);
     std::cout << "calibration test: gain " << result.extrinsic_fit.gain << "\n";
     EXPECT_GT(result.extrinsic_fit.gain, 0.5);
