@@ -358,8 +358,14 @@ std::string AdjustmentSection(const Json& report) {
         }
         return text;
       };
+      // Refined, unless the calibration test gave rig.json's value back.
+      const Json test = a.value("lidar_from_rig_calibration_test", Json());
+      const bool given_back = test.is_object() && !test.value("refined_kept", true);
       html << "<p class=\"extrinsic\">lidar_from_rig: " << observability.value("num_directions_observed", 0)
-           << " of 6 directions observed and refined; standard deviations: rotation "
+           << (given_back ? " of 6 directions observed (refined, then given back by the "
+                            "calibration test below)"
+                          : " of 6 directions observed and refined")
+           << "; standard deviations: rotation "
            << triple("sigma_rotation_deg", 1) << " deg, translation "
            << triple("sigma_translation_m", 1000) << " mm.";
       for (const Json& h : observability.value("held", Json::array())) {

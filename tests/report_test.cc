@@ -273,8 +273,9 @@ TEST(RunReport, WellFormedWithOneFigurePerModelAndEveryRejectedPairWithItsReason
   EXPECT_THAT(html, Not(HasSubstr("000007-000010: rejected")));
   EXPECT_THAT(html, HasSubstr("4 rejected pairs between its stations"));
   // The extrinsic: what was observed, held, and why.
-  EXPECT_THAT(html, HasSubstr("lidar_from_rig: 3 of 6 directions observed and refined; standard "
-                              "deviations: rotation 0.01, 0.02, 0.03 deg, translation 4, 5, 6 mm."));
+  EXPECT_THAT(html, HasSubstr("lidar_from_rig: 3 of 6 directions observed (refined, then given "
+                              "back by the calibration test below); standard deviations: "
+                              "rotation 0.01, 0.02, 0.03 deg, translation 4, 5, 6 mm."));
   EXPECT_THAT(html, HasSubstr("<b>The observations pulled it 4.5 sigmas of the calibration along "
                               "translation along -x</b>"));
   EXPECT_THAT(html, HasSubstr("A hold along translation along z raised the camera residuals "
