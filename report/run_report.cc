@@ -350,6 +350,7 @@ std::string AdjustmentSection(const Json& report) {
          << Cell(NumberOrDash(a.value("right_from_left_change_deg", Json())) + " deg")
          << "</tr></table>\n";
     const Json observability = a.value("lidar_from_rig_observability", Json());
+    const Json test = a.value("lidar_from_rig_calibration_test", Json());
     if (observability.is_object()) {
       auto triple = [&](const char* key, double scale) {
         std::string text;
@@ -359,7 +360,6 @@ std::string AdjustmentSection(const Json& report) {
         return text;
       };
       // Refined, unless the calibration test gave rig.json's value back.
-      const Json test = a.value("lidar_from_rig_calibration_test", Json());
       const bool given_back = test.is_object() && !test.value("refined_kept", true);
       html << "<p class=\"extrinsic\">lidar_from_rig: " << observability.value("num_directions_observed", 0)
            << (given_back ? " of 6 directions observed (refined, then given back by the "
@@ -391,7 +391,6 @@ std::string AdjustmentSection(const Json& report) {
       }
       html << "</p>\n";
     }
-    const Json test = a.value("lidar_from_rig_calibration_test", Json());
     if (test.is_object()) {
       auto medians = [&](const char* which) {
         const Json stats = test.value(which, Json::object());

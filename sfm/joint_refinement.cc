@@ -564,7 +564,11 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
       options.min_extrinsic_fit_gain > 0) {
     TestRefinedExtrinsicAgainstGiven(bundle, options, problem, &result, log);
   }
-  result.final = ComputeJointBundleStats(*problem);
+  // The calibration test has the final state's residuals already.
+  const JointRefinementResult::ExtrinsicFitTest& fit = result.extrinsic_fit;
+  result.final = !fit.tested           ? ComputeJointBundleStats(*problem)
+                 : fit.refined_kept ? fit.refined
+                                    : fit.given;
   return result;
 }
 

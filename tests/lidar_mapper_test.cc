@@ -47,11 +47,6 @@ struct GeneratedInput {
   SparseModel truth;  // true poses of every image
 };
 
-// A world of `num_stations`, its database (cameras of the rig, keypoints of
-// visible scene points, verified matches among all images that share
-// points), scans, rig.json (the true rig, its lidar_from_rig turned by
-// `extrinsic_error_deg` and moved by `extrinsic_error_m` if asked) and the
-// true model.
 // Every model of every stage of a report.json (the stages that have
 // models), with its stage's name.
 std::vector<std::pair<std::string, const nlohmann::json*>> ModelReports(
@@ -64,6 +59,11 @@ std::vector<std::pair<std::string, const nlohmann::json*>> ModelReports(
   return models;
 }
 
+// A world of `num_stations`, its database (cameras of the rig, keypoints of
+// visible scene points, verified matches among all images that share
+// points), scans, rig.json (the true rig, its lidar_from_rig turned by
+// `extrinsic_error_deg` and moved by `extrinsic_error_m` if asked) and the
+// true model.
 GeneratedInput Generate(const TempDir& dir, synth::Trajectory trajectory, uint32_t seed,
                         int num_stations, const std::vector<int>& scanless_stations = {},
                         double extrinsic_error_m = 0, double extrinsic_error_deg = 0,
