@@ -407,8 +407,14 @@ std::string AdjustmentSection(const Json& report) {
            << FormatNumber(100 * test.value("gain", 0.0), 2) << "%: "
            << (test.value("refined_kept", true)
                    ? "the refined extrinsic fits better and is kept."
-                   : "<b>the refined extrinsic fits no better; rig.json's is kept</b>.")
-           << "</p>\n";
+                   : "<b>the refined extrinsic fits no better; rig.json's is kept</b>.");
+      const int released = a.value("holds_released_after_calibration_test", 0);
+      if (released > 0) {
+        html << " <b>rig.json's value being wrong, the " << released
+             << " direction(s) the pull test and the cross-check had held at it were released "
+                "and the rounds ran again</b>.";
+      }
+      html << "</p>\n";
     }
   }
   return html.str();

@@ -54,11 +54,19 @@ bool JointRefinementOptions::Check(std::string* error) const {
   if (!(min_extrinsic_fit_gain >= 0 && min_extrinsic_fit_gain < 1)) {
     return fail("joint refinement: min_extrinsic_fit_gain must be in [0, 1)");
   }
+  if (!(min_extrinsic_fit_gain_to_release_holds >= 0 &&
+        min_extrinsic_fit_gain_to_release_holds < 1)) {
+    return fail("joint refinement: min_extrinsic_fit_gain_to_release_holds must be in [0, 1)");
+  }
   if (!(min_extrinsic_change_over_disagreement >= 0)) {
     return fail("joint refinement: min_extrinsic_change_over_disagreement must not be negative");
   }
   if (!(min_relative_cost_change >= 0)) {
     return fail("joint refinement: min_relative_cost_change must not be negative");
+  }
+  if (!(min_extrinsic_step_m >= 0) || !(min_extrinsic_step_deg >= 0)) {
+    return fail("joint refinement: min_extrinsic_step_m and min_extrinsic_step_deg must not be "
+                "negative");
   }
   if (!(coarse_function_tolerance > 0 && coarse_function_tolerance < 1)) {
     return fail("joint refinement: coarse_function_tolerance must be in (0, 1)");
@@ -523,6 +531,11 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
         put_back = true;
       }
     }
+    r.extrinsic_step_m = (problem->lidar_from_rig.Inverse().translation -
+                          lidar_before.Inverse().translation)
+                             .norm();
+    r.extrinsic_step_deg =
+        RotationDistanceDeg(lidar_before.rotation, problem->lidar_from_rig.rotation);
     result.rounds.push_back(r);
     if (log != nullptr) {
       const StreamFormatKept kept(*log);
@@ -535,6 +548,10 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
            << " -> " << r.after.joint.rms << " m" << std::setprecision(1) << " (associate "
            << r.associate_seconds << " s, solve " << r.solve_seconds << " s, "
            << r.num_iterations << " iterations)\n";
+      if (bundle.refine_lidar_from_rig) {
+        *log << std::setprecision(2) << "        lidar_from_rig moved " << 1000 * r.extrinsic_step_m
+             << " mm, " << std::setprecision(4) << r.extrinsic_step_deg << " deg in the round\n";
+      }
       if (with_prior) LogExtrinsic(r, *log);
       if (r.right_turn_deg > 0) {
         *log << std::setprecision(3) << "        the right camera turned by " << r.right_turn_deg
@@ -547,8 +564,12 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
       }
       *log << std::flush;
     }
-    const bool settled = previous_cost >= 0 && std::abs(summary.final_cost - previous_cost) <=
-                                                   options.min_relative_cost_change * previous_cost;
+    const bool extrinsic_settled =
+        !bundle.refine_lidar_from_rig || (r.extrinsic_step_m <= options.min_extrinsic_step_m &&
+                                          r.extrinsic_step_deg <= options.min_extrinsic_step_deg);
+    const bool settled = previous_cost >= 0 && extrinsic_settled &&
+                         std::abs(summary.final_cost - previous_cost) <=
+                             options.min_relative_cost_change * previous_cost;
     previous_cost = summary.final_cost;
     // A camera or an extrinsic put back needs one more round to settle the
     // poses with it (a bounded number: what is put back is held from then
@@ -558,14 +579,61 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
       previous_cost = -1;
       continue;
     }
-    if (settled) break;
+    if (settled) {
+      result.rounds_settled = true;
+      break;
+    }
+  }
+  if (!result.rounds_settled && result.undone_round == 0 && !result.rounds.empty() &&
+      log != nullptr) {
+    const JointRefinementRound& last = result.rounds.back();
+    const StreamFormatKept kept(*log);
+    *log << "      the rounds reached their limit (" << result.rounds.size()
+         << ", --BundleAdjustment.max_num_rounds) before they settled";
+    if (bundle.refine_lidar_from_rig) {
+      *log << std::fixed << std::setprecision(2) << ": the last one moved lidar_from_rig "
+           << 1000 * last.extrinsic_step_m << " mm, " << std::setprecision(4)
+           << last.extrinsic_step_deg << " deg";
+    }
+    *log << "\n" << std::flush;
   }
   if (bundle.refine_lidar_from_rig && problem->extrinsic_prior.has_value() &&
       options.min_extrinsic_fit_gain > 0) {
     TestRefinedExtrinsicAgainstGiven(bundle, options, problem, &result, log);
   }
-  // The calibration test has the final state's residuals already.
   const JointRefinementResult::ExtrinsicFitTest& fit = result.extrinsic_fit;
+  if (fit.tested && fit.refined_kept && !distrusted.empty() &&
+      options.min_extrinsic_fit_gain_to_release_holds > 0 &&
+      fit.gain >= options.min_extrinsic_fit_gain_to_release_holds) {
+    if (log != nullptr) {
+      const StreamFormatKept kept(*log);
+      *log << std::fixed << std::setprecision(1)
+           << "      lidar_from_rig: rig.json's value is wrong (with the refined one a kind's "
+              "median is "
+           << 100 * fit.gain << "% lower), so the " << distrusted.size()
+           << " direction(s) held at it are released: the rounds again, without the pull test "
+              "and the cross-check\n"
+           << std::flush;
+    }
+    JointRefinementOptions released = options;
+    released.extrinsic_cross_check_sigmas = 0;
+    released.max_extrinsic_change_sigmas = std::numeric_limits<double>::infinity();
+    released.min_extrinsic_fit_gain = 0;  // rig.json's value has lost already
+    released.min_extrinsic_fit_gain_to_release_holds = 0;
+    problem->extrinsic_held_rows = Eigen::MatrixXd(0, 6);
+    JointRefinementResult again = RefineJointly(problem, stations, planes, released, log);
+    result.first_rounds = result.rounds.size();
+    result.holds_released_after_test = static_cast<int>(distrusted.size());
+    result.rounds.insert(result.rounds.end(), again.rounds.begin(), again.rounds.end());
+    result.undone_round =
+        again.undone_round > 0 ? static_cast<int>(result.first_rounds) + again.undone_round : 0;
+    result.undone_before = again.undone_before;
+    result.undone_after = again.undone_after;
+    result.rounds_settled = again.rounds_settled;
+    result.final = again.final;
+    return result;
+  }
+  // The calibration test has the final state's residuals already.
   result.final = !fit.tested           ? ComputeJointBundleStats(*problem)
                  : fit.refined_kept ? fit.refined
                                     : fit.given;

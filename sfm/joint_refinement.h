@@ -40,7 +40,15 @@ struct JointRefinementOptions {
   // scan is densest and its range error smallest); 0: all of them. The
   // point's other stations are tied to it by their camera observations.
   int max_joint_stations_per_point = 2;
-  int max_num_rounds = 4;
+  // Rounds, at most: each associates at the state the last one left, so
+  // the extrinsic comes to its fixed point step by step (each round's
+  // association follows the state a little), and where the observations
+  // constrain a direction weakly (the height of the LiDAR along a straight
+  // corridor, seen only through the cameras' few degrees of pitch) it takes
+  // many rounds. The README demo's corridor from 5 cm / 2 degrees off
+  // moved 58, 33, 14, 5.9, 3.8, 2.6, 1.4, 0.6 mm in its first eight rounds
+  // (0.9 cm from the truth after 4, 0.3 mm after 14).
+  int max_num_rounds = 16;
   // The right camera's rotation (bundle.refine_right_from_left_rotation) is
   // refined, and after each round kept only while it has turned by at least
   // this much at the image (angle times focal length, pixels); otherwise it
@@ -121,8 +129,27 @@ struct JointRefinementOptions {
   // degrees off: 71-76%; generated corridors 5 cm / 2 degrees off: 76-88%,
   // 1 cm / 0.25 degree off: 29%, true: 0.1%. 0: no test.
   double min_extrinsic_fit_gain = 0.1;
-  // Rounds stop when |cost - previous cost| <= this * previous cost.
+  // When the calibration test finds the refined extrinsic fitting far
+  // better (a gain of at least this) while the pull test or the
+  // cross-check held directions at the given value, the given value is
+  // wrong and so are those holds, which judged the data against it: the
+  // holds are released and the rounds run again from the refined state
+  // without the pull test and the cross-check (the unobserved directions
+  // are still held). A generated corridor of seed 7 from 5 cm / 2 degrees
+  // off: the cross-check held three directions at rig.json's value in its
+  // second round, the calibration test's gain was 85%, and the extrinsic
+  // ended 4.0 cm / 0.29 degree off (0.5 mm / 0.04 degree without the
+  // holds). Where rig.json is right the gain is a few percent (KITTI 02:
+  // 0.3-6%). 0: never.
+  double min_extrinsic_fit_gain_to_release_holds = 0.5;
+  // Rounds stop when |cost - previous cost| <= this * previous cost and,
+  // with the extrinsic refined, the round moved it by at most
+  // min_extrinsic_step_m (the LiDAR's origin in the rig) and
+  // min_extrinsic_step_deg: with steps shrinking by about a factor 0.6 a
+  // round, what is left to go is about 1.5 times the last step.
   double min_relative_cost_change = 1e-3;
+  double min_extrinsic_step_m = 0.5e-3;
+  double min_extrinsic_step_deg = 0.005;
   // The first round starts from the pose graph: a coarse solve (stopping at
   // this function tolerance) brings the outliers out, they go, and the full
   // solve follows. Later rounds start converged: their new associations are
@@ -165,6 +192,10 @@ struct JointRefinementRound {
   // round before and under the holds.
   std::vector<ExtrinsicCrossCheck> extrinsic_holds_released;
   double camera_rms_before_holds = 0, camera_rms_under_holds = 0;
+  // How far the round moved lidar_from_rig (from its start to its end,
+  // after any put-back): the LiDAR's origin in the rig frame, metres, and
+  // the rotation, degrees.
+  double extrinsic_step_m = 0, extrinsic_step_deg = 0;
 };
 
 struct JointRefinementResult {
@@ -173,6 +204,16 @@ struct JointRefinementResult {
   // The round (1-based) whose solve max_solve_camera_median_increase undid (it
   // is not in `rounds`), 0 when none; its stats before and after the solve.
   int undone_round = 0;
+  // The directions the pull test and the cross-check held at the given
+  // value that min_extrinsic_fit_gain_to_release_holds released (0: none;
+  // the rounds that followed are in `rounds` after the first ones, from
+  // index first_rounds).
+  int holds_released_after_test = 0;
+  size_t first_rounds = 0;
+  // Whether the rounds ended settled (min_relative_cost_change and the
+  // extrinsic's steps); false when they reached max_num_rounds first or a
+  // solve was undone.
+  bool rounds_settled = false;
   JointBundleStats undone_before, undone_after;
   // The calibration test (min_extrinsic_fit_gain): whether it ran, the
   // residuals with the refined extrinsic and with the given one held (the

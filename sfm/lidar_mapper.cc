@@ -1176,7 +1176,9 @@ class LidarMapper {
                         {"final_cost", r.final_cost},
                         {"right_rotation_refined", r.right_rotation_refined},
                         {"right_turn_deg", r.right_turn_deg},
-                        {"right_turn_px", r.right_turn_px}});
+                        {"right_turn_px", r.right_turn_px},
+                        {"lidar_from_rig_step_m", r.extrinsic_step_m},
+                        {"lidar_from_rig_step_deg", r.extrinsic_step_deg}});
     }
     // The round whose solve fitted nothing better and was undone (not in
     // `rounds`), with its residuals before and after that solve.
@@ -1257,6 +1259,8 @@ class LidarMapper {
             {"residuals_after", StatsJson(a.refinement.final, true)},
             {"rounds", rounds},
             {"undone_round", undone},
+            {"rounds_settled", a.refinement.rounds_settled},
+            {"holds_released_after_calibration_test", a.refinement.holds_released_after_test},
             {"lidar_from_rig_before", a.lidar_from_rig_before.ToParams()},
             {"lidar_from_rig_after", a.lidar_from_rig_after.ToParams()},
             {"lidar_from_rig_change_m", change.translation.norm()},

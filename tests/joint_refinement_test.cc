@@ -433,6 +433,13 @@ TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
       {"min_extrinsic_fit_gain", [](JointRefinementOptions* o) { o->min_extrinsic_fit_gain = 1; }},
       {"min_extrinsic_fit_gain",
        [](JointRefinementOptions* o) { o->min_extrinsic_fit_gain = std::nan(""); }},
+      {"min_extrinsic_fit_gain_to_release_holds",
+       [](JointRefinementOptions* o) { o->min_extrinsic_fit_gain_to_release_holds = 1; }},
+      {"min_extrinsic_fit_gain_to_release_holds",
+       [](JointRefinementOptions* o) { o->min_extrinsic_fit_gain_to_release_holds = std::nan(""); }},
+      {"min_extrinsic_step_m", [](JointRefinementOptions* o) { o->min_extrinsic_step_m = -1e-3; }},
+      {"min_extrinsic_step_deg",
+       [](JointRefinementOptions* o) { o->min_extrinsic_step_deg = std::nan(""); }},
   };
   for (const Bad& b : bad) {
     JointRefinementOptions options;
@@ -445,6 +452,9 @@ TEST(JointRefinementOptions, TheExtrinsicsThresholdsAreChecked) {
   off.extrinsic_cross_check_sigmas = 0;
   off.max_solve_camera_median_increase = 0;
   off.min_extrinsic_fit_gain = 0;
+  off.min_extrinsic_fit_gain_to_release_holds = 0;
+  off.min_extrinsic_step_m = 0;
+  off.min_extrinsic_step_deg = 0;
   EXPECT_TRUE(off.Check(&error)) << error;
 }
 

@@ -67,7 +67,7 @@ std::vector<std::pair<std::string, const nlohmann::json*>> ModelReports(
 GeneratedInput Generate(const TempDir& dir, synth::Trajectory trajectory, uint32_t seed,
                         int num_stations, const std::vector<int>& scanless_stations = {},
                         double extrinsic_error_m = 0, double extrinsic_error_deg = 0,
-                        double pose_jitter = 1.0) {
+                        double pose_jitter = 1.0, bool faced_wall_points_only = false) {
   synth::WorldOptions options;
   options.trajectory = trajectory;
   options.seed = seed;
@@ -104,7 +104,9 @@ GeneratedInput Generate(const TempDir& dir, synth::Trajectory trajectory, uint32
       const Eigen::Vector2d pixel(u(rng) * 640, u(rng) * 480);
       const Eigen::Vector3d ray = world_from_cam.rotation * views[v].camera->CamFromImg(pixel).homogeneous();
       synth::Hit hit;
-      if (w.scene.Intersect(world_from_cam.translation, ray, 30, nullptr, &hit)) points.push_back(hit.point);
+      if (!w.scene.Intersect(world_from_cam.translation, ray, 30, nullptr, &hit)) continue;
+      if (faced_wall_points_only && (w.walls.empty() || hit.primitive != w.walls[0])) continue;
+      points.push_back(hit.point);
     }
   }
   // Observations: every view that sees a point unoccluded, inside the image.
@@ -789,8 +791,10 @@ TEST(LidarMapper, APerturbedExtrinsicIsRecoveredOnLoopsAndTheCrossCheckHoldsNoth
 // pulled far off; undone, the extrinsic comes back within a centimetre.
 // Kept (max_solve_camera_median_increase 0), the pull test holds two
 // directions at rig.json's wrong value and the validation again keeps no
-// motion: the run ends with nothing to reconstruct. One thread: with two,
-// such a chaotic run's round-off can decide the outcome.
+// motion: the run ends with nothing to reconstruct (with the holds not
+// released after the calibration test, min_extrinsic_fit_gain_to_release_holds
+// 0: released, they let the run recover). One thread: with two, such a
+// chaotic run's round-off can decide the outcome.
 TEST(LidarMapper, ASolveThatFitsNothingBetterIsUndone) {
   TempDir dir;
   GeneratedInput in = Generate(dir, synth::Trajectory::kSparse, 5, 10, {}, 0.05, 2.0);
@@ -823,6 +827,7 @@ TEST(LidarMapper, ASolveThatFitsNothingBetterIsUndone) {
   EXPECT_GE(undone_rounds, 1);
 
   options.refinement.max_solve_camera_median_increase = 0;
+  options.refinement.min_extrinsic_fit_gain_to_release_holds = 0;
   in.paths.output_path = dir.File("kept");
   std::ostringstream kept_out, kept_err;
   EXPECT_EQ(RunLidarMapper(in.paths, options, kept_out, kept_err), 1) << kept_out.str();
@@ -838,32 +843,42 @@ TEST(LidarMapper, ASolveThatFitsNothingBetterIsUndone) {
 // the cross-check holds two directions where the LiDAR-LiDAR residuals,
 // not the calibration, are in error; the images pay for it (camera RMS up
 // by about 10%), the holds are released and the extrinsic comes back
-// within a centimetre. Never released (max_hold_camera_rms_increase 0),
-// the holds leave it several centimetres off.
+// within a centimetre. Not released for the images
+// (max_hold_camera_rms_increase 0), the holds stay until the calibration
+// test finds rig.json's value fitting far worse than the refined one; then
+// they are released (min_extrinsic_fit_gain_to_release_holds) and the
+// rounds run again: within a centimetre too. Never released (both 0), the
+// holds leave it several centimetres off.
 TEST(LidarMapper, HoldsTheImagesPayForAreReleased) {
   TempDir dir;
   GeneratedInput in = Generate(dir, synth::Trajectory::kLoop, 14, 10, {}, 0.05, 2.0);
-  double error_m[2] = {0, 0};
-  for (int kept = 0; kept < 2; ++kept) {
+  double error_m[3] = {0, 0, 0};
+  const char* names[3] = {"released for the images", "released after the calibration test",
+                          "kept"};
+  for (int kept = 0; kept < 3; ++kept) {
+    SCOPED_TRACE(names[kept]);
     LidarMapperOptions options;
     options.num_threads = 2;
     options.refinement.max_key_points_per_scan = 2000;
     options.planes.max_plane_rms_quantile = 1;
-    if (kept == 1) options.refinement.max_hold_camera_rms_increase = 0;
-    in.paths.output_path = dir.File(kept == 0 ? "released" : "kept");
+    if (kept >= 1) options.refinement.max_hold_camera_rms_increase = 0;
+    if (kept == 2) options.refinement.min_extrinsic_fit_gain_to_release_holds = 0;
+    in.paths.output_path = dir.File("out" + std::to_string(kept));
     std::ostringstream out, err;
     ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
     const RigConfig refined = ReadRigConfig(in.paths.output_path + "/0/rig.json");
     error_m[kept] =
         (refined.lidar_from_rig->translation - in.world.lidar_from_rig.translation).norm();
-    std::cout << (kept == 0 ? "released: " : "kept: ") << error_m[kept] << " m\n";
+    std::cout << names[kept] << ": " << error_m[kept] << " m\n";
     const nlohmann::json report =
         nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
     size_t released = 0;
+    int released_after_test = 0;
     for (const auto& [stage, model] : ModelReports(report)) {
       if (!model->contains("lidar_from_rig_observability")) continue;
       const nlohmann::json& o = (*model)["lidar_from_rig_observability"];
       if (o.is_object()) released += o["holds_released_for_the_images"].size();
+      released_after_test += (*model)["holds_released_after_calibration_test"].get<int>();
     }
     if (kept == 0) {
       EXPECT_THAT(out.str(), HasSubstr("cost the images")) << out.str();
@@ -872,9 +887,16 @@ TEST(LidarMapper, HoldsTheImagesPayForAreReleased) {
       EXPECT_THAT(out.str(), Not(HasSubstr("cost the images")));
       EXPECT_EQ(released, 0u);
     }
+    if (kept == 1) {
+      EXPECT_GE(released_after_test, 1);
+      EXPECT_THAT(out.str(), HasSubstr("rig.json's value is wrong")) << out.str();
+    } else if (kept == 2) {
+      EXPECT_EQ(released_after_test, 0);
+    }
   }
   EXPECT_LT(error_m[0], 0.01);
-  EXPECT_GT(error_m[1], 0.02);
+  EXPECT_LT(error_m[1], 0.01);
+  EXPECT_GT(error_m[2], 0.02);
 }
 
 // A corridor without pose jitter (no turn at all) and without joint
@@ -906,6 +928,63 @@ TEST(LidarMapper, OnAStraightCorridorTheDirectionsTheLidarCannotSeeAreHeldAndSai
   const RigConfig given = ReadRigConfig(in.paths.rig_config_path);
   const RigConfig refined = ReadRigConfig(in.paths.output_path + "/0/rig.json");
   EXPECT_LT((refined.lidar_from_rig->translation - given.lidar_from_rig->translation).norm(), 1e-3);
+}
+
+// Where the images see only the wall the corridor runs along (no ground,
+// no pillars: the README demo's features lie almost all on its wall), the
+// joint residuals fix the LiDAR's height and its place along the corridor
+// only through the stations' few degrees of pitch and yaw, and each round's
+// association follows the state a little: the extrinsic comes back from
+// 5 cm / 2 degrees off in shrinking steps over many rounds. The rounds go
+// on until a round moves it by less than half a millimetre
+// (min_extrinsic_step_m); stopped after four, as they were, it was 2-3 cm
+// off.
+TEST(LidarMapper, OnACorridorSeenOnlyOnItsWallTheRoundsGoOnUntilTheExtrinsicSettles) {
+  for (uint32_t seed : {1u, 2u}) {
+    SCOPED_TRACE("corridor seed " + std::to_string(seed));
+    TempDir dir;
+    GeneratedInput in =
+        Generate(dir, synth::Trajectory::kCorridor, seed, 12, {}, 0.05, 2.0, 1.0, true);
+    auto origin_error_m = [&](const std::string& out_path, double* deg) {
+      const RigConfig refined = ReadRigConfig(out_path + "/0/rig.json");
+      *deg = RotationDistanceDeg(refined.lidar_from_rig->rotation, in.world.lidar_from_rig.rotation);
+      return (refined.lidar_from_rig->Inverse().translation -
+              in.world.lidar_from_rig.Inverse().translation)
+          .norm();
+    };
+    LidarMapperOptions options;
+    options.num_threads = 2;
+    std::ostringstream out, err;
+    ASSERT_EQ(RunLidarMapper(in.paths, options, out, err), 0) << err.str();
+    double settled_deg = 0;
+    const double settled_m = origin_error_m(in.paths.output_path, &settled_deg);
+    std::cout << "rounds until settled: " << 1000 * settled_m << " mm, " << settled_deg
+              << " deg from the truth\n";
+    EXPECT_LT(settled_m, 0.01);
+    EXPECT_LT(settled_deg, 0.2);
+    // The first adjustment (from rig.json's extrinsic) took more than four
+    // rounds, and its last one moved the extrinsic by less than the bound.
+    const auto report =
+        nlohmann::json::parse(test::ReadFileToString(in.paths.output_path + "/report.json"));
+    const auto models = ModelReports(report);
+    ASSERT_FALSE(models.empty());
+    const nlohmann::json& first = *models.front().second;
+    EXPECT_TRUE(first["rounds_settled"].get<bool>()) << first.dump();
+    ASSERT_GT(first["rounds"].size(), 4u);
+    EXPECT_LE(first["rounds"].back()["lidar_from_rig_step_m"].get<double>(),
+              options.refinement.min_extrinsic_step_m);
+    EXPECT_GT(first["rounds"].front()["lidar_from_rig_step_m"].get<double>(), 0.02);
+
+    options.refinement.max_num_rounds = 4;
+    in.paths.output_path = dir.File("out_four_rounds");
+    std::ostringstream out4, err4;
+    ASSERT_EQ(RunLidarMapper(in.paths, options, out4, err4), 0) << err4.str();
+    double four_deg = 0;
+    const double four_m = origin_error_m(in.paths.output_path, &four_deg);
+    std::cout << "four rounds: " << 1000 * four_m << " mm, " << four_deg << " deg\n";
+    EXPECT_THAT(out4.str(), HasSubstr("the rounds reached their limit (4"));
+    EXPECT_GT(four_m, 2 * settled_m);
+  }
 }
 
 }  // namespace

@@ -151,6 +151,9 @@ struct FakeRun {
   std::vector<std::pair<size_t, size_t>> left_out;                // in model 0
   std::vector<std::string> warnings, no_model;
   size_t cloud_points = 2000;
+  // > 0: model 0's calibration test kept the refined extrinsic (rig.json's
+  // value wrong) and released this many holds.
+  int holds_released_after_test = 0;
 };
 
 void WriteFakeRun(const std::string& out, const FakeRun& run) {
@@ -209,9 +212,10 @@ void WriteFakeRun(const std::string& out, const FakeRun& run) {
           {"given", {{"camera_px", {{"count", 990}, {"rms", 0.5}, {"median", 0.301}}},
                      {"lidar_m", {{"count", 495}, {"rms", 0.01}, {"median", 0.0105}}},
                      {"joint_m", {{"count", 90}, {"rms", 0.01}, {"median", 0.0055}}}}},
-          {"gain", 0.018},
-          {"refined_kept", false},
+          {"gain", run.holds_released_after_test > 0 ? 0.85 : 0.018},
+          {"refined_kept", run.holds_released_after_test > 0},
           {"solve_seconds", 1.0}};
+      adjustment.back()["holds_released_after_calibration_test"] = run.holds_released_after_test;
     }
   }
   stages["joint bundle adjustment (camera, LiDAR and joint residuals)"] = {{"seconds", 9.0}, {"models", adjustment}};
@@ -301,6 +305,35 @@ TEST(RunReport, WellFormedWithOneFigurePerModelAndEveryRejectedPairWithItsReason
 // With ground truth: the trajectory figure, each station's error after the
 // robust alignment (one station 1.5 m off, the others exact), under a
 // similarity of the model.
+// The calibration test found rig.json's value wrong and the holds made at
+// it were released: the report says so, in bold; without a release it says
+// nothing of it.
+TEST(RunReport, SaysWhenHoldsAtAWrongCalibrationWereReleased) {
+  for (int released : {0, 2}) {
+    SCOPED_TRACE(released);
+    test::TempDir dir;
+    const std::string out = dir.File("out");
+    fs::create_directories(out);
+    FakeRun run;
+    run.models = {{0, 1, 2, 3, 4, 5}};
+    run.holds_released_after_test = released;
+    WriteFakeRun(out, run);
+    std::ostringstream log, err;
+    ASSERT_EQ(RunReport(out, "", log, err), 0) << err.str();
+    const std::string html = test::ReadFileToString(out + "/report.html");
+    EXPECT_EQ(HtmlProblems(html), "");
+    const std::string sentence =
+        "<b>rig.json's value being wrong, the 2 direction(s) the pull test and the cross-check "
+        "had held at it were released and the rounds ran again</b>.";
+    if (released > 0) {
+      EXPECT_THAT(html, HasSubstr("the largest fall 85%: the refined extrinsic fits better and "
+                                  "is kept. " + sentence));
+    } else {
+      EXPECT_THAT(html, Not(HasSubstr("were released and the rounds ran again")));
+    }
+  }
+}
+
 TEST(RunReport, GroundTruthGivesTheTrajectoryAndEachStationsError) {
   test::TempDir dir;
   const std::string out = dir.File("out");

@@ -215,6 +215,10 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
        "after the rounds, the refined lidar_from_rig is kept only when some kind of residual's "
        "median is lower by at least this fraction than with rig.json's value held; otherwise "
        "rig.json's value is kept (0: no test)"},
+      {"--BundleAdjustment.min_extrinsic_fit_gain_to_release_holds",
+       &r.min_extrinsic_fit_gain_to_release_holds,
+       "when that test's gain is at least this, the directions the pull test and the "
+       "cross-check held at rig.json's value are released and the rounds run again (0: never)"},
       {"--BundleAdjustment.min_extrinsic_change_over_disagreement",
        &r.min_extrinsic_change_over_disagreement,
        "the cross-check holds nothing when lidar_from_rig's change (in rig.json's sigmas) is at "
@@ -222,7 +226,12 @@ inline FlagTable MapperStageFlags(LidarMapperOptions& m, MapperFlagValues& value
       {"--BundleAdjustment.max_num_rounds", &r.max_num_rounds,
        "outer rounds (associate, solve, remove outliers, solve)"},
       {"--BundleAdjustment.min_relative_cost_change", &r.min_relative_cost_change,
-       "rounds stop when the cost changes by less than this fraction"},
+       "rounds stop when the cost changes by less than this fraction (and lidar_from_rig by "
+       "less than the two below)"},
+      {"--BundleAdjustment.min_extrinsic_step_m", &r.min_extrinsic_step_m,
+       "rounds go on while a round moves the LiDAR's origin in the rig by more than this (m)"},
+      {"--BundleAdjustment.min_extrinsic_step_deg", &r.min_extrinsic_step_deg,
+       "rounds go on while a round turns lidar_from_rig by more than this (degrees)"},
       {"--BundleAdjustment.key_point_spacing", &r.key_point_spacing,
        "LiDAR key points: one per voxel of this side, m"},
       {"--BundleAdjustment.max_key_points_per_scan", &r.max_key_points_per_scan,
