@@ -138,9 +138,9 @@ struct JointRefinementOptions {
   // are still held). A generated corridor of seed 7 from 5 cm / 2 degrees
   // off: the cross-check held three directions at rig.json's value in its
   // second round, the calibration test's gain was 85%, and the extrinsic
-  // ended 4.0 cm / 0.29 degree off (0.5 mm / 0.04 degree without the
-  // holds). Where rig.json is right the gain is a few percent (KITTI 02:
-  // 0.3-6%). 0: never.
+  // ended 4.0 cm / 0.29 degree off; with the holds released, 0.9 mm /
+  // 0.04 degree. Where rig.json is right the gain is a few percent (KITTI
+  // 02: 0.3-6%). 0: never.
   double min_extrinsic_fit_gain_to_release_holds = 0.5;
   // Rounds stop when |cost - previous cost| <= this * previous cost and,
   // with the extrinsic refined, the round moved it by at most
