@@ -622,11 +622,10 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     released.min_extrinsic_fit_gain_to_release_holds = 0;
     problem->extrinsic_held_rows = Eigen::MatrixXd(0, 6);
     JointRefinementResult again = RefineJointly(problem, stations, planes, released, log);
-    result.first_rounds = result.rounds.size();
+    const int first_rounds = static_cast<int>(result.rounds.size());
     result.holds_released_after_test = static_cast<int>(distrusted.size());
     result.rounds.insert(result.rounds.end(), again.rounds.begin(), again.rounds.end());
-    result.undone_round =
-        again.undone_round > 0 ? static_cast<int>(result.first_rounds) + again.undone_round : 0;
+    result.undone_round = again.undone_round > 0 ? first_rounds + again.undone_round : 0;
     result.undone_before = again.undone_before;
     result.undone_after = again.undone_after;
     result.rounds_settled = again.rounds_settled;

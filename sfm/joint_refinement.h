@@ -204,17 +204,15 @@ struct JointRefinementResult {
   // The round (1-based) whose solve max_solve_camera_median_increase undid (it
   // is not in `rounds`), 0 when none; its stats before and after the solve.
   int undone_round = 0;
+  JointBundleStats undone_before, undone_after;
   // The directions the pull test and the cross-check held at the given
   // value that min_extrinsic_fit_gain_to_release_holds released (0: none;
-  // the rounds that followed are in `rounds` after the first ones, from
-  // index first_rounds).
+  // the rounds that followed are in `rounds` after the first ones).
   int holds_released_after_test = 0;
-  size_t first_rounds = 0;
   // Whether the rounds ended settled (min_relative_cost_change and the
   // extrinsic's steps); false when they reached max_num_rounds first or a
   // solve was undone.
   bool rounds_settled = false;
-  JointBundleStats undone_before, undone_after;
   // The calibration test (min_extrinsic_fit_gain): whether it ran, the
   // residuals with the refined extrinsic and with the given one held (the
   // same observations), the largest relative fall of a kind's median from
