@@ -726,13 +726,22 @@ class LidarMapper {
       // The model's scans' planes (others null).
       ModelScanPlanes planes(scan_planes_.get(), model->stations, options_.num_threads, err_);
       result.refinement = RefineJointly(&problem, model->stations, &planes, refinement, &out_);
+      // Holds the calibration test released were not the model's last word.
+      const std::string released =
+          result.refinement.holds_released_after_test > 0
+              ? "; held at the given value there, then released: the calibration test found "
+                "rig.json's value wrong"
+              : "";
       for (const JointRefinementRound& r : result.refinement.rounds) {
         for (const auto& [direction, sigmas] : r.extrinsic_pulled) {
           err_ << "warning: " << paths_.rig_config_path << ": the observations pull lidar_from_rig "
                << std::to_string(sigmas).substr(0, 4) << " sigmas of its calibration along "
                << DescribeExtrinsicDirection(direction)
-               << "; held at the given value there (scans distorted by the platform's motion? a "
-                  "calibration rougher than its lidar_from_rig_sigma says?)\n";
+               << (released.empty() ? "; held at the given value there (scans distorted by the "
+                                      "platform's motion? a calibration rougher than its "
+                                      "lidar_from_rig_sigma says?)"
+                                    : released)
+               << "\n";
         }
         for (const ExtrinsicCrossCheck& check : r.extrinsic_cross_check) {
           if (check.supported) continue;
@@ -742,8 +751,10 @@ class LidarMapper {
                << std::to_string(check.with_lidar_only).substr(0, 5)
                << " sigmas of its calibration away, the joint residuals "
                << std::to_string(check.with_joint_only).substr(0, 5)
-               << "; held at the given value there (the scans' own geometry off, as a LiDAR's "
-                  "beam angles can be?)\n";
+               << (released.empty() ? "; held at the given value there (the scans' own geometry "
+                                      "off, as a LiDAR's beam angles can be?)"
+                                    : released)
+               << "\n";
         }
       }
     } else {

@@ -890,6 +890,10 @@ TEST(LidarMapper, HoldsTheImagesPayForAreReleased) {
     if (kept == 1) {
       EXPECT_GE(released_after_test, 1);
       EXPECT_THAT(out.str(), HasSubstr("rig.json's value is wrong")) << out.str();
+      // The warnings of the holds say that they were released.
+      EXPECT_THAT(err.str(), HasSubstr("then released: the calibration test found rig.json's "
+                                       "value wrong"))
+          << err.str();
     } else if (kept == 2) {
       EXPECT_EQ(released_after_test, 0);
     }
