@@ -625,9 +625,13 @@ JointRefinementResult RefineJointly(JointBundleProblem* problem,
     const int first_rounds = static_cast<int>(result.rounds.size());
     result.holds_released_after_test = static_cast<int>(distrusted.size());
     result.rounds.insert(result.rounds.end(), again.rounds.begin(), again.rounds.end());
-    result.undone_round = again.undone_round > 0 ? first_rounds + again.undone_round : 0;
-    result.undone_before = again.undone_before;
-    result.undone_after = again.undone_after;
+    // An undone solve of either run is reported (the second's wins: it is
+    // the last word on the state).
+    if (again.undone_round > 0) {
+      result.undone_round = first_rounds + again.undone_round;
+      result.undone_before = again.undone_before;
+      result.undone_after = again.undone_after;
+    }
     result.rounds_settled = again.rounds_settled;
     result.final = again.final;
     return result;

@@ -125,7 +125,8 @@ struct JointRefinementOptions {
   // well, the move is what the observations' systematic errors (or noise)
   // make of a free extrinsic, and the solve with the given value is kept.
   // KITTI 02 with its own calibration: 0.3-5.5% over 8 RANSAC seeds (the
-  // rounds had moved it 1.9-5.5 cm); the same with rig.json 5.8 cm / 2
+  // rounds, at most 4 then, had moved it 1.9-5.5 cm; 0.6-6.2% with the
+  // rounds until the extrinsic settles); the same with rig.json 5.8 cm / 2
   // degrees off: 71-76%; generated corridors 5 cm / 2 degrees off: 76-88%,
   // 1 cm / 0.25 degree off: 29%, true: 0.1%. 0: no test.
   double min_extrinsic_fit_gain = 0.1;

@@ -28,9 +28,11 @@ using test::TempDir;
 // rejects most of KITTI's motions, BENCHMARKS.md). Issue 16: the extrinsic
 // stays within 3 cm / 0.1 degree of the calibration, and the model is at
 // least as accurate as with it fixed. Measured on one database over 8
-// RANSAC seeds: the rounds move the extrinsic 1.9-5.5 cm, the calibration
-// test takes it back (gain 0.3-5.5%), rigid ATE 41.6-59.5 mm against
-// 52.3-63.0 mm fixed, scale error 0.43-0.65% against 0.57-0.70%.
+// RANSAC seeds (rounds until the extrinsic settles, at most 16): the
+// rounds move the extrinsic by centimetres, the calibration test takes it
+// back (gain 0.6-6.2%), rigid ATE 41.1-58.5 mm against 52.3-63.0 mm fixed,
+// scale error 0.43-0.64% against 0.57-0.70% (docs/BENCHMARKS.md, issue 16,
+// seventh part).
 TEST(KittiSequence, OnKittiTheCalibrationStaysAndTheModelIsAsAccurateAsWithItFixed) {
   const std::string kitti = COLMAP_LIDAR_SHARED_DIR "/data/kitti_odom_seq02";
   if (!fs::is_directory(kitti)) {
