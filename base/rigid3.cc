@@ -135,6 +135,18 @@ double RotationDistanceDeg(const Eigen::Quaterniond& a,
   return RotationAngleDeg(a.conjugate() * b);
 }
 
+Matrix6d Adjoint(const Rigid3d& transform) {
+  const Eigen::Matrix3d r = transform.rotation.normalized().toRotationMatrix();
+  const Eigen::Vector3d& t = transform.translation;
+  Eigen::Matrix3d t_cross;
+  t_cross << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+  Matrix6d adjoint = Matrix6d::Zero();
+  adjoint.topLeftCorner<3, 3>() = r;
+  adjoint.topRightCorner<3, 3>() = t_cross * r;
+  adjoint.bottomRightCorner<3, 3>() = r;
+  return adjoint;
+}
+
 bool IsSymmetricPositiveDefinite(const Eigen::Matrix<double, 6, 6>& m) {
   if (!m.allFinite() || !((m - m.transpose()).norm() <= 1e-9 * m.norm())) return false;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eigen(m);

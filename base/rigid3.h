@@ -14,6 +14,7 @@
 namespace colmap_lidar {
 
 using Vector6d = Eigen::Matrix<double, 6, 1>;
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
 using Vector7d = Eigen::Matrix<double, 7, 1>;
 using Matrix3x4d = Eigen::Matrix<double, 3, 4>;
 
@@ -56,6 +57,13 @@ struct Rigid3d {
 // t = V(omega) * rho. Exact inverse of Exp for rotation angles below pi.
 Vector6d Log(const Rigid3d& transform);
 Rigid3d Exp(const Vector6d& twist);
+
+// The adjoint of `transform` on twists in Log's order [rho; omega]:
+// transform * Exp(delta) = Exp(Adjoint(transform) * delta) * transform, so
+// a left-perturbation covariance S of b_from_a becomes Ad S Ad^T when
+// c_from_b = transform is composed in front of it:
+//   Ad = [R, [t]x R; 0, R].
+Matrix6d Adjoint(const Rigid3d& transform);
 
 // SO(3) helpers.
 Eigen::Quaterniond QuaternionFromRotationVector(const Eigen::Vector3d& omega);

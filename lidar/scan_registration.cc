@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include <Eigen/Eigenvalues>
 #include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
@@ -66,15 +67,17 @@ std::vector<Eigen::Vector3d> ThinnedPoints(const std::vector<Eigen::Vector3d>& p
   return sums;
 }
 
+pcl::PointXYZ ToPcl(const Eigen::Vector3d& p) {
+  return pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                       static_cast<float>(p.z()));
+}
+
 // PCL's float points. Within max_range of the sensor float keeps a position
 // to a few micrometres at 40 m.
 Cloud::Ptr ToCloud(const std::vector<Eigen::Vector3d>& points) {
   auto cloud = std::make_shared<Cloud>();
   cloud->reserve(points.size());
-  for (const Eigen::Vector3d& p : points) {
-    cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()),
-                                   static_cast<float>(p.z())));
-  }
+  for (const Eigen::Vector3d& p : points) cloud->push_back(ToPcl(p));
   return cloud;
 }
 
@@ -82,10 +85,9 @@ Cloud::Ptr ToCloud(const std::vector<Eigen::Vector3d>& points) {
 // each thinned source point, moved into the target frame, against its
 // nearest thinned target point (found in float, measured in double).
 void MeasureInliers(const std::vector<Eigen::Vector3d>& target,
-                    const std::vector<Eigen::Vector3d>& source, const Cloud::Ptr& target_cloud,
-                    double inlier_distance, ScanRegistration* result) {
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-  tree.setInputCloud(target_cloud);
+                    const std::vector<Eigen::Vector3d>& source,
+                    const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, double inlier_distance,
+                    ScanRegistration* result) {
   pcl::Indices nearest(1);
   std::vector<float> squared_distance(1);
   size_t inliers = 0;
@@ -95,9 +97,7 @@ void MeasureInliers(const std::vector<Eigen::Vector3d>& target,
     // A point moved far beyond the target's extent has no inlier (and might
     // not fit in a float).
     if (!(moved.norm() < 1e6)) continue;
-    const pcl::PointXYZ query(static_cast<float>(moved.x()), static_cast<float>(moved.y()),
-                              static_cast<float>(moved.z()));
-    if (tree.nearestKSearch(query, 1, nearest, squared_distance) != 1) continue;
+    if (tree.nearestKSearch(ToPcl(moved), 1, nearest, squared_distance) != 1) continue;
     const double distance_sq = (target[static_cast<size_t>(nearest[0])] - moved).squaredNorm();
     if (distance_sq <= inlier_distance * inlier_distance) {
       ++inliers;
@@ -108,7 +108,134 @@ void MeasureInliers(const std::vector<Eigen::Vector3d>& target,
   result->rmse_m = inliers > 0 ? std::sqrt(sum_sq / static_cast<double>(inliers)) : 0;
 }
 
+// Neighbours of a target point that fit its local plane.
+constexpr int kPlaneNeighbours = 20;
+
+// The plane of each target point's kPlaneNeighbours nearest points: its
+// centroid and unit normal, or a zero normal where the neighbourhood is not
+// a patch of a plane: the smallest spread (variance) above a tenth of the
+// middle one (an edge, a corner, clutter, as the pair selection's voxels
+// judge it), or the middle one below a tenth of the largest (the points of
+// one ring of a spinning LiDAR, far away: a line, whose normal could point
+// anywhere about it).
+struct LocalPlane {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+  // The normal's own uncertainty from the fit: a tilt towards the patch's
+  // axis e_i (spread lambda_i) has variance s^2 / lambda_i, with s^2 the
+  // points' scatter off the plane, lambda_0 / (k - 3).
+  Eigen::Matrix3d normal_covariance = Eigen::Matrix3d::Zero();
+};
+
+LocalPlane PlaneAround(const std::vector<Eigen::Vector3d>& target,
+                       const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, size_t index) {
+  pcl::Indices neighbours(kPlaneNeighbours);
+  std::vector<float> squared_distance(kPlaneNeighbours);
+  LocalPlane plane;
+  if (tree.nearestKSearch(ToPcl(target[index]), kPlaneNeighbours, neighbours, squared_distance) <
+      kPlaneNeighbours) {
+    return plane;
+  }
+  for (const auto n : neighbours) plane.center += target[static_cast<size_t>(n)];
+  plane.center /= kPlaneNeighbours;
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (const auto n : neighbours) {
+    const Eigen::Vector3d d = target[static_cast<size_t>(n)] - plane.center;
+    scatter += d * d.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(scatter);
+  const Eigen::Vector3d values = eigen.eigenvalues();  // ascending
+  if (values(1) > 0 && values(0) <= 0.1 * values(1) && values(1) >= 0.1 * values(2)) {
+    plane.normal = eigen.eigenvectors().col(0);
+    const double scatter_sq = values(0) / (kPlaneNeighbours - 3);
+    for (int i = 1; i <= 2; ++i) {
+      const Eigen::Vector3d axis = eigen.eigenvectors().col(i);
+      plane.normal_covariance += scatter_sq / values(i) * axis * axis.transpose();
+    }
+  }
+  return plane;
+}
+
+// The point-to-plane problem at a transform: each thinned source point
+// x = T p within inlier_distance of its nearest target point, whose
+// neighbourhood is planar (centre c, normal n), gives r = n . (x - c) with
+// the Jacobian [n^T, (x cross n)^T] under x -> Exp(delta) x.
+struct PlaneProblem {
+  Matrix6d hessian = Matrix6d::Zero();  // sum J J^T less the normals' noise (below)
+  double sum_sq = 0;
+  int count = 0;
+};
+
+PlaneProblem PlaneProblemAt(const Rigid3d& target_from_source,
+                            const std::vector<Eigen::Vector3d>& target,
+                            const std::vector<Eigen::Vector3d>& source,
+                            const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, double inlier_distance,
+                            std::unordered_map<size_t, LocalPlane>* planes) {
+  pcl::Indices nearest(1);
+  std::vector<float> squared_distance(1);
+  PlaneProblem problem;
+  Matrix6d noise = Matrix6d::Zero();
+  for (const Eigen::Vector3d& point : source) {
+    const Eigen::Vector3d x = target_from_source * point;
+    if (!(x.norm() < 1e6)) continue;
+    if (tree.nearestKSearch(ToPcl(x), 1, nearest, squared_distance) != 1) continue;
+    const size_t index = static_cast<size_t>(nearest[0]);
+    if ((target[index] - x).squaredNorm() > inlier_distance * inlier_distance) continue;
+    auto it = planes->find(index);
+    if (it == planes->end()) it = planes->emplace(index, PlaneAround(target, tree, index)).first;
+    const LocalPlane& plane = it->second;
+    if (plane.normal.isZero()) continue;
+    Vector6d jacobian;
+    jacobian << plane.normal, x.cross(plane.normal);
+    const double r = plane.normal.dot(x - plane.center);
+    problem.hessian += jacobian * jacobian.transpose();
+    // The estimated normal's noise adds A Cov(n) A^T, A = [I; [x]x], to
+    // J J^T on average: information along the plane that the plane does not
+    // hold (a lone wall would seem to fix the shift along it). Taken off.
+    Eigen::Matrix<double, 6, 3> a;
+    a.topRows<3>().setIdentity();
+    a.bottomRows<3>() << 0, -x.z(), x.y(), x.z(), 0, -x.x(), -x.y(), x.x(), 0;
+    noise += a * plane.normal_covariance * a.transpose();
+    problem.sum_sq += r * r;
+    ++problem.count;
+  }
+  // The corrected Hessian, its eigenvalues clamped at zero.
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(problem.hessian - noise);
+  problem.hessian = eigen.eigenvectors() * eigen.eigenvalues().cwiseMax(0.0).asDiagonal() *
+                    eigen.eigenvectors().transpose();
+  return problem;
+}
+
+// Sets result->information, covariance, num_plane_residuals and
+// plane_residual_sigma_m (see the header) at result->target_from_source.
+void MeasureUncertainty(const std::vector<Eigen::Vector3d>& target,
+                        const std::vector<Eigen::Vector3d>& source,
+                        const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, double inlier_distance,
+                        ScanRegistration* result) {
+  std::unordered_map<size_t, LocalPlane> planes;
+  const PlaneProblem problem = PlaneProblemAt(result->target_from_source, target, source, tree,
+                                              inlier_distance, &planes);
+  result->num_plane_residuals = problem.count;
+  if (problem.count <= 6) return;
+  const double sigma_sq = problem.sum_sq / (problem.count - 6);
+  result->plane_residual_sigma_m = std::sqrt(sigma_sq);
+  // A perfect fit (a scan onto itself) has no scatter to scale by: the
+  // residuals' float rounding stands for it.
+  result->information = problem.hessian / std::max(sigma_sq, 1e-12);
+  result->covariance = CovarianceFromInformation(result->information);
+}
+
 }  // namespace
+
+Matrix6d CovarianceFromInformation(const Matrix6d& information) {
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(0.5 * (information + information.transpose()));
+  Vector6d variances;
+  for (int k = 0; k < 6; ++k) {
+    const double value = eigen.eigenvalues()(k);
+    variances(k) = value > 1 / kUnconstrainedVariance ? 1 / value : kUnconstrainedVariance;
+  }
+  return eigen.eigenvectors() * variances.asDiagonal() * eigen.eigenvectors().transpose();
+}
 
 bool ScanRegistrationOptions::Check(std::string* error) const {
   auto fail = [error](const std::string& message) {
@@ -206,7 +333,9 @@ ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points
   if (result.failure.empty()) {
     result.target_from_source = Rigid3d::FromMatrix(solved.cast<double>().topRows<3>());
   }
-  MeasureInliers(target, source, target_cloud, options.inlier_distance, &result);
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(target_cloud);
+  MeasureInliers(target, source, tree, options.inlier_distance, &result);
   if (result.failure.empty() && result.inlier_fraction < options.min_inlier_fraction) {
     result.failure = "inlier fraction " + Num(result.inlier_fraction) +
                      " below min_inlier_fraction " + Num(options.min_inlier_fraction) +
@@ -214,6 +343,7 @@ ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points
                      " m of a target point)";
   }
   result.success = result.failure.empty();
+  if (result.success) MeasureUncertainty(target, source, tree, options.inlier_distance, &result);
   return result;
 }
 

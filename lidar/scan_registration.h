@@ -66,7 +66,33 @@ struct ScanRegistration {
   int num_source_points = 0, num_target_points = 0;  // after thinning
   int num_iterations = 0;  // GICP's outer iterations, both passes
   std::string failure;     // why not success, in words; empty on success
+  // The alignment's uncertainty at the optimum (set on success, zero
+  // otherwise): the inverse Hessian of the point-to-plane cost of the
+  // thinned source points against the planes of their nearest thinned
+  // target points (where the target's neighbourhood is planar), scaled by
+  // the residuals' own variance, sigma^2 = sum r^2 / (n - 6). Twist order
+  // [translation (m); rotation (rad)] of base/rigid3.h's Log, as a left
+  // perturbation: true = Exp(delta) * target_from_source. A direction the
+  // planes do not constrain (along a lone flat wall) has an information of
+  // zero; the covariance then carries kUnconstrainedVariance there.
+  Matrix6d covariance = Matrix6d::Zero();
+  Matrix6d information = Matrix6d::Zero();  // the Hessian / sigma^2, finite everywhere
+  int num_plane_residuals = 0;   // source points with a planar target neighbourhood
+  double plane_residual_sigma_m = 0;
 };
+
+// m^2 or rad^2: the variance given to a direction of no information, 10 m
+// or 10 rad of standard deviation, far beyond the motions between stations
+// whose scans overlap: nothing is known. Not larger: an eigen-direction of
+// no information is mostly translation with a trace of rotation (1e-4 rad
+// per metre on a lone wall), and that trace times this variance must stay
+// well below a degree in the rotation's marginal.
+inline constexpr double kUnconstrainedVariance = 1e2;
+
+// The covariance of `information` (symmetric, positive semi-definite),
+// with kUnconstrainedVariance where an eigen-direction carries less than
+// 1 / kUnconstrainedVariance.
+Matrix6d CovarianceFromInformation(const Matrix6d& information);
 
 // Registers `source_points` (in the source sensor's frame) onto
 // `target_points` (target frame), GICP from initial_target_from_source.

@@ -136,6 +136,7 @@ std::string LegendSvg(const std::vector<LegendEntry>& entries, double top, doubl
 std::string EdgeKindColor(EdgeKind kind) {
   switch (kind) {
     case EdgeKind::kPoseGraph: return "#2e7d32";
+    case EdgeKind::kBackbone: return "#00838f";
     case EdgeKind::kGrid: return "#d32f2f";
     case EdgeKind::kImage: return "#ef6c00";
     case EdgeKind::kCycle: return "#8e24aa";
@@ -148,6 +149,7 @@ std::string EdgeKindColor(EdgeKind kind) {
 std::string EdgeKindLabel(EdgeKind kind) {
   switch (kind) {
     case EdgeKind::kPoseGraph: return "in the pose graph";
+    case EdgeKind::kBackbone: return "rejected: the LiDAR backbone's prediction";
     case EdgeKind::kGrid: return "rejected: LiDAR grid check";
     case EdgeKind::kImage: return "rejected: image check";
     case EdgeKind::kCycle: return "rejected: cycle check";
@@ -158,6 +160,7 @@ std::string EdgeKindLabel(EdgeKind kind) {
 }
 
 EdgeKind EdgeKindOfReason(const std::string& reason) {
+  if (reason == "backbone") return EdgeKind::kBackbone;
   if (reason == "grid") return EdgeKind::kGrid;
   if (reason == "image") return EdgeKind::kImage;
   if (reason == "cycle") return EdgeKind::kCycle;

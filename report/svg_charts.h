@@ -46,7 +46,7 @@ std::string LegendSvg(const std::vector<LegendEntry>& entries, double top, doubl
                       double* bottom);
 
 // How a station pair is drawn in a top view.
-enum class EdgeKind { kPoseGraph, kGrid, kImage, kCycle, kLeftOut, kOther };
+enum class EdgeKind { kPoseGraph, kBackbone, kGrid, kImage, kCycle, kLeftOut, kOther };
 std::string EdgeKindColor(EdgeKind kind);
 std::string EdgeKindLabel(EdgeKind kind);
 // The kind of the reason a validation gives ("grid", "image", "cycle").

@@ -11,6 +11,7 @@ add_library(sfm
   image_consistency.cc
   joint_bundle_adjustment.cc
   joint_refinement.cc
+  lidar_backbone.cc
   lidar_mapper.cc
   mapper_commands.cc
   pair_selection.cc

@@ -90,6 +90,10 @@ struct MotionEdge {
   // Strength of the motion for the robust choice, e.g. its inlier count;
   // larger is stronger. 0 (the default) for all edges: r_s alone decides.
   double weight = 0;
+  // The motion's covariance where its estimator gave one
+  // (RelativeMotion::covariance: left perturbation of j_from_i, [m; rad]);
+  // the LiDAR backbone tests only motions that have one.
+  std::optional<Matrix6d> covariance;
 };
 
 struct EdgeCycleResult {

@@ -67,9 +67,6 @@ struct JointPlaneObservation {
   Eigen::Vector3d plane_normal_in_lidar = Eigen::Vector3d::UnitZ();  // unit
 };
 
-using Matrix6d = Eigen::Matrix<double, 6, 6>;
-using Vector6d = Eigen::Matrix<double, 6, 1>;
-
 // What is known of lidar_from_rig besides the observations: the given
 // calibration and its uncertainty, in the coordinates
 //   e = [rotation vector of R R_given^T (rad); t - t_given (m)]

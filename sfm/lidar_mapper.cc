@@ -66,7 +66,10 @@ Json PairValidationToJson(const PairValidation& v, const StationSet& stations) {
           {"image_repeated_rate", number(v.image.checked, v.image.repeated_rate)},
           {"image_conflict_rate", number(v.image.checked, v.image.conflict_rate)},
           {"image_reason", v.image.reason},
-          {"success_rate", number(v.cycle_checked, v.cycle.success_rate)}};
+          {"success_rate", number(v.cycle_checked, v.cycle.success_rate)},
+          {"decided_by", v.DecidedBy()},
+          {"backbone_mahalanobis_sq", number(v.backbone.tested, v.backbone.mahalanobis_sq)},
+          {"backbone_unconstrained", v.backbone.unconstrained}};
 }
 
 // The scans of `stations` merged into the world frame of the component,
@@ -249,13 +252,17 @@ struct StageTime {
 
 // How many motions each check rejected.
 struct RejectionCounts {
-  size_t grid = 0, image = 0, cycle = 0, valid = 0;
+  size_t backbone = 0, grid = 0, image = 0, cycle = 0, valid = 0;
+  size_t backbone_confirmed = 0, backbone_undecided = 0;  // tested, not rejected by it
 };
 
 RejectionCounts CountRejections(const std::vector<PairValidation>& validations) {
   RejectionCounts counts;
   for (const PairValidation& v : validations) {
     const std::string by = v.RejectedBy();
+    counts.backbone += by == "backbone" ? 1 : 0;
+    counts.backbone_confirmed += v.backbone.confirms ? 1 : 0;
+    counts.backbone_undecided += v.backbone.tested && !v.backbone.Decides() ? 1 : 0;
     counts.grid += by == "grid" ? 1 : 0;
     counts.image += by == "image" ? 1 : 0;
     counts.cycle += by == "cycle" ? 1 : 0;
@@ -372,7 +379,8 @@ class LidarMapper {
     motion_options.num_threads = options_.num_threads;
     motions_ = SolveRelativeMotions(*db_, stations_, stereo_, motion_options, &err_);
     for (const StationPairMotion& m : motions_.solved) {
-      edges_.push_back({m.station_i, m.station_j, m.motion.left_j_from_left_i});
+      edges_.push_back({m.station_i, m.station_j, m.motion.left_j_from_left_i, 0,
+                        m.motion.covariance});
     }
     rows_ = db_->ReadAllTwoViewGeometries();
     scan_planes_ = std::make_unique<ScanPlanesCache>(stations_, options_.planes);
@@ -385,8 +393,16 @@ class LidarMapper {
            << ": no \"lidar\" extrinsic; the grid check is skipped\n";
       validation_.grid_check = false;
     }
-    if (!rig_.lidar_from_rig) validation_.image_check = false;  // no depth for the images
+    if (!rig_.lidar_from_rig) {
+      validation_.image_check = false;     // no depth for the images
+      validation_.backbone_check = false;  // no way from the scans' frames to the rig's
+    }
     validation_extrinsic_ = rig_.lidar_from_rig.value_or(Rigid3d());
+    const ExtrinsicPrior prior = ExtrinsicPriorOf(rig_);
+    validation_.backbone.lidar_from_rig_covariance =
+        prior.covariance ? LidarFromRigCovariance(validation_extrinsic_, *prior.covariance)
+                         : LidarFromRigCovariance(validation_extrinsic_, prior.sigma_rotation_deg,
+                                                  prior.sigma_translation_m);
     motions_time_ = {log.name(), log.Done(std::to_string(stations_.stations.size()) +
                                           " stations (" + std::to_string(num_with_scan_) +
                                           " with a scan); " +
@@ -527,6 +543,7 @@ class LidarMapper {
       StationPairsValidation first = ValidateStationPairsWithScans(
           stations_, edges_, validation_extrinsic_, validation_, &err_, &*db_, &stereo_);
       grids_ = std::move(first.grids);
+      backbone_ = std::move(first.backbone);
       image_evidence_ = std::move(first.images);
       p.validations = std::move(first.validations);
     } else {
@@ -537,11 +554,16 @@ class LidarMapper {
       }
       p.validations = ValidateStationPairs(edges_, Grids(), validation_extrinsic_, validation_,
                                            &err_,
-                                           validation_.image_check ? &image_evidence_ : nullptr);
+                                           validation_.image_check ? &image_evidence_ : nullptr,
+                                           validation_.backbone_check ? &backbone_ : nullptr);
     }
     const RejectionCounts counts = CountRejections(p.validations);
     p.validation_time = {log.name(),
-                         log.Done(std::to_string(counts.valid) + " valid; rejected by the grid check " +
+                         log.Done(std::to_string(counts.valid) + " valid; the LiDAR backbone confirmed " +
+                                  std::to_string(counts.backbone_confirmed) + ", rejected " +
+                                  std::to_string(counts.backbone) + ", could not tell " +
+                                  std::to_string(counts.backbone_undecided) +
+                                  "; rejected by the grid check " +
                                   std::to_string(counts.grid) + ", by the image check " +
                                   std::to_string(counts.image) + ", by the cycle check " +
                                   std::to_string(counts.cycle))};
@@ -1349,6 +1371,7 @@ class LidarMapper {
   StageTime motions_time_;
   Rigid3d validation_extrinsic_;  // the rig's, then the largest model's refined one
   StationGrids grids_;                  // of the first pass, reused in the second
+  LidarBackbone backbone_;              // of the first pass (LiDAR only), reused in the second
   bool grids_released_ = false;         // freed through an adjustment (Grids() rebuilds)
   StationImageEvidence image_evidence_;  // at the last pass's extrinsic
   std::map<uint32_t, std::vector<Keypoint>> keypoints_;

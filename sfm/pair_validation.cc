@@ -22,6 +22,7 @@ bool PairValidationOptions::Check(std::string* error) const {
     if (error) *error = "min_consistency_ratio must be in [0, 1)";
     return false;
   }
+  if (backbone_check && !backbone.Check(error)) return false;
   if (grid_check && !grid.Check(error)) return false;
   if (image_check && !image.Check(error)) return false;
   if (cycle_check && !cycle.Check(error)) return false;
@@ -29,10 +30,50 @@ bool PairValidationOptions::Check(std::string* error) const {
 }
 
 std::string PairValidation::RejectedBy() const {
+  if (backbone.Decides()) return backbone.contradicts ? "backbone" : "";
   if (!grid_valid) return "grid";
   if (!image_valid) return "image";
   if (!cycle_valid) return "cycle";
   return "";
+}
+
+std::string PairValidation::DecidedBy() const {
+  if (backbone.Decides()) return "backbone";
+  const std::string rejected_by = RejectedBy();
+  if (!rejected_by.empty()) return rejected_by;
+  if (cycle_checked) return "cycle";
+  if (image.checked) return "image";
+  if (grid_checked) return "grid";
+  return "none";
+}
+
+LidarBackbone BuildStationBackbone(const StationSet& stations,
+                                   const std::vector<MotionEdge>& motions,
+                                   const LidarBackboneOptions& options, std::ostream* log) {
+  const size_t n = stations.stations.size();
+  std::vector<std::vector<Eigen::Vector3d>> scans(n);
+  std::vector<std::string> names(n), read_errors(n);
+  ParallelFor(n, options.num_threads, [&](size_t s) {
+    const Station& station = stations.stations[s];
+    names[s] = station.name;
+    if (!station.has_scan()) return;
+    try {
+      scans[s] = ReadScan(station.lidar_path).points;
+    } catch (const std::exception& e) {
+      read_errors[s] = e.what();
+    }
+  });
+  if (log) {
+    for (size_t s = 0; s < n; ++s) {
+      if (!read_errors[s].empty()) {
+        *log << "warning: station " << names[s] << ": " << read_errors[s]
+             << "; it is not in the LiDAR backbone\n";
+      }
+    }
+  }
+  std::vector<std::pair<int, int>> pairs;
+  for (const MotionEdge& m : motions) pairs.push_back({m.station_i, m.station_j});
+  return BuildLidarBackbone(scans, names, pairs, options, log);
 }
 
 size_t StationGrids::NumUsable() const {
@@ -117,7 +158,8 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
                                                  const Rigid3d& lidar_from_rig,
                                                  const PairValidationOptions& options,
                                                  std::ostream* log,
-                                                 const StationImageEvidence* images) {
+                                                 const StationImageEvidence* images,
+                                                 const LidarBackbone* backbone) {
   std::string error;
   if (!options.Check(&error)) throw std::invalid_argument(error);
   std::vector<PairValidation> results(motions.size());
@@ -169,11 +211,28 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
       }
     });
   }
+  const bool backbone_check = options.backbone_check && backbone != nullptr;
+  if (backbone_check) {
+    if (backbone->frame.size() != grids.grids.size()) {
+      throw std::invalid_argument("a LiDAR backbone of " + std::to_string(backbone->frame.size()) +
+                                  " stations for " + std::to_string(grids.grids.size()));
+    }
+    ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
+      const MotionEdge& edge = motions[m];
+      if (!edge.covariance) return;
+      const BackbonePrediction prediction = PredictMotion(*backbone, edge.station_i, edge.station_j);
+      results[m].backbone_path = prediction.path;
+      results[m].backbone = TestMotionAgainstBackbone(prediction, edge.j_from_i, *edge.covariance,
+                                                      lidar_from_rig, options.backbone);
+    });
+  }
+  // What the checks below the backbone say, where it does not decide.
+  auto checks_pass = [&](const PairValidation& r) {
+    return r.backbone.Decides() ? r.backbone.confirms : r.grid_valid && r.image_valid;
+  };
   if (options.cycle_check) {
     std::vector<bool> kept(motions.size());
-    for (size_t m = 0; m < motions.size(); ++m) {
-      kept[m] = results[m].grid_valid && results[m].image_valid;
-    }
+    for (size_t m = 0; m < motions.size(); ++m) kept[m] = checks_pass(results[m]);
     const std::vector<std::optional<EdgeCycleResult>> cycles =
         CheckTripletCyclesAmong(motions, kept, options.cycle);
     for (size_t m = 0; m < motions.size(); ++m) {
@@ -184,7 +243,9 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
       r.cycle_valid = cycles[m]->valid;
     }
   }
-  for (PairValidation& r : results) r.valid = r.grid_valid && r.image_valid && r.cycle_valid;
+  for (PairValidation& r : results) {
+    r.valid = r.backbone.Decides() ? r.backbone.confirms : checks_pass(r) && r.cycle_valid;
+  }
   return results;
 }
 
@@ -195,6 +256,11 @@ StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
                                                      std::ostream* log, const Database* database,
                                                      const StereoRig* rig) {
   StationPairsValidation result;
+  if (options.backbone_check) {
+    LidarBackboneOptions backbone_options = options.backbone;
+    backbone_options.num_threads = options.num_threads;
+    result.backbone = BuildStationBackbone(stations, motions, backbone_options, log);
+  }
   result.grids.grids.resize(stations.stations.size());
   if (options.grid_check) {
     result.grids = BuildStationGrids(stations, options.grid, options.num_threads, log);
@@ -211,7 +277,8 @@ StationPairsValidation ValidateStationPairsWithScans(const StationSet& stations,
     }
   }
   result.validations = ValidateStationPairs(motions, result.grids, lidar_from_rig, options, log,
-                                            image_check ? &result.images : nullptr);
+                                            image_check ? &result.images : nullptr,
+                                            options.backbone_check ? &result.backbone : nullptr);
   return result;
 }
 
@@ -374,7 +441,8 @@ void WritePairValidationCsv(const std::string& path, const StationSet& stations,
                     flag(v.cycle_valid), flag(v.valid),
                     number(v.image.checked, v.image.distinct_rate),
                     number(v.image.checked, v.image.conflict_rate), flag(v.image_valid),
-                    v.RejectedBy()});
+                    v.RejectedBy(), v.DecidedBy(),
+                    number(v.backbone.tested, v.backbone.mahalanobis_sq), v.backbone.unconstrained});
   }
   WriteCsvTable(path, "validation table", kPairValidationCsvHeader, rows);
 }

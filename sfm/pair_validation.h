@@ -26,11 +26,21 @@
 #include "sfm/image_consistency.h"
 #include "lidar/occupancy_grid.h"
 #include "sfm/cycle_check.h"
+#include "sfm/lidar_backbone.h"
 #include "stereo_rig/stations.h"
 
 namespace colmap_lidar {
 
 struct PairValidationOptions {
+  // The LiDAR backbone (sfm/lidar_backbone.h): each motion tested against
+  // what the scans' own registrations predict; where that prediction decides
+  // (it contradicts the motion, or confirms it in every direction), the other
+  // checks do not judge the motion. Needs the scans and lidar_from_rig.
+  // Off by default for now: on building_loop.py's 46-station loop the
+  // registrations' covariances are still too narrow and it rejects correct
+  // motions (docs/VALIDATION.md, "The LiDAR backbone").
+  bool backbone_check = false;
+  LidarBackboneOptions backbone;
   bool grid_check = true;
   ScanGridOptions grid;
   // r_c threshold: a pair passes if r_c(i -> j) and r_c(j -> i) both exceed it.
@@ -87,13 +97,21 @@ struct PairValidation {
   bool grid_valid = true;
   ImageConsistency image;      // image.checked: both stations usable and image_check on
   bool image_valid = true;
+  BackboneTest backbone;       // backbone.tested: a prediction and the motion's covariance
+  std::vector<int> backbone_path;  // the prediction's stations, i to j
   bool cycle_checked = false;  // cycle_check on and the pair took part
   EdgeCycleResult cycle;       // success rate r_s over the triplets
   bool cycle_valid = true;
-  bool valid = true;  // grid_valid && image_valid && cycle_valid
-  // Why the pair was rejected: "grid", "image", "cycle" (the first check
-  // that failed), empty when valid.
+  // backbone.confirms where the backbone decides, else grid_valid &&
+  // image_valid && cycle_valid.
+  bool valid = true;
+  // Why the pair was rejected: "backbone", "grid", "image", "cycle" (the
+  // check that decided, the first that failed), empty when valid.
   std::string RejectedBy() const;
+  // Which evidence decided the verdict: "backbone" where it decides, else
+  // the check that rejected, else the last that judged and passed
+  // ("cycle", "image", "grid"), "none" when no check judged the pair.
+  std::string DecidedBy() const;
 };
 
 // The grid check of one motion, both ways (equation (1)).
@@ -106,20 +124,32 @@ void CheckGridConsistency(const ScanOccupancyGrid& grid_i, const ScanOccupancyGr
 // outside the grids.
 // With `images` (not null, options.image_check on) the image check runs on
 // every motion as well; the cycle check then takes the motions that passed
-// both the grid and the image check.
+// both the grid and the image check. With `backbone` (not null,
+// options.backbone_check on) every motion with a covariance is tested
+// against it first; a motion it decides enters the cycle check by that
+// verdict and keeps it.
 std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& motions,
                                                  const StationGrids& grids,
                                                  const Rigid3d& lidar_from_rig,
                                                  const PairValidationOptions& options,
                                                  std::ostream* log,
-                                                 const StationImageEvidence* images = nullptr);
+                                                 const StationImageEvidence* images = nullptr,
+                                                 const LidarBackbone* backbone = nullptr);
 
-// The whole validation of `motions` between `stations`: the grids of their
-// scans when options.grid_check (each unusable scan's warning written to
+// The LiDAR backbone of `stations`' scans with direct registrations of the
+// motions' station pairs (BuildLidarBackbone); unreadable scans leave their
+// station out of it. Progress and warnings to `log`.
+LidarBackbone BuildStationBackbone(const StationSet& stations,
+                                   const std::vector<MotionEdge>& motions,
+                                   const LidarBackboneOptions& options, std::ostream* log);
+
+// The whole validation of `motions` between `stations`: the LiDAR backbone
+// when options.backbone_check, the grids of their scans when options.grid_check (each unusable scan's warning written to
 // `log` as "warning: ..."), then ValidateStationPairs. Progress to `log`.
 // With `database` and `rig` (both not null) and options.image_check, the
 // image evidence of the stations is read as well and the image check runs.
 struct StationPairsValidation {
+  LidarBackbone backbone;  // no stations without the backbone check
   StationGrids grids;  // empty grids without the grid check
   StationImageEvidence images;  // no stations without the image check
   std::vector<PairValidation> validations;
@@ -185,15 +215,20 @@ RejectionSummary MarkRejectedPairsDegenerate(Database* database, const StationSe
 
 // The CSV contract, header exactly
 //   station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,
-//   image_distinct_rate,image_conflict_rate,image_valid,rejected_by
+//   image_distinct_rate,image_conflict_rate,image_valid,rejected_by,
+//   decided_by,backbone_mahalanobis_sq,backbone_unconstrained
 // (the first eight as before, the image check's numbers and the reason
-// after them), one row per validation in order, station names, the ratios
-// and r_s with 6 decimals ("nan" where not computed), flags 0/1, rejected_by
-// one of grid, image, cycle or empty. Written through a temporary
-// file renamed into place.
+// after them, then the evidence that decided and the backbone's test), one
+// row per validation in order, station names, the ratios, r_s and the
+// squared Mahalanobis distance with 6 decimals ("nan" where not computed),
+// flags 0/1, rejected_by one of backbone, grid, image, cycle or empty,
+// decided_by one of backbone, grid, image, cycle, none, and the backbone's
+// unconstrained directions in words (no commas; empty when none). Written
+// through a temporary file renamed into place.
 inline constexpr const char* kPairValidationCsvHeader =
     "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
-    "image_distinct_rate,image_conflict_rate,image_valid,rejected_by";
+    "image_distinct_rate,image_conflict_rate,image_valid,rejected_by,"
+    "decided_by,backbone_mahalanobis_sq,backbone_unconstrained";
 // Before the work: a file at `path` that is not a validation table (its
 // first line not that header) is refused, not replaced (CheckReplaceable).
 void CheckPairValidationCsvReplaceable(const std::string& path);

@@ -7,6 +7,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <random>
 #include <stdexcept>
 
@@ -370,6 +371,67 @@ bool Refine(const StereoRig& rig, const std::vector<Track>& tracks,
   return true;
 }
 
+// The covariance of left_j_from_left_i after the refinement (see
+// RelativeMotion::covariance): the reprojection problem of Refine without its
+// loss, the points marginalised by Ceres, scaled by the residuals' variance.
+// Ceres' quaternion tangent delta turns by 2 |delta| about delta, as a left
+// factor: R' = Exp(2 delta) R, t' = t + dt. Under the left perturbation
+// Exp([rho; omega]) T that is omega = 2 delta, rho = dt - omega x t.
+std::optional<Matrix6d> MotionCovariance(const StereoRig& rig, const std::vector<Track>& tracks,
+                                         const Rigid3d& left_j_from_left_i,
+                                         std::vector<Eigen::Vector3d> points_in_left_i) {
+  Eigen::Quaterniond rotation = left_j_from_left_i.rotation.normalized();
+  Eigen::Vector3d translation = left_j_from_left_i.translation;
+  Eigen::Quaterniond identity_rotation = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d zero_translation = Eigen::Vector3d::Zero();
+  ceres::Problem problem;
+  int num_residuals = 0;
+  for (size_t n = 0; n < tracks.size(); ++n) {
+    for (int view = 0; view < kNumViews; ++view) {
+      if (!tracks[n].pixels[view]) continue;
+      double* rig_q = view < 2 ? identity_rotation.coeffs().data() : rotation.coeffs().data();
+      double* rig_t = view < 2 ? zero_translation.data() : translation.data();
+      problem.AddResidualBlock(
+          new ReprojectionCost(CamFromStationLeft(rig.right_from_left, view),
+                               tracks[n].bearings[view].hnormalized(),
+                               CameraOfView(rig, view).MeanFocalLength(), 1.0),
+          nullptr, rig_q, rig_t, points_in_left_i[n].data());
+      num_residuals += 2;
+    }
+  }
+  if (!problem.HasParameterBlock(rotation.coeffs().data())) return std::nullopt;
+  if (problem.HasParameterBlock(zero_translation.data())) {
+    problem.SetParameterBlockConstant(identity_rotation.coeffs().data());
+    problem.SetParameterBlockConstant(zero_translation.data());
+  }
+  problem.SetManifold(rotation.coeffs().data(), new ceres::EigenQuaternionManifold());
+  const int redundancy = num_residuals - 6 - 3 * static_cast<int>(tracks.size());
+  if (redundancy <= 0) return std::nullopt;
+  double cost = 0;
+  problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
+  const double sigma_sq = 2 * cost / redundancy;
+  ceres::Covariance::Options covariance_options;
+  covariance_options.num_threads = 1;
+  ceres::Covariance covariance(covariance_options);
+  const double* q = rotation.coeffs().data();
+  const double* t = translation.data();
+  const std::vector<std::pair<const double*, const double*>> blocks = {{q, q}, {q, t}, {t, t}};
+  if (!covariance.Compute(blocks, &problem)) return std::nullopt;
+  Matrix6d tangent;  // [delta (3); dt (3)]
+  if (!covariance.GetCovarianceMatrixInTangentSpace({q, t}, tangent.data())) return std::nullopt;
+  tangent = tangent.transpose().eval();  // Ceres writes row-major
+  Eigen::Matrix3d t_cross;
+  t_cross << 0, -translation.z(), translation.y(), translation.z(), 0, -translation.x(),
+      -translation.y(), translation.x(), 0;
+  Matrix6d to_twist = Matrix6d::Zero();  // [rho; omega] from [delta; dt]
+  to_twist.topLeftCorner<3, 3>() = 2 * t_cross;
+  to_twist.topRightCorner<3, 3>() = Eigen::Matrix3d::Identity();
+  to_twist.bottomLeftCorner<3, 3>() = 2 * Eigen::Matrix3d::Identity();
+  const Matrix6d result = sigma_sq * to_twist * tangent * to_twist.transpose();
+  if (!result.allFinite()) return std::nullopt;
+  return result;
+}
+
 double Median(std::vector<double> values) {
   const size_t mid = values.size() / 2;
   std::nth_element(values.begin(), values.begin() + mid, values.end());
@@ -478,12 +540,14 @@ std::optional<Rigid3d> RansacMotion(const StereoRig& unit_rig, ViewType type,
 // motion, its inliers, then the joint refinement of the motion and the inlier
 // points; before each further round the inliers are selected again among all
 // usable tracks, triangulated with the refined motion. The failure's reason,
-// or nullopt with the refined motion, the final evaluation and its points.
+// or nullopt with the refined motion, the final evaluation, its points and
+// their tracks.
 std::optional<std::string> RefineWithInliers(const StereoRig& unit_rig,
                                              const std::vector<Track>& usable_tracks,
                                              const RelativeMotionOptions& options,
                                              Rigid3d* left_j_from_left_i, Evaluation* evaluation,
-                                             std::vector<Eigen::Vector3d>* inlier_points) {
+                                             std::vector<Eigen::Vector3d>* inlier_points,
+                                             std::vector<Track>* final_tracks) {
   std::vector<std::optional<Eigen::Vector3d>> points = TriangulateTracks(
       unit_rig, *left_j_from_left_i, usable_tracks, options.min_triangulation_angle_deg);
   *evaluation = Evaluate(unit_rig, *left_j_from_left_i, usable_tracks, points,
@@ -502,7 +566,10 @@ std::optional<std::string> RefineWithInliers(const StereoRig& unit_rig,
     }
   };
   take_inliers();
-  if (!options.refine) return std::nullopt;
+  if (!options.refine) {
+    *final_tracks = inlier_tracks;
+    return std::nullopt;
+  }
   for (int round = 0; round < kNumRefinementRounds; ++round) {
     if (round > 0) {
       points = TriangulateTracks(unit_rig, *left_j_from_left_i, usable_tracks,
@@ -527,7 +594,11 @@ std::optional<std::string> RefineWithInliers(const StereoRig& unit_rig,
            " < " + std::to_string(options.min_num_inliers);
   }
   std::vector<Eigen::Vector3d> final_points;
-  for (int n : evaluation->inliers) final_points.push_back((*inlier_points)[n]);
+  final_tracks->clear();
+  for (int n : evaluation->inliers) {
+    final_points.push_back((*inlier_points)[n]);
+    final_tracks->push_back(inlier_tracks[n]);
+  }
   *inlier_points = std::move(final_points);
   return std::nullopt;
 }
@@ -658,9 +729,10 @@ RelativeMotion EstimateRelativeMotion(
   // 3, 4. Inliers and the joint refinement of the motion and their points.
   Evaluation evaluation;
   std::vector<Eigen::Vector3d> inlier_points;
+  std::vector<Track> inlier_tracks;
   if (const std::optional<std::string> error =
           RefineWithInliers(unit_rig, stereo.usable_tracks, options, &*left_j_from_left_i,
-                            &evaluation, &inlier_points)) {
+                            &evaluation, &inlier_points, &inlier_tracks)) {
     return Failure(result, *error);
   }
   if (AreCollinear(inlier_points)) {
@@ -669,6 +741,10 @@ RelativeMotion EstimateRelativeMotion(
 
   result.success = true;
   result.left_j_from_left_i = *left_j_from_left_i;
+  if (options.refine) {
+    result.covariance =
+        MotionCovariance(unit_rig, inlier_tracks, *left_j_from_left_i, inlier_points);
+  }
   result.num_inliers = static_cast<int>(evaluation.inliers.size());
   result.median_reprojection_error_px = Median(evaluation.inlier_errors_px);
   return result;

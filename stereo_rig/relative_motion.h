@@ -145,6 +145,13 @@ struct RelativeMotion {
   int num_inliers = 0;
   // Median over all observations of the inliers, pixels.
   double median_reprojection_error_px = 0;
+  // With `refine`: the covariance of left_j_from_left_i, the inverse of the
+  // reprojection problem's Gauss-Newton Hessian with the inlier points
+  // marginalised, scaled by the residuals' variance (sum r^2 / redundancy).
+  // Twist order [translation (m); rotation (rad)] of base/rigid3.h's Log,
+  // a left perturbation: true = Exp(delta) * left_j_from_left_i. None when
+  // the problem has no redundancy or Ceres cannot invert it.
+  std::optional<Matrix6d> covariance;
 };
 
 // Estimates left_j_from_left_i from the correspondences whose observed views

@@ -30,9 +30,9 @@ function(colmap_lidar_add_test name)
 endfunction()
 
 # Helpers shared by the tests: temporary folders, running programs.
-add_library(test_support STATIC test_support.cc)
+add_library(test_support STATIC test_support.cc scan_scenes.cc)
 target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(test_support PUBLIC GTest::gtest GTest::gmock)
+target_link_libraries(test_support PUBLIC base GTest::gtest GTest::gmock)
 
 # Unit tests, one binary per library (base_test, colmap_ext_test, lidar_test,
 # stereo_rig_test, sfm_test, eval_test, datasets_test); the generated scenes
@@ -63,7 +63,7 @@ colmap_lidar_add_test(sfm_test
           descriptor_cosines_test.cc
           cycle_check_test.cc global_poses_test.cc triangulation_test.cc
           joint_bundle_adjustment_test.cc joint_refinement_test.cc pair_selection_test.cc
-          cloud_colors_test.cc
+          cloud_colors_test.cc lidar_backbone_test.cc
   LIBS sfm datasets)
 
 colmap_lidar_add_test(eval_test

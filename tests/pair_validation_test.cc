@@ -414,9 +414,10 @@ TEST(WritePairValidationCsv, HeaderIsTheContractAndChecksNotRunAreNan) {
   WritePairValidationCsv(dir.File("v.csv"), s.stations, v);
   EXPECT_EQ(test::ReadFileToString(dir.File("v.csv")),
             "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
-            "image_distinct_rate,image_conflict_rate,image_valid,rejected_by\n"
-            "000000,000001,0.875000,0.500000,0,nan,1,0,nan,nan,1,grid\n"
-            "000001,000002,nan,nan,1,0.750000,1,1,nan,nan,1,\n");
+            "image_distinct_rate,image_conflict_rate,image_valid,rejected_by,"
+            "decided_by,backbone_mahalanobis_sq,backbone_unconstrained\n"
+            "000000,000001,0.875000,0.500000,0,nan,1,0,nan,nan,1,grid,grid,nan,\n"
+            "000001,000002,nan,nan,1,0.750000,1,1,nan,nan,1,,cycle,nan,\n");
 }
 
 // filter_pairs as a user runs it, on a generated world: a database of six
@@ -511,14 +512,16 @@ TEST(FilterPairs, RejectsWrongMotionsMarksTheDatabaseAndWarnsAboutABrokenScan) {
   std::getline(csv, line);
   EXPECT_EQ(line,
             "station_i,station_j,rc_ij,rc_ji,grid_valid,success_rate,cycle_valid,valid,"
-            "image_distinct_rate,image_conflict_rate,image_valid,rejected_by");
+            "image_distinct_rate,image_conflict_rate,image_valid,rejected_by,"
+            "decided_by,backbone_mahalanobis_sq,backbone_unconstrained");
   while (std::getline(csv, line)) rows[line.substr(0, 13)] = line;
   ASSERT_EQ(rows.size(), 12u);
   // The database has no descriptors: the image check cannot run.
-  EXPECT_THAT(rows["000000,000003"], ::testing::EndsWith(",0,nan,1,0,nan,nan,1,grid"));
-  EXPECT_EQ(rows["000002,000005"], "000002,000005,nan,nan,1,0.000000,0,0,nan,nan,1,cycle");
-  EXPECT_THAT(rows["000003,000005"], ::testing::EndsWith(",1,0.500000,1,1,nan,nan,1,"));
-  EXPECT_THAT(rows["000000,000001"], ::testing::EndsWith(",1,1.000000,1,1,nan,nan,1,"));
+  EXPECT_THAT(rows["000000,000003"], ::testing::EndsWith(",0,nan,1,0,nan,nan,1,grid,grid,nan,"));
+  EXPECT_EQ(rows["000002,000005"],
+            "000002,000005,nan,nan,1,0.000000,0,0,nan,nan,1,cycle,cycle,nan,");
+  EXPECT_THAT(rows["000003,000005"], ::testing::EndsWith(",1,0.500000,1,1,nan,nan,1,,cycle,nan,"));
+  EXPECT_THAT(rows["000000,000001"], ::testing::EndsWith(",1,1.000000,1,1,nan,nan,1,,cycle,nan,"));
   const Database db = Database::Open(db_path, Database::Mode::kReadOnly);
   EXPECT_EQ(db.NumBackedUpTwoViewGeometries(), 8u);
   // A table that cannot be written (its folder would be inside a file) fails

@@ -416,7 +416,8 @@ TEST(ValidationReport, EveryRejectedPairWithItsReason) {
     table += a + "," + b + "," + (by == "grid" ? "0.31" : "0.92") + ",0.88," +
              (by == "grid" ? "0" : "1") + "," + (by == "cycle" ? "0.2" : "nan") + "," +
              (by == "cycle" ? "0" : "1") + "," + (valid ? "1" : "0") + ",nan,nan," +
-             (by == "image" ? "0" : "1") + "," + by + "\n";
+             (by == "image" ? "0" : "1") + "," + by + "," + (by.empty() ? "cycle" : by) +
+             ",nan,\n";
   }
   test::WriteStringToFile(csv, table);
   EXPECT_EQ(ValidationReportPathFor(csv), dir.File("validation.html"));

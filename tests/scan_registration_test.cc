@@ -12,114 +12,16 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include "tests/scan_scenes.h"
+
 namespace colmap_lidar {
 namespace {
 
-// An axis-aligned box, world frame, metres.
-struct Box {
-  Eigen::Vector3d lo, hi;
-};
-
-// A room (the inside of `room`: floor, ceiling, four walls) with solid
-// boxes in it (pillars, crates). The walls constrain x, y and yaw, floor and
-// ceiling z, roll and pitch; the solids break the room's symmetries.
-struct Scene {
-  Box room;
-  std::vector<Box> solids;
-};
-
-// The ray o + t d (d unit) against the box's slabs: the interval [near, far]
-// of t inside it, or false if it misses.
-bool RayThroughBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Box& box,
-                   double* near, double* far) {
-  *near = -std::numeric_limits<double>::infinity();
-  *far = std::numeric_limits<double>::infinity();
-  for (int a = 0; a < 3; ++a) {
-    if (std::abs(d[a]) < 1e-12) {
-      if (o[a] < box.lo[a] || o[a] > box.hi[a]) return false;
-      continue;
-    }
-    double t1 = (box.lo[a] - o[a]) / d[a], t2 = (box.hi[a] - o[a]) / d[a];
-    if (t1 > t2) std::swap(t1, t2);
-    *near = std::max(*near, t1);
-    *far = std::min(*far, t2);
-  }
-  return *near <= *far;
-}
-
-// Distance in the floor plane from the point (0, 0) to the box's footprint.
-double FootprintDistance(const Box& box) {
-  const Eigen::Vector2d nearest = Eigen::Vector2d::Zero().cwiseMax(box.lo.head<2>()).cwiseMin(
-      box.hi.head<2>());
-  return nearest.norm();
-}
-
-// A random room of 24-34 m x 12-18 m x 3-4.5 m, off-centre around the
-// vertical axis through the world origin, with 5 pillars (0.6 m square,
-// floor to ceiling) and 8 crates (0.6-2 m wide, 0.5-1.8 m high) on the floor;
-// none within 4 m of that axis, where the sensors stand.
-Scene RandomRoom(unsigned seed) {
-  std::mt19937 rng(seed);
-  auto uniform = [&rng](double lo, double hi) {
-    return std::uniform_real_distribution<double>(lo, hi)(rng);
-  };
-  const double length = uniform(24, 34), width = uniform(12, 18), height = uniform(3, 4.5);
-  const Eigen::Vector3d lo(-length / 2 + uniform(-4, 4), -width / 2 + uniform(-2, 2), 0);
-  Scene scene{{lo, lo + Eigen::Vector3d(length, width, height)}, {}};
-  while (scene.solids.size() < 13) {
-    const bool pillar = scene.solids.size() < 5;
-    const Eigen::Vector3d size = pillar ? Eigen::Vector3d(0.6, 0.6, height)
-                                        : Eigen::Vector3d(uniform(0.6, 2), uniform(0.6, 2),
-                                                          uniform(0.5, 1.8));
-    const Eigen::Vector3d corner(uniform(scene.room.lo.x() + 0.5, scene.room.hi.x() - 0.5 - size.x()),
-                                 uniform(scene.room.lo.y() + 0.5, scene.room.hi.y() - 0.5 - size.y()),
-                                 0);
-    const Box box{corner, corner + size};
-    if (FootprintDistance(box) > 4) scene.solids.push_back(box);
-  }
-  return scene;
-}
-
-// A spinning multi-beam LiDAR at world_from_sensor: `rings` beams evenly from
-// -15 to +15 degrees of elevation, `azimuths` shots per turn, returns within
-// max_range only, Gaussian range noise of `noise` metres. Points in the
-// sensor's frame.
-std::vector<Eigen::Vector3d> ScanOf(const Scene& scene, const Rigid3d& world_from_sensor,
-                                    int rings, int azimuths, double max_range, double noise,
-                                    unsigned seed) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> gauss(0, noise);
-  const Eigen::Vector3d origin = world_from_sensor.translation;
-  std::vector<Eigen::Vector3d> points;
-  for (int r = 0; r < rings; ++r) {
-    const double elevation = (-15 + 30.0 * r / (rings - 1)) * M_PI / 180;
-    for (int a = 0; a < azimuths; ++a) {
-      const double azimuth = 2 * M_PI * a / azimuths;
-      const Eigen::Vector3d in_sensor(std::cos(elevation) * std::cos(azimuth),
-                                      std::cos(elevation) * std::sin(azimuth),
-                                      std::sin(elevation));
-      const Eigen::Vector3d d = world_from_sensor.rotation * in_sensor;
-      double near = 0, range = 0;
-      if (!RayThroughBox(origin, d, scene.room, &near, &range)) continue;  // leaves the room
-      for (const Box& solid : scene.solids) {
-        double enter = 0, leave = 0;
-        if (RayThroughBox(origin, d, solid, &enter, &leave) && enter > 0) {
-          range = std::min(range, enter);
-        }
-      }
-      if (range <= max_range) points.push_back((range + gauss(rng)) * in_sensor);
-    }
-  }
-  return points;
-}
-
-Rigid3d Pose(double yaw_deg, double roll_deg, double pitch_deg, const Eigen::Vector3d& t) {
-  const double deg = M_PI / 180;
-  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(yaw_deg * deg, Eigen::Vector3d::UnitZ()) *
-                                    Eigen::AngleAxisd(pitch_deg * deg, Eigen::Vector3d::UnitY()) *
-                                    Eigen::AngleAxisd(roll_deg * deg, Eigen::Vector3d::UnitX())),
-                 t);
-}
+using test::Box;
+using test::Pose;
+using test::RandomRoom;
+using test::Scene;
+using test::ScanOf;
 
 // Two stations in one room: the target sensor 1.6 m above the floor at the
 // world origin (heading `heading_deg`), the source at

@@ -92,6 +92,15 @@ inline FlagTable ExtractAndMatchFlags(ColmapMatchingOptions& o, std::string& pai
 // The validation's options, for the mapper and filter_pairs alike.
 inline FlagTable ValidationFlags(PairValidationOptions& v, MapperFlagValues& values) {
   return {
+      {"--Validation.backbone_check", &v.backbone_check,
+       "1: each motion tested against the LiDAR backbone (the scans' own registrations, with "
+       "their covariances); where it decides, the other checks do not judge; 0: skip it"},
+      {"--Validation.backbone_false_rejection_rate", &v.backbone.false_rejection_rate,
+       "backbone test: the chance that a correct motion is rejected (its chi-square bound)"},
+      {"--Validation.backbone_max_sigma_m", &v.backbone.max_sigma_m,
+       "backbone test: a prediction wider than this in some direction confirms nothing, m"},
+      {"--Validation.backbone_max_sigma_deg", &v.backbone.max_sigma_deg,
+       "backbone test: a prediction wider than this in some rotation confirms nothing, degrees"},
       {"--Validation.grid_check", &v.grid_check,
        "1: the occupancy-grid check (r_c both ways); 0: skip it"},
       {"--Validation.min_consistency_ratio", &v.min_consistency_ratio,

@@ -1,0 +1,373 @@
+#include "sfm/lidar_backbone.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <map>
+#include <ostream>
+#include <queue>
+#include <stdexcept>
+
+#include <Eigen/Eigenvalues>
+
+#include "base/parallel.h"
+
+namespace colmap_lidar {
+namespace {
+
+// The median of chi-square with 6 degrees of freedom.
+constexpr double kChiSquare6Median = 5.3481206;
+
+std::string Num(double value, const char* format = "%.3g") {
+  char buffer[48];
+  std::snprintf(buffer, sizeof(buffer), format, value);
+  return buffer;
+}
+
+double SquaredMahalanobis(const Vector6d& error, const Matrix6d& covariance) {
+  const Eigen::LDLT<Matrix6d> ldlt(0.5 * (covariance + covariance.transpose()));
+  if (ldlt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+  return error.dot(ldlt.solve(error));
+}
+
+// The inverse of a motion with its covariance: (T^-1, Ad_{T^-1} S Ad_{T^-1}^T).
+std::pair<Rigid3d, Matrix6d> Inverted(const Rigid3d& motion, const Matrix6d& covariance) {
+  const Rigid3d inverse = motion.Inverse();
+  const Matrix6d adjoint = Adjoint(inverse);
+  return {inverse, adjoint * covariance * adjoint.transpose()};
+}
+
+// The adjacency of the backbone: per station, (edge index, other station).
+std::vector<std::vector<std::pair<size_t, int>>> Adjacency(const LidarBackbone& backbone) {
+  std::vector<std::vector<std::pair<size_t, int>>> adjacent(backbone.frame.size());
+  for (size_t e = 0; e < backbone.edges.size(); ++e) {
+    const BackboneEdge& edge = backbone.edges[e];
+    adjacent[static_cast<size_t>(edge.station_i)].push_back({e, edge.station_j});
+    adjacent[static_cast<size_t>(edge.station_j)].push_back({e, edge.station_i});
+  }
+  return adjacent;
+}
+
+// Composes the edges along `path` into lidar_last_from_lidar_first with its
+// covariance, each step's Exp(d_step) E_step * C = Exp(d_step + Ad_E d_C) E C.
+BackbonePrediction Compose(const LidarBackbone& backbone,
+                           const std::vector<std::vector<std::pair<size_t, int>>>& adjacent,
+                           const std::vector<int>& path) {
+  BackbonePrediction prediction;
+  prediction.has_path = true;
+  prediction.path = path;
+  for (size_t k = 1; k < path.size(); ++k) {
+    const int from = path[k - 1], to = path[k];
+    const BackboneEdge* edge = nullptr;
+    for (const auto& [e, other] : adjacent[static_cast<size_t>(from)]) {
+      if (other != to) continue;
+      // Of parallel edges (none are made), the first.
+      edge = &backbone.edges[e];
+      break;
+    }
+    Rigid3d step = edge->lidar_j_from_lidar_i;
+    Matrix6d step_covariance = edge->covariance;
+    if (edge->station_i != from) std::tie(step, step_covariance) = Inverted(step, step_covariance);
+    const Matrix6d adjoint = Adjoint(step);
+    prediction.covariance =
+        step_covariance + adjoint * prediction.covariance * adjoint.transpose();
+    prediction.lidar_j_from_lidar_i = step * prediction.lidar_j_from_lidar_i;
+  }
+  return prediction;
+}
+
+// The path of least summed translational variance from i to j (Dijkstra),
+// empty when none.
+std::vector<int> BestPath(const LidarBackbone& backbone,
+                          const std::vector<std::vector<std::pair<size_t, int>>>& adjacent,
+                          int station_i, int station_j, bool chain_only) {
+  const size_t n = backbone.frame.size();
+  std::vector<double> cost(n, std::numeric_limits<double>::infinity());
+  std::vector<int> previous(n, -1);
+  using Entry = std::pair<double, int>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
+  cost[static_cast<size_t>(station_i)] = 0;
+  queue.push({0, station_i});
+  while (!queue.empty()) {
+    const auto [c, s] = queue.top();
+    queue.pop();
+    if (c > cost[static_cast<size_t>(s)]) continue;
+    if (s == station_j) break;
+    for (const auto& [e, other] : adjacent[static_cast<size_t>(s)]) {
+      const BackboneEdge& edge = backbone.edges[e];
+      if (chain_only && !edge.chain) continue;
+      const double next = c + edge.covariance.topLeftCorner<3, 3>().trace();
+      if (next < cost[static_cast<size_t>(other)]) {
+        cost[static_cast<size_t>(other)] = next;
+        previous[static_cast<size_t>(other)] = s;
+        queue.push({next, other});
+      }
+    }
+  }
+  if (!std::isfinite(cost[static_cast<size_t>(station_j)])) return {};
+  std::vector<int> path;
+  for (int s = station_j; s != -1; s = previous[static_cast<size_t>(s)]) path.push_back(s);
+  std::reverse(path.begin(), path.end());
+  return path;
+}
+
+}  // namespace
+
+Matrix6d LidarFromRigCovariance(const Rigid3d& lidar_from_rig,
+                                const Matrix6d& rotation_translation_covariance) {
+  // rho = dt - w x t = dt + [t]x w.
+  const Eigen::Vector3d& t = lidar_from_rig.translation;
+  Eigen::Matrix3d t_cross;
+  t_cross << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+  Matrix6d to_twist = Matrix6d::Zero();
+  to_twist.topLeftCorner<3, 3>() = t_cross;
+  to_twist.topRightCorner<3, 3>() = Eigen::Matrix3d::Identity();
+  to_twist.bottomLeftCorner<3, 3>() = Eigen::Matrix3d::Identity();
+  return to_twist * rotation_translation_covariance * to_twist.transpose();
+}
+
+Matrix6d LidarFromRigCovariance(const Rigid3d& lidar_from_rig, double sigma_rotation_deg,
+                                double sigma_translation_m) {
+  Vector6d variances;
+  const double rad = sigma_rotation_deg * M_PI / 180;
+  variances << rad * rad, rad * rad, rad * rad, sigma_translation_m * sigma_translation_m,
+      sigma_translation_m * sigma_translation_m, sigma_translation_m * sigma_translation_m;
+  return LidarFromRigCovariance(lidar_from_rig, Matrix6d(variances.asDiagonal()));
+}
+
+bool LidarBackboneOptions::Check(std::string* error) const {
+  auto fail = [error](const std::string& message) {
+    if (error) *error = "LiDAR backbone " + message;
+    return false;
+  };
+  if (!registration.Check(error)) return false;
+  if (!(false_rejection_rate > 0 && false_rejection_rate < 1)) {
+    return fail("false_rejection_rate must be in (0, 1), got " + Num(false_rejection_rate));
+  }
+  if (!(max_sigma_m > 0 && std::isfinite(max_sigma_m))) {
+    return fail("max_sigma_m must be positive and finite, got " + Num(max_sigma_m));
+  }
+  if (!(max_sigma_deg > 0 && max_sigma_deg <= 180)) {
+    return fail("max_sigma_deg must be in (0, 180], got " + Num(max_sigma_deg));
+  }
+  if (!lidar_from_rig_covariance.allFinite()) return fail("lidar_from_rig_covariance must be finite");
+  return true;
+}
+
+double ChiSquareQuantileEvenDof(int degrees_of_freedom, double probability) {
+  if (degrees_of_freedom < 2 || degrees_of_freedom % 2 != 0 || !(probability > 0) ||
+      !(probability < 1)) {
+    throw std::invalid_argument("ChiSquareQuantileEvenDof: an even number of degrees of freedom "
+                                "and a probability in (0, 1)");
+  }
+  // P(X <= x) = 1 - exp(-x/2) sum_{k < dof/2} (x/2)^k / k!.
+  auto cdf = [degrees_of_freedom](double x) {
+    double term = 1, sum = 1;
+    for (int k = 1; k < degrees_of_freedom / 2; ++k) {
+      term *= (x / 2) / k;
+      sum += term;
+    }
+    return 1 - std::exp(-x / 2) * sum;
+  };
+  double lo = 0, hi = 1;
+  while (cdf(hi) < probability) hi *= 2;
+  for (int iteration = 0; iteration < 200; ++iteration) {
+    const double mid = (lo + hi) / 2;
+    (cdf(mid) < probability ? lo : hi) = mid;
+  }
+  return (lo + hi) / 2;
+}
+
+LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>& scans,
+                                 const std::vector<std::string>& names,
+                                 const std::vector<std::pair<int, int>>& pairs,
+                                 const LidarBackboneOptions& options, std::ostream* log) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  const size_t n = scans.size();
+  if (names.size() != n) throw std::invalid_argument("BuildLidarBackbone: a name per scan");
+  for (const auto& [i, j] : pairs) {
+    if (i < 0 || j < 0 || static_cast<size_t>(std::max(i, j)) >= n || i == j) {
+      throw std::invalid_argument("BuildLidarBackbone: station pair (" + std::to_string(i) + ", " +
+                                  std::to_string(j) + ") outside the " + std::to_string(n) +
+                                  " stations");
+    }
+  }
+  LidarBackbone backbone;
+  backbone.frame.assign(n, -1);
+  backbone.lidar_from_world.assign(n, std::nullopt);
+
+  // 1. The chain, in name order.
+  std::optional<size_t> previous;
+  Rigid3d previous_motion;  // lidar_previous_from_lidar_current of the last step
+  int num_frames = 0;
+  for (size_t s = 0; s < n; ++s) {
+    if (scans[s].empty()) {
+      backbone.warnings.push_back("station " + names[s] + ": no usable scan");
+      continue;
+    }
+    if (previous) {
+      // target = the previous scan: target_from_source = previous_from_current.
+      const ScanRegistration registered =
+          RegisterScans(scans[*previous], scans[s], previous_motion, options.registration);
+      if (registered.success) {
+        BackboneEdge edge;
+        edge.station_i = static_cast<int>(s);
+        edge.station_j = static_cast<int>(*previous);
+        edge.lidar_j_from_lidar_i = registered.target_from_source;
+        edge.covariance = registered.covariance;
+        edge.inlier_fraction = registered.inlier_fraction;
+        edge.chain = true;
+        backbone.edges.push_back(edge);
+        backbone.lidar_from_world[s] =
+            registered.target_from_source.Inverse() * *backbone.lidar_from_world[*previous];
+        backbone.frame[s] = backbone.frame[*previous];
+        previous_motion = registered.target_from_source;
+        previous = s;
+        continue;
+      }
+      backbone.warnings.push_back("station " + names[s] + ": its scan does not register onto "
+                                  "station " + names[*previous] + " (" + registered.failure +
+                                  "); the LiDAR backbone starts a new frame at it");
+    }
+    backbone.lidar_from_world[s] = Rigid3d();
+    backbone.frame[s] = num_frames++;
+    previous_motion = Rigid3d();
+    previous = s;
+  }
+  const size_t num_chain = backbone.edges.size();
+
+  // 2. The direct registrations, from the chain's prediction.
+  std::map<std::pair<int, int>, bool> is_chain_step;
+  for (const BackboneEdge& edge : backbone.edges) {
+    is_chain_step[{std::min(edge.station_i, edge.station_j),
+                   std::max(edge.station_i, edge.station_j)}] = true;
+  }
+  std::vector<std::pair<int, int>> direct;
+  for (const auto& [a, b] : pairs) {
+    const int i = std::min(a, b), j = std::max(a, b);
+    const int fi = backbone.frame[static_cast<size_t>(i)], fj = backbone.frame[static_cast<size_t>(j)];
+    if (fi < 0 || fi != fj || is_chain_step.count({i, j}) != 0) continue;
+    if (std::find(direct.begin(), direct.end(), std::make_pair(i, j)) != direct.end()) continue;
+    direct.push_back({i, j});
+  }
+  std::vector<ScanRegistration> registered(direct.size());
+  ParallelFor(direct.size(), options.num_threads, [&](size_t d) {
+    const size_t i = static_cast<size_t>(direct[d].first), j = static_cast<size_t>(direct[d].second);
+    const Rigid3d guess = *backbone.lidar_from_world[j] * backbone.lidar_from_world[i]->Inverse();
+    registered[d] = RegisterScans(scans[j], scans[i], guess, options.registration);
+  });
+
+  // 3. The closures against the chain, the variance factor, the edges kept.
+  const auto chain_adjacent = Adjacency(backbone);
+  std::vector<double> closures_sq(direct.size(), std::numeric_limits<double>::quiet_NaN());
+  for (size_t d = 0; d < direct.size(); ++d) {
+    if (!registered[d].success) {
+      ++backbone.num_direct_failed;
+      continue;
+    }
+    const std::vector<int> path =
+        BestPath(backbone, chain_adjacent, direct[d].first, direct[d].second, true);
+    const BackbonePrediction chain = Compose(backbone, chain_adjacent, path);
+    const Vector6d error = Log(registered[d].target_from_source * chain.lidar_j_from_lidar_i.Inverse());
+    closures_sq[d] = SquaredMahalanobis(error, chain.covariance + registered[d].covariance);
+  }
+  std::vector<double> finite;
+  for (double c : closures_sq) {
+    if (std::isfinite(c)) finite.push_back(c);
+  }
+  backbone.num_closures = finite.size();
+  if (!finite.empty()) {
+    std::nth_element(finite.begin(), finite.begin() + finite.size() / 2, finite.end());
+    backbone.variance_factor = std::max(1.0, finite[finite.size() / 2] / kChiSquare6Median);
+  }
+  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
+  for (BackboneEdge& edge : backbone.edges) edge.covariance *= backbone.variance_factor;
+  for (size_t d = 0; d < direct.size(); ++d) {
+    if (!registered[d].success) continue;
+    if (!(closures_sq[d] / backbone.variance_factor <= bound)) {
+      ++backbone.num_direct_contradicted;
+      continue;
+    }
+    BackboneEdge edge;
+    edge.station_i = direct[d].first;
+    edge.station_j = direct[d].second;
+    edge.lidar_j_from_lidar_i = registered[d].target_from_source;
+    edge.covariance = registered[d].covariance * backbone.variance_factor;
+    edge.inlier_fraction = registered[d].inlier_fraction;
+    backbone.edges.push_back(edge);
+  }
+  if (log) {
+    size_t placed = 0;
+    for (const auto& pose : backbone.lidar_from_world) placed += pose ? 1 : 0;
+    *log << "LiDAR backbone: " << placed << " of " << n << " stations in " << num_frames
+         << " frame(s), " << num_chain << " chain steps, " << backbone.edges.size() - num_chain
+         << " of " << direct.size() << " direct registrations kept (" << backbone.num_direct_failed
+         << " did not register, " << backbone.num_direct_contradicted
+         << " contradicted by the chain); variance factor " << Num(backbone.variance_factor)
+         << " from " << backbone.num_closures << " closures\n";
+  }
+  return backbone;
+}
+
+BackbonePrediction PredictMotion(const LidarBackbone& backbone, int station_i, int station_j) {
+  const int n = static_cast<int>(backbone.frame.size());
+  if (station_i < 0 || station_j < 0 || station_i >= n || station_j >= n) {
+    throw std::invalid_argument("PredictMotion: station index outside the backbone");
+  }
+  const int fi = backbone.frame[static_cast<size_t>(station_i)];
+  if (fi < 0 || fi != backbone.frame[static_cast<size_t>(station_j)]) return {};
+  if (station_i == station_j) {
+    BackbonePrediction identity;
+    identity.has_path = true;
+    identity.path = {station_i};
+    return identity;
+  }
+  const auto adjacent = Adjacency(backbone);
+  const std::vector<int> path = BestPath(backbone, adjacent, station_i, station_j, false);
+  if (path.empty()) return {};
+  return Compose(backbone, adjacent, path);
+}
+
+BackboneTest TestMotionAgainstBackbone(const BackbonePrediction& prediction,
+                                       const Rigid3d& left_j_from_left_i,
+                                       const Matrix6d& motion_covariance,
+                                       const Rigid3d& lidar_from_rig,
+                                       const LidarBackboneOptions& options) {
+  BackboneTest test;
+  if (!prediction.has_path || !motion_covariance.allFinite()) return test;
+  test.tested = true;
+  const Rigid3d lidar_j_from_lidar_i = lidar_from_rig * left_j_from_left_i * lidar_from_rig.Inverse();
+  // The image motion carried into the LiDAR's frame, L M L^-1: M's
+  // perturbation by Ad_L, L's (Exp(e) L) by (I - Ad_{L M L^-1}) e.
+  const Matrix6d adjoint = Adjoint(lidar_from_rig);
+  const Matrix6d through_extrinsic = Matrix6d::Identity() - Adjoint(lidar_j_from_lidar_i);
+  const Matrix6d covariance =
+      prediction.covariance + adjoint * motion_covariance * adjoint.transpose() +
+      through_extrinsic * options.lidar_from_rig_covariance * through_extrinsic.transpose();
+  test.mahalanobis_sq =
+      SquaredMahalanobis(Log(lidar_j_from_lidar_i * prediction.lidar_j_from_lidar_i.Inverse()),
+                         covariance);
+  test.bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
+  test.contradicts = !(test.mahalanobis_sq <= test.bound);
+  // The prediction's widest directions, translation and rotation apart.
+  const double max_sigma_rad = options.max_sigma_deg * M_PI / 180;
+  for (const bool rotation : {false, true}) {
+    const Eigen::Matrix3d block = prediction.covariance.block<3, 3>(rotation ? 3 : 0, rotation ? 3 : 0);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(0.5 * (block + block.transpose()));
+    const double sigma = std::sqrt(std::max(0.0, eigen.eigenvalues()(2)));
+    if (sigma <= (rotation ? max_sigma_rad : options.max_sigma_m)) continue;
+    const Eigen::Vector3d axis = eigen.eigenvectors().col(2);
+    if (!test.unconstrained.empty()) test.unconstrained += "; ";
+    test.unconstrained += std::string(rotation ? "rotation about (" : "translation along (") +
+                          Num(axis.x(), "%.2f") + " " + Num(axis.y(), "%.2f") + " " +
+                          Num(axis.z(), "%.2f") + ") of lidar_j: sigma " +
+                          (rotation ? Num(sigma * 180 / M_PI) + " deg" : Num(sigma) + " m");
+  }
+  test.confirms = !test.contradicts && test.unconstrained.empty();
+  return test;
+}
+
+}  // namespace colmap_lidar

@@ -1,0 +1,149 @@
+// The LiDAR backbone: relative motions of the stations from their scans
+// alone, independent of the images, each with its covariance, and the test
+// of an image motion against what they predict (docs/VALIDATION.md).
+//
+//   1. The chain: each usable scan registered onto the previous usable one in
+//      station-name order (GICP from the previous step's motion, as the pair
+//      selection chains them); a scan that does not register starts a new
+//      frame.
+//   2. Direct registrations: every requested station pair of one frame that
+//      is not a chain step, GICP from what the chain predicts. A direct
+//      registration the chain contradicts (below) is left out: the chain's
+//      steps are short and within GICP's reach, a far pair's may not be.
+//   3. The variance factor: each registration's covariance is the inverse
+//      Hessian of its own alignment (lidar/scan_registration.h), which knows
+//      the range noise but not the scans' correlated errors (the voxels'
+//      sampling, a sensor's motion during its sweep). The cycles of direct
+//      edges and the chain measure how far the registrations really
+//      disagree: the median of their squared Mahalanobis distances over the
+//      median of chi-square with 6 degrees of freedom, when above 1, scales
+//      every covariance (variance-component estimation, robust to the few
+//      closures a wrong registration spoils).
+//   4. A prediction: the path of least translational variance between two
+//      stations (Dijkstra), its motions composed and covariances propagated.
+//   5. The test of an image motion: its squared Mahalanobis distance to the
+//      prediction under both covariances against the chi-square bound of
+//      `false_rejection_rate`. Beyond it the motion contradicts the scans.
+//      Within it the scans confirm the motion only where the prediction
+//      resolves every direction to max_sigma_m / max_sigma_deg; where it
+//      does not (a lone wall leaves the shift along it free) the test says
+//      which direction and decides nothing.
+//
+// Frames: a backbone motion is lidar_j_from_lidar_i; an image motion
+// left_j_from_left_i is compared as lidar_from_rig * it * lidar_from_rig^-1.
+// Covariances are 6x6 in base/rigid3.h's twist order [translation (m);
+// rotation (rad)], left perturbations: true = Exp(delta) * estimate.
+#pragma once
+
+#include <iosfwd>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "base/rigid3.h"
+#include "lidar/scan_registration.h"
+
+namespace colmap_lidar {
+
+// The covariance of lidar_from_rig in the backbone's convention from
+// rig.json's kind: per-axis sigmas of the rotation (degrees, R' = Exp(w) R)
+// and of the translation (m, t' = t + dt), or a 6x6 covariance of (w, dt).
+Matrix6d LidarFromRigCovariance(const Rigid3d& lidar_from_rig, double sigma_rotation_deg,
+                                double sigma_translation_m);
+Matrix6d LidarFromRigCovariance(const Rigid3d& lidar_from_rig,
+                                const Matrix6d& rotation_translation_covariance);
+
+struct LidarBackboneOptions {
+  ScanRegistrationOptions registration;  // the chain's and the direct pairs' GICP
+  // The probability that a correct motion (both covariances right) is
+  // rejected: the test's bound is the chi-square quantile of 1 - this, with
+  // 6 degrees of freedom (22.46 at 0.001). In (0, 1).
+  double false_rejection_rate = 0.001;
+  // A prediction confirms a motion only where its standard deviation in every
+  // direction is at most these: an error as large as the paper's cycle-check
+  // tolerance (2 degrees, 0.1 m) is then at least one sigma, and the
+  // repeats that fool the images (metres, tens of degrees) are many. m and
+  // degrees, positive.
+  double max_sigma_m = 0.1;
+  double max_sigma_deg = 2;
+  // How well lidar_from_rig is known ([m; rad] left perturbation, as
+  // LidarFromRigCovariance gives it): an image motion reaches the LiDAR's
+  // frame through it, so its uncertainty is the test's too. The default is
+  // rig.json's default sigma (1 degree, 5 cm per axis) at a zero lever arm;
+  // the mapper and filter_pairs set it from rig.json.
+  Matrix6d lidar_from_rig_covariance = LidarFromRigCovariance(Rigid3d(), 1.0, 0.05);
+  int num_threads = -1;  // -1 = all cores
+  bool Check(std::string* error) const;
+};
+
+// One LiDAR-only relative motion.
+struct BackboneEdge {
+  int station_i = -1, station_j = -1;
+  Rigid3d lidar_j_from_lidar_i;
+  Matrix6d covariance = Matrix6d::Zero();  // scaled by the variance factor
+  double inlier_fraction = 0;
+  bool chain = false;  // a chain step (else a direct registration)
+};
+
+struct LidarBackbone {
+  std::vector<BackboneEdge> edges;  // chain steps first, then direct edges
+  std::vector<int> frame;  // by station: its chain segment, -1 when unplaced
+  // By station: the lidar in its frame's world, from the chain's steps.
+  std::vector<std::optional<Rigid3d>> lidar_from_world;
+  double variance_factor = 1;        // step 3, applied to `edges`
+  size_t num_closures = 0;           // direct edges that closed a cycle with the chain
+  size_t num_direct_failed = 0;      // direct registrations that did not register
+  size_t num_direct_contradicted = 0;  // left out: the chain contradicts them
+  std::vector<std::string> warnings;  // one per unplaced station or broken chain
+};
+
+// The chi-square quantile: x with P(X <= x) = probability for X chi-square
+// with an even number of degrees of freedom (closed form, solved by
+// bisection).
+double ChiSquareQuantileEvenDof(int degrees_of_freedom, double probability);
+
+// Builds the backbone of `scans` (points in each station's LiDAR frame,
+// empty where the station has no usable scan; `names` for the messages) with
+// direct registrations of `pairs` (station indices). Progress to `log` when
+// not null. Throws std::invalid_argument for bad options or indices.
+LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>& scans,
+                                 const std::vector<std::string>& names,
+                                 const std::vector<std::pair<int, int>>& pairs,
+                                 const LidarBackboneOptions& options, std::ostream* log);
+
+struct BackbonePrediction {
+  bool has_path = false;
+  std::vector<int> path;  // stations from i to j
+  Rigid3d lidar_j_from_lidar_i;
+  Matrix6d covariance = Matrix6d::Zero();
+};
+
+// What the backbone predicts of station j from station i.
+BackbonePrediction PredictMotion(const LidarBackbone& backbone, int station_i, int station_j);
+
+// The test of one image motion against the backbone.
+struct BackboneTest {
+  bool tested = false;        // a prediction and a covariance of the motion existed
+  // Squared Mahalanobis distance under the prediction's, the motion's and
+  // the extrinsic's covariance.
+  double mahalanobis_sq = 0;
+  double bound = 0;           // its chi-square bound
+  // The prediction's directions wider than max_sigma_m / max_sigma_deg, in
+  // words ("translation along (0.00 0.99 0.05) of lidar_j: sigma 8.3 m"; no commas);
+  // empty when it resolves every direction.
+  std::string unconstrained;
+  bool contradicts = false;   // tested and beyond the bound
+  bool confirms = false;      // tested, within the bound and nothing unconstrained
+  bool Decides() const { return contradicts || confirms; }
+};
+
+BackboneTest TestMotionAgainstBackbone(const BackbonePrediction& prediction,
+                                       const Rigid3d& left_j_from_left_i,
+                                       const Matrix6d& motion_covariance,
+                                       const Rigid3d& lidar_from_rig,
+                                       const LidarBackboneOptions& options);
+
+}  // namespace colmap_lidar

@@ -1,0 +1,206 @@
+#include "sfm/lidar_backbone.h"
+
+#include <cmath>
+#include <regex>
+#include <string>
+#include <vector>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "tests/scan_scenes.h"
+
+namespace colmap_lidar {
+namespace {
+
+using test::Box;
+using test::Pose;
+
+// A street: the ground, one long facade along x (its face at y = 0, 8 m
+// high) and, unless `lone_wall`, pillars and crates at irregular places in
+// front of it, which fix the position along the facade.
+std::vector<Box> Street(bool lone_wall) {
+  std::vector<Box> solids = {
+      {Eigen::Vector3d(-40, -30, -0.5), Eigen::Vector3d(50, 10, 0)},  // ground
+      {Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(50, 1, 8)},        // facade
+  };
+  if (lone_wall) return solids;
+  for (const double x : {-7.0, -1.5, 2.7, 6.9, 11.3, 16.0}) {
+    solids.push_back({Eigen::Vector3d(x, -2.0, 0), Eigen::Vector3d(x + 0.6, -1.4, 3)});
+  }
+  solids.push_back({Eigen::Vector3d(0.5, -9, 0), Eigen::Vector3d(2.1, -7.8, 1.1)});
+  solids.push_back({Eigen::Vector3d(8.0, -10, 0), Eigen::Vector3d(9.0, -8.5, 1.6)});
+  return solids;
+}
+
+// The LiDAR in the rig (the left camera: x right, y down, z forward): turned
+// to x forward, z up, 0.25 m above the camera, as building_loop.py mounts it.
+Rigid3d LidarFromRig() {
+  Eigen::Matrix3d lidar_axes_in_cam;
+  lidar_axes_in_cam << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  const Rigid3d cam_from_lidar(Eigen::Quaterniond(lidar_axes_in_cam),
+                               Eigen::Vector3d(0.2, -0.25, 0.05));
+  return cam_from_lidar.Inverse();
+}
+
+// Stations 1.4 m apart along the street, 5 m in front of the facade, the
+// LiDAR 1.6 m up; the rigs face the facade. `yaw_deg` turns each a little.
+struct StreetStations {
+  std::vector<Rigid3d> world_from_lidar;
+  std::vector<std::vector<Eigen::Vector3d>> scans;
+  std::vector<std::string> names;
+};
+
+StreetStations Stations(bool lone_wall, int num_stations, const std::vector<double>& yaw_deg) {
+  StreetStations street;
+  const std::vector<Box> solids = Street(lone_wall);
+  for (int s = 0; s < num_stations; ++s) {
+    const Rigid3d world_from_lidar =
+        Pose(90 + yaw_deg[static_cast<size_t>(s)], 0, 0, Eigen::Vector3d(1.4 * s, -5, 1.6));
+    street.world_from_lidar.push_back(world_from_lidar);
+    street.scans.push_back(
+        test::ScanOfSolids(solids, world_from_lidar, 32, 900, 25, 0.015, 100 + s));
+    street.names.push_back("s" + std::to_string(s));
+  }
+  return street;
+}
+
+// The image motion of station j from i if the rigs were at world_from_lidar_i
+// and world_from_lidar_j.
+Rigid3d LeftJFromLeftI(const Rigid3d& world_from_lidar_i, const Rigid3d& world_from_lidar_j) {
+  const Rigid3d lidar_from_rig = LidarFromRig();
+  return lidar_from_rig.Inverse() * world_from_lidar_j.Inverse() * world_from_lidar_i *
+         lidar_from_rig;
+}
+
+// An image motion's covariance: 2 cm and 0.2 degree in every direction.
+Matrix6d ImageCovariance() {
+  Vector6d sigma;
+  const double rad = 0.2 * M_PI / 180;
+  sigma << 0.02, 0.02, 0.02, rad, rad, rad;
+  return sigma.array().square().matrix().asDiagonal();
+}
+
+TEST(LidarBackbone, TheChiSquareQuantileIsTheTabulatedOne) {
+  EXPECT_NEAR(ChiSquareQuantileEvenDof(6, 0.999), 22.458, 1e-3);
+  EXPECT_NEAR(ChiSquareQuantileEvenDof(2, 0.95), 5.991, 1e-3);
+  EXPECT_NEAR(ChiSquareQuantileEvenDof(6, 0.5), 5.348, 1e-3);
+  EXPECT_THROW(ChiSquareQuantileEvenDof(3, 0.5), std::invalid_argument);
+}
+
+TEST(LidarBackbone, APathOfRegisteredScansPredictsACorrectMotionAndRejectsAPanelSpacingShift) {
+  const StreetStations street = Stations(false, 5, {0, 3, -2, 4, -3});
+  const LidarBackboneOptions options;
+  const LidarBackbone backbone = BuildLidarBackbone(street.scans, street.names, {}, options, nullptr);
+  ASSERT_EQ(backbone.edges.size(), 4u);  // the chain, one frame
+  for (int s = 0; s < 5; ++s) EXPECT_EQ(backbone.frame[static_cast<size_t>(s)], 0);
+
+  // Stations 0 and 4 (5.6 m apart) through the chain's four steps.
+  const BackbonePrediction prediction = PredictMotion(backbone, 0, 4);
+  ASSERT_TRUE(prediction.has_path);
+  EXPECT_EQ(prediction.path, (std::vector<int>{0, 1, 2, 3, 4}));
+  const Rigid3d truth = street.world_from_lidar[4].Inverse() * street.world_from_lidar[0];
+  const Rigid3d error = truth * prediction.lidar_j_from_lidar_i.Inverse();
+  EXPECT_LT(error.translation.norm(), /*max_prediction_error_m=*/0.05);
+  EXPECT_LT(RotationAngleDeg(error.rotation), /*max_prediction_error_deg=*/0.3);
+  // Every direction resolved well below the 0.1 m / 2 degree bound.
+  const Eigen::Matrix3d translation = prediction.covariance.topLeftCorner<3, 3>();
+  EXPECT_LT(std::sqrt(translation.eigenvalues().real().maxCoeff()), 0.05);
+
+  // The correct image motion is confirmed.
+  const Rigid3d correct = LeftJFromLeftI(street.world_from_lidar[0], street.world_from_lidar[4]);
+  const BackboneTest confirmed =
+      TestMotionAgainstBackbone(prediction, correct, ImageCovariance(), LidarFromRig(), options);
+  EXPECT_TRUE(confirmed.tested);
+  EXPECT_TRUE(confirmed.confirms) << confirmed.mahalanobis_sq << " " << confirmed.unconstrained;
+  EXPECT_FALSE(confirmed.contradicts);
+  EXPECT_LE(confirmed.mahalanobis_sq, confirmed.bound);
+  EXPECT_EQ(confirmed.unconstrained, "");
+
+  // Station 4 placed one panel spacing (6.3 m) farther along the facade, as
+  // identical panels fool the images into: many sigmas off.
+  const Rigid3d shifted_world_from_lidar_4 =
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(6.3, 0, 0)) *
+      street.world_from_lidar[4];
+  const BackboneTest shifted = TestMotionAgainstBackbone(
+      prediction, LeftJFromLeftI(street.world_from_lidar[0], shifted_world_from_lidar_4),
+      ImageCovariance(), LidarFromRig(), options);
+  EXPECT_TRUE(shifted.contradicts);
+  EXPECT_GT(shifted.mahalanobis_sq, 100 * shifted.bound);
+
+  // And turned by 90 degrees, as at a building's corner.
+  const Rigid3d turned_world_from_lidar_4 = street.world_from_lidar[4] * Pose(90, 0, 0, {0, 0, 0});
+  const BackboneTest turned = TestMotionAgainstBackbone(
+      prediction, LeftJFromLeftI(street.world_from_lidar[0], turned_world_from_lidar_4),
+      ImageCovariance(), LidarFromRig(), options);
+  EXPECT_TRUE(turned.contradicts);
+  EXPECT_GT(turned.mahalanobis_sq, 100 * turned.bound);
+}
+
+TEST(LidarBackbone, ADirectRegistrationOfAFarPairJoinsTheBackboneWhenTheChainAgrees) {
+  const StreetStations street = Stations(false, 5, {0, 3, -2, 4, -3});
+  const LidarBackbone backbone =
+      BuildLidarBackbone(street.scans, street.names, {{0, 4}, {1, 2}}, LidarBackboneOptions(), nullptr);
+  // (1, 2) is a chain step already; (0, 4) registers directly and agrees.
+  ASSERT_EQ(backbone.edges.size(), 5u);
+  EXPECT_FALSE(backbone.edges.back().chain);
+  EXPECT_EQ(backbone.num_closures, 1u);
+  EXPECT_EQ(backbone.num_direct_contradicted, 0u);
+  EXPECT_GE(backbone.variance_factor, 1.0);
+  const BackbonePrediction prediction = PredictMotion(backbone, 0, 4);
+  EXPECT_EQ(prediction.path, (std::vector<int>{0, 4}));
+  const Rigid3d truth = street.world_from_lidar[4].Inverse() * street.world_from_lidar[0];
+  EXPECT_LT((truth * prediction.lidar_j_from_lidar_i.Inverse()).translation.norm(), 0.05);
+}
+
+TEST(LidarBackbone, AlongALoneWallTheShiftIsReportedUnconstrainedNotPassed) {
+  const StreetStations street = Stations(true, 3, {0, 0, 0});
+  const LidarBackboneOptions options;
+  const LidarBackbone backbone = BuildLidarBackbone(street.scans, street.names, {}, options, nullptr);
+  const BackbonePrediction prediction = PredictMotion(backbone, 0, 2);
+  ASSERT_TRUE(prediction.has_path);
+  // The facade and the ground fix everything but the shift along the facade.
+  const Rigid3d shifted_world_from_lidar_2 =
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(6.3, 0, 0)) *
+      street.world_from_lidar[2];
+  for (const Rigid3d& world_from_lidar_2 : {street.world_from_lidar[2], shifted_world_from_lidar_2}) {
+    const BackboneTest test = TestMotionAgainstBackbone(
+        prediction, LeftJFromLeftI(street.world_from_lidar[0], world_from_lidar_2),
+        ImageCovariance(), LidarFromRig(), options);
+    EXPECT_TRUE(test.tested);
+    EXPECT_FALSE(test.contradicts) << test.mahalanobis_sq;
+    EXPECT_FALSE(test.confirms);
+    EXPECT_FALSE(test.Decides());
+    // Along the facade: the world's x, which is the LiDAR's y at a heading
+    // of 90 degrees.
+    EXPECT_NE(test.unconstrained.find("translation along ("), std::string::npos)
+        << test.unconstrained;
+    const bool along_y = std::regex_search(
+        test.unconstrained, std::regex(R"(translation along \(-?0\.00 -?1\.00 -?0\.00\))"));
+    EXPECT_TRUE(along_y) << test.unconstrained;
+    EXPECT_EQ(test.unconstrained.find("rotation"), std::string::npos) << test.unconstrained;
+  }
+}
+
+TEST(LidarBackbone, StationsWithoutAUsableScanAreInNoFrameAndPredictNothing) {
+  StreetStations street = Stations(false, 3, {0, 0, 0});
+  street.scans[1].clear();
+  const LidarBackbone backbone =
+      BuildLidarBackbone(street.scans, street.names, {}, LidarBackboneOptions(), nullptr);
+  EXPECT_EQ(backbone.frame[1], -1);
+  EXPECT_EQ(backbone.frame[0], 0);
+  EXPECT_EQ(backbone.frame[2], 0);  // station 2 registers onto station 0
+  EXPECT_FALSE(PredictMotion(backbone, 0, 1).has_path);
+  EXPECT_TRUE(PredictMotion(backbone, 0, 2).has_path);
+  ASSERT_EQ(backbone.warnings.size(), 1u);
+  EXPECT_EQ(backbone.warnings[0], "station s1: no usable scan");
+  const BackboneTest test = TestMotionAgainstBackbone(PredictMotion(backbone, 0, 1), Rigid3d(),
+                                                      ImageCovariance(), LidarFromRig(),
+                                                      LidarBackboneOptions());
+  EXPECT_FALSE(test.tested);
+  EXPECT_FALSE(test.Decides());
+}
+
+}  // namespace
+}  // namespace colmap_lidar
