@@ -263,6 +263,52 @@ TEST(RelativeMotion, FourViewNoiseAndOutliers) {
   ExpectAccurateUnderNoise(ViewType::kFourView, 205);
 }
 
+// The motion's covariance against its own scatter: over 200 trials with
+// 0.5 px Gaussian noise and no outlier, the squared Mahalanobis distance of
+// the true motion from the estimate under the reported covariance has the
+// mean of chi-square with 6 degrees of freedom, and exceeds its 99.9%
+// quantile (22.46) about as rarely.
+void ExpectCovarianceMatchesScatter(ViewType type, uint32_t seed) {
+  constexpr int kNumTrials = 200;
+  std::mt19937 rng(seed);
+  std::vector<double> distances_sq;
+  for (int trial = 0; trial < kNumTrials; ++trial) {
+    Scene scene;
+    scene.left_j_from_left_i = RandomStationMotion(&rng);
+    const std::vector<StationCorrespondence> correspondences =
+        RandomCorrespondences(scene, type, 80, /*noise_px=*/0.5, /*outlier_ratio=*/0, &rng);
+    RelativeMotionOptions options;
+    options.random_seed = trial;
+    const RelativeMotion motion =
+        EstimateRelativeMotion(scene.rig, type, correspondences, options);
+    ASSERT_TRUE(motion.success) << motion.failure_reason;
+    ASSERT_TRUE(motion.covariance.has_value());
+    // true = Exp(delta) * estimate.
+    const Vector6d delta = Log(scene.left_j_from_left_i * motion.left_j_from_left_i.Inverse());
+    distances_sq.push_back(delta.dot(motion.covariance->ldlt().solve(delta)));
+  }
+  double mean = 0;
+  int beyond = 0;
+  for (const double d : distances_sq) {
+    mean += d / kNumTrials;
+    beyond += d > 22.46 ? 1 : 0;
+  }
+  std::cout << kTypeNames[static_cast<int>(type)] << ": mean squared Mahalanobis distance "
+            << mean << " (chi-square 6: 6), beyond 22.46: " << beyond << " of " << kNumTrials
+            << "\n";
+  EXPECT_GT(mean, /*min_mean=*/4.5);
+  EXPECT_LT(mean, /*max_mean=*/8.0);
+  EXPECT_LE(beyond, /*max_beyond=*/4);  // 0.2 expected
+}
+
+TEST(RelativeMotion, ThreeViewCovarianceMatchesTheScatter) {
+  ExpectCovarianceMatchesScatter(ViewType::kIJK, 71);
+}
+
+TEST(RelativeMotion, FourViewCovarianceMatchesTheScatter) {
+  ExpectCovarianceMatchesScatter(ViewType::kFourView, 72);
+}
+
 TEST(RelativeMotion, SameSeedGivesSameResult) {
   std::mt19937 rng(301);
   Scene scene;

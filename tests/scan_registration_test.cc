@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -78,6 +79,55 @@ TEST(ScanRegistration, TwoStationsInARoomAreRegisteredFromIdentity) {
     EXPECT_GT(result.num_source_points, 1000);
     EXPECT_GT(result.num_target_points, 1000);
     EXPECT_GE(result.num_iterations, 1);
+  }
+}
+
+// The covariance at the optimum against the scatter of the result: 12 noise
+// draws of two stations in one room, registered from the truth. The squared
+// Mahalanobis distance of the truth from the result never exceeds the 99.9%
+// quantile of chi-square with 6 degrees of freedom, and its mean lies between
+// a twelfth of chi-square's (6) and chi-square's: the covariance covers the
+// error, a little wide (the mean was 1.6), not absurdly so.
+TEST(ScanRegistration, TheCovarianceAtTheOptimumCoversTheErrorOfTheResult) {
+  const Rigid3d truth = Pose(10, 0, 0, Eigen::Vector3d(1.5, 0.2, 0));
+  double mean = 0, largest = 0;
+  for (unsigned seed = 1; seed <= 12; ++seed) {
+    const StationPair pair = TwoStations(RandomRoom(3), 0, truth, 100 * seed);
+    const ScanRegistration result =
+        RegisterScans(pair.target, pair.source, truth, ScanRegistrationOptions());
+    ASSERT_TRUE(result.success) << result.failure;
+    EXPECT_GT(result.num_plane_residuals, 1000);
+    const Vector6d delta = Log(truth * result.target_from_source.Inverse());
+    const double distance_sq = delta.dot(result.covariance.ldlt().solve(delta));
+    mean += distance_sq / 12;
+    largest = std::max(largest, distance_sq);
+  }
+  std::cout << "mean squared Mahalanobis distance " << mean << ", largest " << largest << "\n";
+  EXPECT_LT(largest, /*chi_square_6_at_0_999=*/22.46);
+  EXPECT_LT(mean, /*chi_square_6_mean=*/6.0);
+  EXPECT_GT(mean, /*a_twelfth_of_it=*/0.5);
+}
+
+// A lone flat wall and the ground fix everything but the shift along the
+// wall: the covariance says so (kUnconstrainedVariance there), however the
+// normals' fitting noise tilts the local planes.
+TEST(ScanRegistration, AlongALoneWallTheShiftIsUnconstrained) {
+  const std::vector<Box> solids = {
+      {Eigen::Vector3d(-40, -30, -0.5), Eigen::Vector3d(50, 10, 0)},  // ground
+      {Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(50, 1, 8)}};       // the wall, face y = 0
+  const Rigid3d world_from_target = Pose(90, 0, 0, Eigen::Vector3d(0, -5, 1.6));
+  const Rigid3d world_from_source = Pose(90, 0, 0, Eigen::Vector3d(1.4, -5, 1.6));
+  const ScanRegistration result = RegisterScans(
+      test::ScanOfSolids(solids, world_from_target, 32, 900, 25, 0.015, 1),
+      test::ScanOfSolids(solids, world_from_source, 32, 900, 25, 0.015, 2), Rigid3d(),
+      ScanRegistrationOptions());
+  ASSERT_TRUE(result.success) << result.failure;
+  // The wall runs along the sensor's y at a heading of 90 degrees.
+  EXPECT_NEAR(result.covariance(1, 1), kUnconstrainedVariance, 0.01 * kUnconstrainedVariance);
+  EXPECT_LT(std::sqrt(result.covariance(0, 0)), /*max_sigma_across_the_wall_m=*/0.01);
+  EXPECT_LT(std::sqrt(result.covariance(2, 2)), /*max_sigma_up_m=*/0.01);
+  for (int k = 3; k < 6; ++k) {
+    EXPECT_LT(std::sqrt(result.covariance(k, k)) * 180 / M_PI, /*max_sigma_deg=*/0.5) << k;
   }
 }
 
