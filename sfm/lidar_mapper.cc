@@ -72,6 +72,35 @@ Json PairValidationToJson(const PairValidation& v, const StationSet& stations) {
           {"backbone_unconstrained", v.backbone.unconstrained}};
 }
 
+// The LiDAR backbone for report.json: its frames, variance factor and every
+// LiDAR-only motion (lidar_j_from_lidar_i, w first) with its standard
+// deviations (after the variance factor).
+Json BackboneToJson(const LidarBackbone& backbone, const StationSet& stations) {
+  auto name = [&](int s) { return stations.stations[static_cast<size_t>(s)].name; };
+  Json edges = Json::array();
+  for (const BackboneEdge& e : backbone.edges) {
+    const Vector7d params = e.lidar_j_from_lidar_i.ToParams();
+    const Vector6d sigma = e.covariance.diagonal().cwiseSqrt();
+    edges.push_back({{"station_i", name(e.station_i)},
+                     {"station_j", name(e.station_j)},
+                     {"chain", e.chain},
+                     {"lidar_j_from_lidar_i", std::vector<double>(params.data(), params.data() + 7)},
+                     {"sigma_translation_m", {sigma(0), sigma(1), sigma(2)}},
+                     {"sigma_rotation_deg",
+                      {sigma(3) * 180 / M_PI, sigma(4) * 180 / M_PI, sigma(5) * 180 / M_PI}},
+                     {"inlier_fraction", e.inlier_fraction}});
+  }
+  Json frames = Json::object();
+  for (size_t s = 0; s < backbone.frame.size(); ++s) frames[name(static_cast<int>(s))] = backbone.frame[s];
+  return {{"variance_factor", backbone.variance_factor},
+          {"num_closures", backbone.num_closures},
+          {"num_direct_failed", backbone.num_direct_failed},
+          {"num_direct_contradicted", backbone.num_direct_contradicted},
+          {"frame_of_station", frames},
+          {"edges", edges},
+          {"warnings", backbone.warnings}};
+}
+
 // The scans of `stations` merged into the world frame of the component,
 // one point per voxel of side `voxel` (the first to land in it).
 PointCloud MergeScans(const std::vector<int>& stations, const StationSet& set,
@@ -1156,6 +1185,7 @@ class LidarMapper {
     for (size_t c = 0; c < written_.size(); ++c) models.push_back(ModelReport(c));
     report["models"] = models;
     report["final_validation"] = ValidationReport(last());
+    if (validation_.backbone_check) report["lidar_backbone"] = BackboneToJson(backbone_, stations_);
     report["stations_in_no_model"] = last().stations_in_no_model;
     report["warnings"] = err_.lines();
     report["total_seconds"] = SecondsSince(start_);
