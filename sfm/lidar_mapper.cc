@@ -423,8 +423,12 @@ class LidarMapper {
       validation_.grid_check = false;
     }
     if (!rig_.lidar_from_rig) {
-      validation_.image_check = false;     // no depth for the images
-      validation_.backbone_check = false;  // no way from the scans' frames to the rig's
+      validation_.image_check = false;  // no depth for the images
+      if (validation_.backbone_check) {
+        err_ << "warning: " << paths_.rig_config_path
+             << ": no \"lidar\" extrinsic; the LiDAR backbone check is skipped\n";
+        validation_.backbone_check = false;  // no way from the scans' frames to the rig's
+      }
     }
     validation_extrinsic_ = rig_.lidar_from_rig.value_or(Rigid3d());
     const ExtrinsicPrior prior = ExtrinsicPriorOf(rig_);

@@ -409,6 +409,12 @@ int RunFilterPairs(const FilterPairsPaths& paths, const FilterPairsOptions& filt
       err << "error: both the grid check and the cycle check are off; nothing to do\n";
       return 2;
     }
+    if (options.backbone_check) {
+      err << "error: --Validation.backbone_check 1 tests each motion with its covariance, which "
+          << paths.motions_path << " (a relative_motions table) does not carry; the mapper "
+             "runs the backbone check on the motions it solves\n";
+      return 2;
+    }
     // Before any work: the table must not replace what it is made from.
     CheckNotAnInput(paths.output_path,
                     {paths.database_path, paths.rig_config_path, paths.motions_path});

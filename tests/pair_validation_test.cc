@@ -579,6 +579,13 @@ TEST(FilterPairs, BadInputIsNamed) {
   EXPECT_THAT(r.err, HasSubstr("warning: --cycle_check is deprecated; use --Validation.cycle_check 1"));
   EXPECT_THAT(r.err, HasSubstr("warning: --min_success_rate is deprecated; use "
                                "--Validation.min_success_rate"));
+  // The backbone check needs the motions' covariances, which a table lacks.
+  r = test::RunCommand(base + " --rig_config " + dir.File("rig.json") +
+                       " --Validation.grid_check 0 --Validation.cycle_check 1"
+                       " --Validation.backbone_check 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("--Validation.backbone_check 1 tests each motion with its "
+                               "covariance, which " + dir.File("motions.csv")));
   EXPECT_FALSE(std::filesystem::exists(dir.File("v.csv")));
   // Nothing was changed.
   const Database db = Database::Open(s.path, Database::Mode::kReadOnly);

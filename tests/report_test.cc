@@ -242,7 +242,8 @@ TEST(RunReport, WellFormedWithOneFigurePerModelAndEveryRejectedPairWithItsReason
   fs::create_directories(out);
   FakeRun run;
   run.models = {{0, 1, 2, 3, 4, 5, 6, 7}, {10, 11, 12, 13}};
-  run.rejected = {{0, 3, "grid"}, {2, 6, "image"}, {1, 5, "cycle"}, {7, 10, "grid"}};
+  run.rejected = {{0, 3, "grid"}, {2, 6, "image"}, {1, 5, "cycle"}, {7, 10, "grid"},
+                  {3, 5, "backbone"}};
   run.left_out = {{4, 7}};
   run.warnings = {"station 000009: no LiDAR scan", "model 0 contradicts its own LiDAR: <2 pairs>"};
   run.no_model = {"000008", "000009"};
@@ -257,7 +258,9 @@ TEST(RunReport, WellFormedWithOneFigurePerModelAndEveryRejectedPairWithItsReason
   for (const auto& [a, b, by] : run.rejected) {
     const std::regex row("<tr data-reason=\"" + by + "\"><td>" + StationName(a) + "</td><td>" +
                          StationName(b) + "</td><td>[^<]*<span[^>]*></span>rejected: [^<]*" +
-                         (by == "grid" ? "grid" : by) + " check</td>");
+                         (by == "backbone" ? std::string("LiDAR backbone[^<]*prediction")
+                                           : by + " check") +
+                         "</td>");
     EXPECT_TRUE(std::regex_search(html, row)) << by << " " << StationName(a);
   }
   EXPECT_THAT(html, HasSubstr("<tr data-reason=\"pose_graph\"><td>000004</td><td>000007</td>"));
@@ -275,7 +278,9 @@ TEST(RunReport, WellFormedWithOneFigurePerModelAndEveryRejectedPairWithItsReason
   EXPECT_THAT(html, HasSubstr("000000-000003: rejected by the grid check"));
   EXPECT_THAT(html, HasSubstr("000004-000007: left out of the pose graph"));
   EXPECT_THAT(html, Not(HasSubstr("000007-000010: rejected")));
-  EXPECT_THAT(html, HasSubstr("4 rejected pairs between its stations"));
+  EXPECT_THAT(html, HasSubstr("000003-000005: rejected by the backbone check"));
+  EXPECT_THAT(html, HasSubstr("rejected: the LiDAR backbone"));  // its legend line
+  EXPECT_THAT(html, HasSubstr("5 rejected pairs between its stations"));
   // The extrinsic: what was observed, held, and why.
   EXPECT_THAT(html, HasSubstr("lidar_from_rig: 3 of 6 directions observed (refined, then given "
                               "back by the calibration test below); standard deviations: "
