@@ -10,16 +10,10 @@
 namespace colmap_lidar {
 namespace {
 
-Eigen::Matrix3d Hat(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d m;
-  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return m;
-}
-
 // V(omega) = I + (1 - cos a) / a^2 W + (a - sin a) / a^3 W^2, W = [omega]x.
 Eigen::Matrix3d LeftJacobianSO3(const Eigen::Vector3d& omega) {
   const double angle = omega.norm();
-  const Eigen::Matrix3d w = Hat(omega);
+  const Eigen::Matrix3d w = CrossProductMatrix(omega);
   if (angle < 1e-8) {
     return Eigen::Matrix3d::Identity() + 0.5 * w + w * w / 6.0;
   }
@@ -135,14 +129,17 @@ double RotationDistanceDeg(const Eigen::Quaterniond& a,
   return RotationAngleDeg(a.conjugate() * b);
 }
 
+Eigen::Matrix3d CrossProductMatrix(const Eigen::Vector3d& a) {
+  Eigen::Matrix3d m;
+  m << 0, -a.z(), a.y(), a.z(), 0, -a.x(), -a.y(), a.x(), 0;
+  return m;
+}
+
 Matrix6d Adjoint(const Rigid3d& transform) {
   const Eigen::Matrix3d r = transform.rotation.normalized().toRotationMatrix();
-  const Eigen::Vector3d& t = transform.translation;
-  Eigen::Matrix3d t_cross;
-  t_cross << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
   Matrix6d adjoint = Matrix6d::Zero();
   adjoint.topLeftCorner<3, 3>() = r;
-  adjoint.topRightCorner<3, 3>() = t_cross * r;
+  adjoint.topRightCorner<3, 3>() = CrossProductMatrix(transform.translation) * r;
   adjoint.bottomRightCorner<3, 3>() = r;
   return adjoint;
 }

@@ -58,6 +58,9 @@ struct Rigid3d {
 Vector6d Log(const Rigid3d& transform);
 Rigid3d Exp(const Vector6d& twist);
 
+// [a]x, the matrix of a x (.).
+Eigen::Matrix3d CrossProductMatrix(const Eigen::Vector3d& a);
+
 // The adjoint of `transform` on twists in Log's order [rho; omega]:
 // transform * Exp(delta) = Exp(Adjoint(transform) * delta) * transform, so
 // a left-perturbation covariance S of b_from_a becomes Ad S Ad^T when

@@ -194,7 +194,7 @@ PlaneProblem PlaneProblemAt(const Rigid3d& target_from_source,
     // hold (a lone wall would seem to fix the shift along it). Taken off.
     Eigen::Matrix<double, 6, 3> a;
     a.topRows<3>().setIdentity();
-    a.bottomRows<3>() << 0, -x.z(), x.y(), x.z(), 0, -x.x(), -x.y(), x.x(), 0;
+    a.bottomRows<3>() = CrossProductMatrix(x);
     noise += a * plane.normal_covariance * a.transpose();
     problem.sum_sq += r * r;
     ++problem.count;

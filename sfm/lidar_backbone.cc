@@ -118,11 +118,8 @@ std::vector<int> BestPath(const LidarBackbone& backbone,
 Matrix6d LidarFromRigCovariance(const Rigid3d& lidar_from_rig,
                                 const Matrix6d& rotation_translation_covariance) {
   // rho = dt - w x t = dt + [t]x w.
-  const Eigen::Vector3d& t = lidar_from_rig.translation;
-  Eigen::Matrix3d t_cross;
-  t_cross << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
   Matrix6d to_twist = Matrix6d::Zero();
-  to_twist.topLeftCorner<3, 3>() = t_cross;
+  to_twist.topLeftCorner<3, 3>() = CrossProductMatrix(lidar_from_rig.translation);
   to_twist.topRightCorner<3, 3>() = Eigen::Matrix3d::Identity();
   to_twist.bottomLeftCorner<3, 3>() = Eigen::Matrix3d::Identity();
   return to_twist * rotation_translation_covariance * to_twist.transpose();

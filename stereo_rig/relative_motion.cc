@@ -420,11 +420,8 @@ std::optional<Matrix6d> MotionCovariance(const StereoRig& rig, const std::vector
   Matrix6d tangent;  // [delta (3); dt (3)]
   if (!covariance.GetCovarianceMatrixInTangentSpace({q, t}, tangent.data())) return std::nullopt;
   tangent = tangent.transpose().eval();  // Ceres writes row-major
-  Eigen::Matrix3d t_cross;
-  t_cross << 0, -translation.z(), translation.y(), translation.z(), 0, -translation.x(),
-      -translation.y(), translation.x(), 0;
   Matrix6d to_twist = Matrix6d::Zero();  // [rho; omega] from [delta; dt]
-  to_twist.topLeftCorner<3, 3>() = 2 * t_cross;
+  to_twist.topLeftCorner<3, 3>() = 2 * CrossProductMatrix(translation);
   to_twist.topRightCorner<3, 3>() = Eigen::Matrix3d::Identity();
   to_twist.bottomLeftCorner<3, 3>() = 2 * Eigen::Matrix3d::Identity();
   const Matrix6d result = sigma_sq * to_twist * tangent * to_twist.transpose();

@@ -223,13 +223,6 @@ struct JointPointToPlaneError {
 // any q, so that they agree with automatic differentiation of q * x (the
 // optimiser steps on the unit sphere, but a caller may evaluate off it).
 
-// [a]×, the matrix of a × (.).
-inline Eigen::Matrix3d CrossProductMatrix(const Eigen::Vector3d& a) {
-  Eigen::Matrix3d m;
-  m << 0, -a.z(), a.y(), a.z(), 0, -a.x(), -a.y(), a.x(), 0;
-  return m;
-}
-
 // d(q * x)/dx = I + 2 w [u]× + 2 [u]×², the rotation matrix when q is unit.
 inline Eigen::Matrix3d QuaternionTimesPointJacobianWrtPoint(const Eigen::Quaterniond& q) {
   const Eigen::Matrix3d u_cross = CrossProductMatrix(q.vec());
