@@ -93,7 +93,7 @@ struct MotionEdge {
   // The motion's covariance where its estimator gave one
   // (RelativeMotion::covariance: left perturbation of j_from_i, [m; rad]);
   // the LiDAR backbone tests only motions that have one.
-  std::optional<Matrix6d> covariance;
+  std::optional<Matrix6d> covariance = std::nullopt;
 };
 
 struct EdgeCycleResult {
