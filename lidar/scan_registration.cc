@@ -227,6 +227,11 @@ void MeasureUncertainty(const std::vector<Eigen::Vector3d>& target,
 
 }  // namespace
 
+std::vector<Eigen::Vector3d> ThinnedForRegistration(const std::vector<Eigen::Vector3d>& points,
+                                                    const ScanRegistrationOptions& options) {
+  return ThinnedPoints(points, options);
+}
+
 Matrix6d CovarianceFromInformation(const Matrix6d& information) {
   const Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(0.5 * (information + information.transpose()));
   Vector6d variances;

@@ -94,6 +94,13 @@ inline constexpr double kUnconstrainedVariance = 1e2;
 // 1 / kUnconstrainedVariance.
 Matrix6d CovarianceFromInformation(const Matrix6d& information);
 
+// The points RegisterScans works on: the finite points within max_range,
+// one per voxel of voxel_size (the centroid of its points). Thinned points
+// thin to themselves, so a caller that keeps many scans for many
+// registrations may keep them thinned: the registrations are the same.
+std::vector<Eigen::Vector3d> ThinnedForRegistration(const std::vector<Eigen::Vector3d>& points,
+                                                    const ScanRegistrationOptions& options);
+
 // Registers `source_points` (in the source sensor's frame) onto
 // `target_points` (target frame), GICP from initial_target_from_source.
 // Non-finite points and points beyond max_range are ignored. Fewer than 30

@@ -68,6 +68,11 @@ Json PairValidationToJson(const PairValidation& v, const StationSet& stations) {
           {"image_reason", v.image.reason},
           {"success_rate", number(v.cycle_checked, v.cycle.success_rate)},
           {"decided_by", v.DecidedBy()},
+          {"backbone_path", [&] {
+             Json path = Json::array();
+             for (int s : v.backbone_path) path.push_back(stations.stations[static_cast<size_t>(s)].name);
+             return path;
+           }()},
           {"backbone_mahalanobis_sq", number(v.backbone.tested, v.backbone.mahalanobis_sq)},
           {"backbone_unconstrained", v.backbone.unconstrained}};
 }

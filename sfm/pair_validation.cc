@@ -58,7 +58,9 @@ LidarBackbone BuildStationBackbone(const StationSet& stations,
     names[s] = station.name;
     if (!station.has_scan()) return;
     try {
-      scans[s] = ReadScan(station.lidar_path).points;
+      // Thinned as the registrations thin them: a station's scan is kept
+      // through many registrations, at a few percent of its points.
+      scans[s] = ThinnedForRegistration(ReadScan(station.lidar_path).points, options.registration);
     } catch (const std::exception& e) {
       read_errors[s] = e.what();
     }

@@ -108,6 +108,24 @@ TEST(ScanRegistration, TheCovarianceAtTheOptimumCoversTheErrorOfTheResult) {
   EXPECT_GT(mean, /*a_twelfth_of_it=*/0.5);
 }
 
+// A caller may keep its scans thinned: thinned points thin to themselves and
+// register exactly as the raw scans do.
+TEST(ScanRegistration, ThinnedScansRegisterAsTheRawOnes) {
+  const Rigid3d truth = Pose(10, 0, 0, Eigen::Vector3d(1.5, 0.2, 0));
+  const StationPair pair = TwoStations(RandomRoom(6), 0, truth, 6);
+  const ScanRegistrationOptions options;
+  const std::vector<Eigen::Vector3d> target = ThinnedForRegistration(pair.target, options);
+  const std::vector<Eigen::Vector3d> source = ThinnedForRegistration(pair.source, options);
+  EXPECT_LT(target.size(), pair.target.size() / 2);  // 35% here, indoors at 25 m
+  EXPECT_EQ(ThinnedForRegistration(target, options), target);
+  const ScanRegistration raw = RegisterScans(pair.target, pair.source, Rigid3d(), options);
+  const ScanRegistration thinned = RegisterScans(target, source, Rigid3d(), options);
+  ASSERT_TRUE(raw.success) << raw.failure;
+  EXPECT_EQ(thinned.target_from_source.ToParams(), raw.target_from_source.ToParams());
+  EXPECT_EQ(thinned.covariance, raw.covariance);
+  EXPECT_EQ(thinned.inlier_fraction, raw.inlier_fraction);
+}
+
 // A lone flat wall and the ground fix everything but the shift along the
 // wall: the covariance says so (kUnconstrainedVariance there), however the
 // normals' fitting noise tilts the local planes.
