@@ -5,10 +5,11 @@
 #include <cstdio>
 #include <functional>
 #include <limits>
-#include <map>
+#include <set>
 #include <ostream>
 #include <queue>
 #include <stdexcept>
+#include <tuple>
 
 #include <Eigen/Eigenvalues>
 
@@ -50,26 +51,22 @@ std::vector<std::vector<std::pair<size_t, int>>> Adjacency(const LidarBackbone& 
   return adjacent;
 }
 
-// Composes the edges along `path` into lidar_last_from_lidar_first with its
-// covariance, each step's Exp(d_step) E_step * C = Exp(d_step + Ad_E d_C) E C.
-BackbonePrediction Compose(const LidarBackbone& backbone,
-                           const std::vector<std::vector<std::pair<size_t, int>>>& adjacent,
-                           const std::vector<int>& path) {
+// Composes the edges of `path` (edge indices, from station_i on) into
+// lidar_last_from_lidar_first with its covariance, each step's
+// Exp(d_step) E_step * C = Exp(d_step + Ad_E d_C) E C.
+BackbonePrediction Compose(const LidarBackbone& backbone, int station_i,
+                           const std::vector<size_t>& path) {
   BackbonePrediction prediction;
   prediction.has_path = true;
-  prediction.path = path;
-  for (size_t k = 1; k < path.size(); ++k) {
-    const int from = path[k - 1], to = path[k];
-    const BackboneEdge* edge = nullptr;
-    for (const auto& [e, other] : adjacent[static_cast<size_t>(from)]) {
-      if (other != to) continue;
-      // Of parallel edges (none are made), the first.
-      edge = &backbone.edges[e];
-      break;
-    }
-    Rigid3d step = edge->lidar_j_from_lidar_i;
-    Matrix6d step_covariance = edge->covariance;
-    if (edge->station_i != from) std::tie(step, step_covariance) = Inverted(step, step_covariance);
+  prediction.path.reserve(path.size() + 1);
+  prediction.path.push_back(station_i);
+  for (const size_t e : path) {
+    const BackboneEdge& edge = backbone.edges[e];
+    const int from = prediction.path.back();
+    Rigid3d step = edge.lidar_j_from_lidar_i;
+    Matrix6d step_covariance = edge.covariance;
+    if (edge.station_i != from) std::tie(step, step_covariance) = Inverted(step, step_covariance);
+    prediction.path.push_back(edge.station_i == from ? edge.station_j : edge.station_i);
     const Matrix6d adjoint = Adjoint(step);
     prediction.covariance =
         step_covariance + adjoint * prediction.covariance * adjoint.transpose();
@@ -79,13 +76,13 @@ BackbonePrediction Compose(const LidarBackbone& backbone,
 }
 
 // The path of least summed translational variance from i to j (Dijkstra),
-// empty when none.
-std::vector<int> BestPath(const LidarBackbone& backbone,
+// as edge indices; empty when none (or i == j).
+std::vector<size_t> BestPath(const LidarBackbone& backbone,
                           const std::vector<std::vector<std::pair<size_t, int>>>& adjacent,
                           int station_i, int station_j, bool chain_only) {
   const size_t n = backbone.frame.size();
   std::vector<double> cost(n, std::numeric_limits<double>::infinity());
-  std::vector<int> previous(n, -1);
+  std::vector<size_t> previous_edge(n, 0);  // the edge each station was reached by
   using Entry = std::pair<double, int>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
   cost[static_cast<size_t>(station_i)] = 0;
@@ -101,14 +98,18 @@ std::vector<int> BestPath(const LidarBackbone& backbone,
       const double next = c + edge.covariance.topLeftCorner<3, 3>().trace();
       if (next < cost[static_cast<size_t>(other)]) {
         cost[static_cast<size_t>(other)] = next;
-        previous[static_cast<size_t>(other)] = s;
+        previous_edge[static_cast<size_t>(other)] = e;
         queue.push({next, other});
       }
     }
   }
   if (!std::isfinite(cost[static_cast<size_t>(station_j)])) return {};
-  std::vector<int> path;
-  for (int s = station_j; s != -1; s = previous[static_cast<size_t>(s)]) path.push_back(s);
+  std::vector<size_t> path;
+  for (int s = station_j; s != station_i;) {
+    const BackboneEdge& edge = backbone.edges[previous_edge[static_cast<size_t>(s)]];
+    path.push_back(previous_edge[static_cast<size_t>(s)]);
+    s = edge.station_i == s ? edge.station_j : edge.station_i;
+  }
   std::reverse(path.begin(), path.end());
   return path;
 }
@@ -237,16 +238,16 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
   const size_t num_chain = backbone.edges.size();
 
   // 2. The direct registrations, from the chain's prediction.
-  std::map<std::pair<int, int>, bool> is_chain_step;
+  std::set<std::pair<int, int>> chain_steps;
   for (const BackboneEdge& edge : backbone.edges) {
-    is_chain_step[{std::min(edge.station_i, edge.station_j),
-                   std::max(edge.station_i, edge.station_j)}] = true;
+    chain_steps.insert({std::min(edge.station_i, edge.station_j),
+                        std::max(edge.station_i, edge.station_j)});
   }
   std::vector<std::pair<int, int>> direct;
   for (const auto& [a, b] : pairs) {
     const int i = std::min(a, b), j = std::max(a, b);
     const int fi = backbone.frame[static_cast<size_t>(i)], fj = backbone.frame[static_cast<size_t>(j)];
-    if (fi < 0 || fi != fj || is_chain_step.count({i, j}) != 0) continue;
+    if (fi < 0 || fi != fj || chain_steps.count({i, j}) != 0) continue;
     if (std::find(direct.begin(), direct.end(), std::make_pair(i, j)) != direct.end()) continue;
     direct.push_back({i, j});
   }
@@ -265,9 +266,9 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
       ++backbone.num_direct_failed;
       continue;
     }
-    const std::vector<int> path =
+    const std::vector<size_t> path =
         BestPath(backbone, chain_adjacent, direct[d].first, direct[d].second, true);
-    const BackbonePrediction chain = Compose(backbone, chain_adjacent, path);
+    const BackbonePrediction chain = Compose(backbone, direct[d].first, path);
     const Vector6d error = Log(registered[d].target_from_source * chain.lidar_j_from_lidar_i.Inverse());
     closures_sq[d] = SquaredMahalanobis(error, chain.covariance + registered[d].covariance);
   }
@@ -316,16 +317,11 @@ BackbonePrediction PredictMotion(const LidarBackbone& backbone, int station_i, i
   }
   const int fi = backbone.frame[static_cast<size_t>(station_i)];
   if (fi < 0 || fi != backbone.frame[static_cast<size_t>(station_j)]) return {};
-  if (station_i == station_j) {
-    BackbonePrediction identity;
-    identity.has_path = true;
-    identity.path = {station_i};
-    return identity;
-  }
-  const auto adjacent = Adjacency(backbone);
-  const std::vector<int> path = BestPath(backbone, adjacent, station_i, station_j, false);
+  if (station_i == station_j) return Compose(backbone, station_i, {});
+  const std::vector<size_t> path =
+      BestPath(backbone, Adjacency(backbone), station_i, station_j, false);
   if (path.empty()) return {};
-  return Compose(backbone, adjacent, path);
+  return Compose(backbone, station_i, path);
 }
 
 BackboneTest TestMotionAgainstBackbone(const BackbonePrediction& prediction,
