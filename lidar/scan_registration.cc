@@ -16,6 +16,7 @@
 #include <pcl/point_types.h>
 #include <pcl/registration/gicp.h>
 
+#include "base/parallel.h"
 #include "lidar/cell_key.h"
 
 namespace colmap_lidar {
@@ -272,13 +273,14 @@ bool ScanRegistrationOptions::Check(std::string* error) const {
   return true;
 }
 
-ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points,
-                               const std::vector<Eigen::Vector3d>& source_points,
-                               const Rigid3d& initial_target_from_source,
-                               const ScanRegistrationOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw std::invalid_argument(error);
+namespace {
 
+// RegisterScans, with the uncertainty measured only when asked (restarts
+// measure it once, for the one they keep).
+ScanRegistration Register(const std::vector<Eigen::Vector3d>& target_points,
+                          const std::vector<Eigen::Vector3d>& source_points,
+                          const Rigid3d& initial_target_from_source,
+                          const ScanRegistrationOptions& options, bool measure_uncertainty) {
   ScanRegistration result;
   result.target_from_source = initial_target_from_source;
   const std::vector<Eigen::Vector3d> target = ThinnedPoints(target_points, options);
@@ -348,7 +350,98 @@ ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points
                      " m of a target point)";
   }
   result.success = result.failure.empty();
-  if (result.success) MeasureUncertainty(target, source, tree, options.inlier_distance, &result);
+  if (result.success && measure_uncertainty) {
+    MeasureUncertainty(target, source, tree, options.inlier_distance, &result);
+  }
+  return result;
+}
+
+// MeasureUncertainty at result->target_from_source, from the raw scans.
+void MeasureUncertaintyOf(const std::vector<Eigen::Vector3d>& target_points,
+                          const std::vector<Eigen::Vector3d>& source_points,
+                          const ScanRegistrationOptions& options, ScanRegistration* result) {
+  const std::vector<Eigen::Vector3d> target = ThinnedPoints(target_points, options);
+  const std::vector<Eigen::Vector3d> source = ThinnedPoints(source_points, options);
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(ToCloud(target));
+  MeasureUncertainty(target, source, tree, options.inlier_distance, result);
+}
+
+}  // namespace
+
+ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points,
+                               const std::vector<Eigen::Vector3d>& source_points,
+                               const Rigid3d& initial_target_from_source,
+                               const ScanRegistrationOptions& options) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  return Register(target_points, source_points, initial_target_from_source, options, true);
+}
+
+bool RegistrationRestarts::Check(std::string* error) const {
+  if (!(translation_m >= 0 && std::isfinite(translation_m))) {
+    if (error) {
+      *error = "registration restarts: translation_m must be finite and >= 0, got " +
+               Num(translation_m);
+    }
+    return false;
+  }
+  if (!(rotation_deg >= 0 && rotation_deg <= 180)) {
+    if (error) {
+      *error = "registration restarts: rotation_deg must be in [0, 180], got " + Num(rotation_deg);
+    }
+    return false;
+  }
+  return true;
+}
+
+ScanRegistration RegisterScansWithRestarts(const std::vector<Eigen::Vector3d>& target_points,
+                                           const std::vector<Eigen::Vector3d>& source_points,
+                                           const Rigid3d& initial_target_from_source,
+                                           const ScanRegistrationOptions& options,
+                                           const RegistrationRestarts& restarts,
+                                           int num_threads) {
+  std::string error;
+  if (!options.Check(&error) || !restarts.Check(&error)) throw std::invalid_argument(error);
+  // The seeds: the guess, then the guess moved by Exp(delta) for delta
+  // +-translation_m along the target's x and y axes and +-rotation_deg about
+  // its z axis (where they are not zero).
+  std::vector<Vector6d> deltas(1, Vector6d::Zero());
+  const double rad = restarts.rotation_deg * M_PI / 180;
+  for (const auto& [index, size] : {std::pair<int, double>{0, restarts.translation_m},
+                                    {1, restarts.translation_m}, {5, rad}}) {
+    if (size == 0) continue;
+    for (const double sign : {1.0, -1.0}) {
+      Vector6d delta = Vector6d::Zero();
+      delta(index) = sign * size;
+      deltas.push_back(delta);
+    }
+  }
+  std::vector<ScanRegistration> results(deltas.size());
+  ParallelFor(deltas.size(), num_threads, [&](size_t k) {
+    results[k] = Register(target_points, source_points,
+                          Exp(deltas[k]) * initial_target_from_source, options, false);
+  });
+  // The guess's own result where it registered, else the first restart's
+  // that did.
+  size_t kept = 0;
+  while (kept + 1 < results.size() && !results[kept].success) ++kept;
+  if (!results[kept].success) kept = 0;
+  ScanRegistration result = results[kept];
+  result.num_restarts = static_cast<int>(results.size()) - 1;
+  if (!result.success) return result;
+  Matrix6d scatter = Matrix6d::Zero();
+  int registered = 0;
+  for (size_t k = 0; k < results.size(); ++k) {
+    if (k == kept || !results[k].success) continue;
+    const Vector6d d = Log(results[k].target_from_source * result.target_from_source.Inverse());
+    scatter += d * d.transpose();
+    ++registered;
+  }
+  result.num_restarts_registered = registered;
+  result.restart_scatter = scatter / (registered + 1);
+  MeasureUncertaintyOf(target_points, source_points, options, &result);
+  result.covariance += result.restart_scatter;
   return result;
 }
 

@@ -79,6 +79,11 @@ struct ScanRegistration {
   Matrix6d information = Matrix6d::Zero();  // the Hessian / sigma^2, finite everywhere
   int num_plane_residuals = 0;   // source points with a planar target neighbourhood
   double plane_residual_sigma_m = 0;
+  // RegisterScansWithRestarts only (zero from RegisterScans): the restarts
+  // run, those that registered, and the second moment of their results
+  // about the kept one (included in `covariance`).
+  int num_restarts = 0, num_restarts_registered = 0;
+  Matrix6d restart_scatter = Matrix6d::Zero();
 };
 
 // m^2 or rad^2: the variance given to a direction of no information, 10 m
@@ -114,5 +119,42 @@ ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points
                                const std::vector<Eigen::Vector3d>& source_points,
                                const Rigid3d& initial_target_from_source,
                                const ScanRegistrationOptions& options);
+
+// Where a registration stops is evidence only when it stops there from
+// anywhere near: along a wall seen alone, or a corner seen from one side,
+// the cost is flat and GICP stops wherever its steps become small, while the
+// Hessian at that point may still claim centimetres. The restarts measure
+// it: the registration is repeated from the initial guess moved by
+// +-translation_m along the target frame's x and y axes and turned by
+// +-rotation_deg about its z axis (a spinning LiDAR's axis; the platform
+// moves across it), within the coarse pass's reach.
+struct RegistrationRestarts {
+  double translation_m = 1.5;  // half the coarse pass's default radius
+  double rotation_deg = 20;    // found from identity to 1 mm in the tests' rooms
+  bool Check(std::string* error) const;  // finite, >= 0; rotation at most 180
+};
+
+// RegisterScans from the initial guess and from each restart. Keeps the
+// guess's own result (the first restart's that registered, where it did
+// not) and adds to its covariance the second moment, about it, of every
+// result that registered (itself included, as zero): a place the
+// registration could as well have stopped, so its distance is part of the
+// uncertainty. No fit decides between them, because the inlier fraction is
+// no likelihood: on the building loops of ../shared/scenes restarts that
+// stopped a metre away along a wall had higher fractions than the true
+// motion (0.78 against 0.75), and along a lone wall the fraction falls from
+// 1.0 to 0.69 for a shift of 1.5 m (the rings of a spinning LiDAR on the
+// ground coincide only where the two sensors stand alike), more than it
+// falls at a truly worse optimum (0.61 to 0.44 where a restart in a street
+// of pillars 4-5 m apart ended at the next pillars). Where the scans repeat
+// within the restarts' reach, the covariance therefore covers the repeat:
+// the backbone then decides nothing there rather than something wrong. The
+// seeds run on num_threads (-1 = all cores).
+ScanRegistration RegisterScansWithRestarts(const std::vector<Eigen::Vector3d>& target_points,
+                                           const std::vector<Eigen::Vector3d>& source_points,
+                                           const Rigid3d& initial_target_from_source,
+                                           const ScanRegistrationOptions& options,
+                                           const RegistrationRestarts& restarts,
+                                           int num_threads);
 
 }  // namespace colmap_lidar

@@ -27,8 +27,10 @@ std::string Num(double value, const char* format = "%.3g") {
   return buffer;
 }
 
+Matrix6d Symmetric(const Matrix6d& m) { return 0.5 * (m + m.transpose()); }
+
 double SquaredMahalanobis(const Vector6d& error, const Matrix6d& covariance) {
-  const Eigen::LDLT<Matrix6d> ldlt(0.5 * (covariance + covariance.transpose()));
+  const Eigen::LDLT<Matrix6d> ldlt(Symmetric(covariance));
   if (ldlt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
   return error.dot(ldlt.solve(error));
 }
@@ -140,7 +142,7 @@ bool LidarBackboneOptions::Check(std::string* error) const {
     if (error) *error = "LiDAR backbone " + message;
     return false;
   };
-  if (!registration.Check(error)) return false;
+  if (!registration.Check(error) || !restarts.Check(error)) return false;
   if (!(false_rejection_rate > 0 && false_rejection_rate < 1)) {
     return fail("false_rejection_rate must be in (0, 1), got " + Num(false_rejection_rate));
   }
@@ -209,7 +211,8 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     if (previous) {
       // target = the previous scan: target_from_source = previous_from_current.
       const ScanRegistration registered =
-          RegisterScans(scans[*previous], scans[s], previous_motion, options.registration);
+          RegisterScansWithRestarts(scans[*previous], scans[s], previous_motion,
+                                    options.registration, options.restarts, options.num_threads);
       if (registered.success) {
         BackboneEdge edge;
         edge.station_i = static_cast<int>(s);
@@ -255,7 +258,9 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
   ParallelFor(direct.size(), options.num_threads, [&](size_t d) {
     const size_t i = static_cast<size_t>(direct[d].first), j = static_cast<size_t>(direct[d].second);
     const Rigid3d guess = *backbone.lidar_from_world[j] * backbone.lidar_from_world[i]->Inverse();
-    registered[d] = RegisterScans(scans[j], scans[i], guess, options.registration);
+    registered[d] =
+        RegisterScansWithRestarts(scans[j], scans[i], guess, options.registration,
+                                  options.restarts, /*num_threads=*/1);
   });
 
   // 3. The closures against the chain, the variance factor, the edges kept.
@@ -324,6 +329,64 @@ BackbonePrediction PredictMotion(const LidarBackbone& backbone, int station_i, i
   return Compose(backbone, station_i, path);
 }
 
+std::pair<Rigid3d, Matrix6d> ImageMotionInLidarFrame(const Rigid3d& left_j_from_left_i,
+                                                     const Matrix6d& motion_covariance,
+                                                     const Rigid3d& lidar_from_rig,
+                                                     const Matrix6d& lidar_from_rig_covariance) {
+  const Rigid3d lidar_j_from_lidar_i =
+      lidar_from_rig * left_j_from_left_i * lidar_from_rig.Inverse();
+  // L M L^-1: M's perturbation by Ad_L, L's (Exp(e) L) by (I - Ad_{L M L^-1}) e.
+  const Matrix6d adjoint = Adjoint(lidar_from_rig);
+  const Matrix6d through_extrinsic = Matrix6d::Identity() - Adjoint(lidar_j_from_lidar_i);
+  return {lidar_j_from_lidar_i,
+          adjoint * motion_covariance * adjoint.transpose() +
+              through_extrinsic * lidar_from_rig_covariance * through_extrinsic.transpose()};
+}
+
+std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
+                                              const std::vector<ImageMotion>& motions,
+                                              const Rigid3d& lidar_from_rig,
+                                              const LidarBackboneOptions& options) {
+  std::vector<int> sharpened(motions.size(), -1);
+  std::vector<bool> taken(backbone->edges.size(), false);
+  for (size_t m = 0; m < motions.size(); ++m) {
+    const ImageMotion& motion = motions[m];
+    if (!motion.covariance.allFinite()) continue;
+    for (size_t e = 0; e < backbone->edges.size(); ++e) {
+      BackboneEdge& edge = backbone->edges[e];
+      if (!edge.chain || taken[e]) continue;
+      const bool same = edge.station_i == motion.station_i && edge.station_j == motion.station_j;
+      const bool reversed =
+          edge.station_i == motion.station_j && edge.station_j == motion.station_i;
+      if (!same && !reversed) continue;
+      // The step as its own prediction: a motion it contradicts stays out.
+      const BackbonePrediction step = Compose(*backbone, edge.station_i, {e});
+      auto [image, image_covariance] =
+          ImageMotionInLidarFrame(motion.left_j_from_left_i, motion.covariance, lidar_from_rig,
+                                  options.lidar_from_rig_covariance);
+      if (reversed) std::tie(image, image_covariance) = Inverted(image, image_covariance);
+      const Vector6d difference = Log(image * step.lidar_j_from_lidar_i.Inverse());
+      if (!(SquaredMahalanobis(difference, step.covariance + image_covariance) <=
+            ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate))) {
+        break;
+      }
+      // Two independent measurements of one motion, combined by their
+      // information about the step's own estimate.
+      const Matrix6d scan_information = Symmetric(step.covariance).inverse();
+      const Matrix6d image_information = Symmetric(image_covariance).inverse();
+      const Matrix6d covariance = Symmetric((scan_information + image_information).inverse());
+      edge.lidar_j_from_lidar_i =
+          Exp(covariance * image_information * difference) * edge.lidar_j_from_lidar_i;
+      edge.covariance = covariance;
+      edge.image_motion = static_cast<int>(m);
+      taken[e] = true;
+      sharpened[m] = static_cast<int>(e);
+      break;
+    }
+  }
+  return sharpened;
+}
+
 BackboneTest TestMotionAgainstBackbone(const BackbonePrediction& prediction,
                                        const Rigid3d& left_j_from_left_i,
                                        const Matrix6d& motion_covariance,
@@ -332,14 +395,9 @@ BackboneTest TestMotionAgainstBackbone(const BackbonePrediction& prediction,
   BackboneTest test;
   if (!prediction.has_path || !motion_covariance.allFinite()) return test;
   test.tested = true;
-  const Rigid3d lidar_j_from_lidar_i = lidar_from_rig * left_j_from_left_i * lidar_from_rig.Inverse();
-  // The image motion carried into the LiDAR's frame, L M L^-1: M's
-  // perturbation by Ad_L, L's (Exp(e) L) by (I - Ad_{L M L^-1}) e.
-  const Matrix6d adjoint = Adjoint(lidar_from_rig);
-  const Matrix6d through_extrinsic = Matrix6d::Identity() - Adjoint(lidar_j_from_lidar_i);
-  const Matrix6d covariance =
-      prediction.covariance + adjoint * motion_covariance * adjoint.transpose() +
-      through_extrinsic * options.lidar_from_rig_covariance * through_extrinsic.transpose();
+  const auto [lidar_j_from_lidar_i, image_covariance] = ImageMotionInLidarFrame(
+      left_j_from_left_i, motion_covariance, lidar_from_rig, options.lidar_from_rig_covariance);
+  const Matrix6d covariance = prediction.covariance + image_covariance;
   test.mahalanobis_sq =
       SquaredMahalanobis(Log(lidar_j_from_lidar_i * prediction.lidar_j_from_lidar_i.Inverse()),
                          covariance);

@@ -11,9 +11,10 @@
 //      registration the chain contradicts (below) is left out: the chain's
 //      steps are short and within GICP's reach, a far pair's may not be.
 //   3. The variance factor: each registration's covariance is the inverse
-//      Hessian of its own alignment (lidar/scan_registration.h), which knows
-//      the range noise but not the scans' correlated errors (the voxels'
-//      sampling, a sensor's motion during its sweep). The cycles of direct
+//      Hessian of its own alignment plus the scatter of where its restarts
+//      stopped (RegisterScansWithRestarts, lidar/scan_registration.h); the
+//      Hessian knows the range noise but not the scans' correlated errors
+//      (the voxels' sampling, a sensor's motion during its sweep). The cycles of direct
 //      edges and the chain measure how far the registrations really
 //      disagree: the median of their squared Mahalanobis distances over the
 //      median of chi-square with 6 degrees of freedom, when above 1, scales
@@ -21,6 +22,9 @@
 //      closures a wrong registration spoils).
 //   4. A prediction: the path of least translational variance between two
 //      stations (Dijkstra), its motions composed and covariances propagated.
+//      The validation first sharpens the chain's steps with the image
+//      motions of their own station pairs (SharpenChainWithImageMotions:
+//      image odometry, for the directions the scans leave free).
 //   5. The test of an image motion: its squared Mahalanobis distance to the
 //      prediction under both covariances against the chi-square bound of
 //      `false_rejection_rate`. Beyond it the motion contradicts the scans.
@@ -58,6 +62,7 @@ Matrix6d LidarFromRigCovariance(const Rigid3d& lidar_from_rig,
 
 struct LidarBackboneOptions {
   ScanRegistrationOptions registration;  // the chain's and the direct pairs' GICP
+  RegistrationRestarts restarts;         // each registration's, for its covariance
   // The probability that a correct motion (both covariances right) is
   // rejected: the test's bound is the chi-square quantile of 1 - this, with
   // 6 degrees of freedom (22.46 at 0.001). In (0, 1).
@@ -86,6 +91,9 @@ struct BackboneEdge {
   Matrix6d covariance = Matrix6d::Zero();  // scaled by the variance factor
   double inlier_fraction = 0;
   bool chain = false;  // a chain step (else a direct registration)
+  // A chain step sharpened by the image motion of its own station pair
+  // (SharpenChainWithImageMotions): that motion's index, else -1.
+  int image_motion = -1;
 };
 
 struct LidarBackbone {
@@ -139,6 +147,36 @@ struct BackboneTest {
   bool confirms = false;      // tested, within the bound and nothing unconstrained
   bool Decides() const { return contradicts || confirms; }
 };
+
+// An image motion carried into the LiDAR's frame, lidar_from_rig *
+// left_j_from_left_i * lidar_from_rig^-1, with its covariance: the motion's
+// own and the extrinsic's.
+std::pair<Rigid3d, Matrix6d> ImageMotionInLidarFrame(const Rigid3d& left_j_from_left_i,
+                                                     const Matrix6d& motion_covariance,
+                                                     const Rigid3d& lidar_from_rig,
+                                                     const Matrix6d& lidar_from_rig_covariance);
+
+struct ImageMotion {
+  int station_i = -1, station_j = -1;
+  Rigid3d left_j_from_left_i;
+  Matrix6d covariance = Matrix6d::Zero();  // RelativeMotion::covariance's convention
+};
+
+// Image odometry. A chain step leaves free what its scans do not fix (the
+// shift along a wall seen alone); the image motion of the same two stations
+// measures the step independently, and stations next to each other see the
+// same surfaces from nearly the same place, where a repeat in the texture
+// has the least room to fool the images. Each chain step whose station pair
+// has an image motion the step does not contradict (the test below, against
+// the step alone) becomes the two measurements combined by their
+// information (a Gauss-Newton step from the scans' estimate). Returns, per
+// motion, the edge it sharpened or -1. A motion that sharpened a step must
+// be tested against the backbone as it was before (its own measurement
+// would otherwise confirm itself).
+std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
+                                              const std::vector<ImageMotion>& motions,
+                                              const Rigid3d& lidar_from_rig,
+                                              const LidarBackboneOptions& options);
 
 BackboneTest TestMotionAgainstBackbone(const BackbonePrediction& prediction,
                                        const Rigid3d& left_j_from_left_i,

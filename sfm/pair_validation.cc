@@ -219,10 +219,31 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
       throw std::invalid_argument("a LiDAR backbone of " + std::to_string(backbone->frame.size()) +
                                   " stations for " + std::to_string(grids.grids.size()));
     }
+    // The chain's steps sharpened by the image motions of their own station
+    // pairs (image odometry); each of those motions is tested against the
+    // scans alone.
+    std::vector<ImageMotion> image_motions;
+    for (const MotionEdge& edge : motions) {
+      image_motions.push_back({edge.station_i, edge.station_j, edge.j_from_i,
+                               edge.covariance ? *edge.covariance : Matrix6d::Constant(NAN)});
+    }
+    LidarBackbone sharpened = *backbone;
+    const std::vector<int> sharpened_edge =
+        SharpenChainWithImageMotions(&sharpened, image_motions, lidar_from_rig, options.backbone);
+    if (log) {
+      size_t steps = 0, sharpened_steps = 0;
+      for (const BackboneEdge& e : sharpened.edges) {
+        steps += e.chain ? 1 : 0;
+        sharpened_steps += e.image_motion >= 0 ? 1 : 0;
+      }
+      *log << "LiDAR backbone: " << sharpened_steps << " of " << steps
+           << " chain steps sharpened by the image motion of their station pair\n";
+    }
     ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
       const MotionEdge& edge = motions[m];
       if (!edge.covariance) return;
-      const BackbonePrediction prediction = PredictMotion(*backbone, edge.station_i, edge.station_j);
+      const BackbonePrediction prediction = PredictMotion(
+          sharpened_edge[m] >= 0 ? *backbone : sharpened, edge.station_i, edge.station_j);
       results[m].backbone_path = prediction.path;
       results[m].backbone = TestMotionAgainstBackbone(prediction, edge.j_from_i, *edge.covariance,
                                                       lidar_from_rig, options.backbone);

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <regex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
@@ -66,6 +67,25 @@ StreetStations Stations(bool lone_wall, int num_stations, const std::vector<doub
   return street;
 }
 
+// Stations 1.4 m apart along x in a room with pillars and crates (from
+// x = -2.8 m, within the room's free middle), the LiDAR 1.6 m up. Unlike
+// the street's pillars, evenly 4-5 m apart, nothing in it repeats within
+// the reach of the registrations' restarts (in the street one restart 1.5 m
+// off ends 3.2 m away at the next pillars, and the backbone then rightly
+// resolves nothing along them).
+StreetStations RoomStations(int num_stations, const std::vector<double>& yaw_deg) {
+  StreetStations room;
+  const test::Scene scene = test::RandomRoom(7);
+  for (int s = 0; s < num_stations; ++s) {
+    const Rigid3d world_from_lidar = Pose(90 + yaw_deg[static_cast<size_t>(s)], 0, 0,
+                                          Eigen::Vector3d(1.4 * s - 2.8, 0, 1.6));
+    room.world_from_lidar.push_back(world_from_lidar);
+    room.scans.push_back(test::ScanOf(scene, world_from_lidar, 32, 900, 25, 0.015, 100 + s));
+    room.names.push_back("s" + std::to_string(s));
+  }
+  return room;
+}
+
 // The image motion of station j from i if the rigs were at world_from_lidar_i
 // and world_from_lidar_j.
 Rigid3d LeftJFromLeftI(const Rigid3d& world_from_lidar_i, const Rigid3d& world_from_lidar_j) {
@@ -90,7 +110,7 @@ TEST(LidarBackbone, TheChiSquareQuantileIsTheTabulatedOne) {
 }
 
 TEST(LidarBackbone, APathOfRegisteredScansPredictsACorrectMotionAndRejectsAPanelSpacingShift) {
-  const StreetStations street = Stations(false, 5, {0, 3, -2, 4, -3});
+  const StreetStations street = RoomStations(5, {0, 3, -2, 4, -3});
   const LidarBackboneOptions options;
   const LidarBackbone backbone = BuildLidarBackbone(street.scans, street.names, {}, options, nullptr);
   ASSERT_EQ(backbone.edges.size(), 4u);  // the chain, one frame
@@ -180,6 +200,64 @@ TEST(LidarBackbone, AlongALoneWallTheShiftIsReportedUnconstrainedNotPassed) {
         test.unconstrained, std::regex(R"(translation along \(-?0\.00 -?1\.00 -?0\.00\))"));
     EXPECT_TRUE(along_y) << test.unconstrained;
     EXPECT_EQ(test.unconstrained.find("rotation"), std::string::npos) << test.unconstrained;
+  }
+}
+
+TEST(LidarBackbone, ImageOdometryAlongALoneWallRejectsTheShiftTheScansAloneLeaveFree) {
+  const StreetStations street = Stations(true, 4, {0, 0, 0, 0});
+  const LidarBackboneOptions options;
+  const LidarBackbone scans_only =
+      BuildLidarBackbone(street.scans, street.names, {}, options, nullptr);
+  ASSERT_EQ(scans_only.edges.size(), 3u);
+  // The image motions of the neighbours, each 5 mm off along the facade, and
+  // one of stations 1 and 2 turned by 90 degrees (contradicting the scans).
+  auto motion = [&street](int i, int j, const Rigid3d& error) {
+    return ImageMotion{i, j,
+                       error * LeftJFromLeftI(street.world_from_lidar[static_cast<size_t>(i)],
+                                              street.world_from_lidar[static_cast<size_t>(j)]),
+                       ImageCovariance()};
+  };
+  const Rigid3d off(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.005, 0, 0));
+  const std::vector<ImageMotion> motions = {motion(0, 1, off),
+                                            motion(1, 2, Pose(90, 0, 0, {0, 0, 0})),
+                                            motion(2, 3, off), motion(0, 3, Rigid3d())};
+  LidarBackbone sharpened = scans_only;
+  const std::vector<int> edge_of_motion =
+      SharpenChainWithImageMotions(&sharpened, motions, LidarFromRig(), options);
+  ASSERT_EQ(edge_of_motion.size(), 4u);
+  EXPECT_GE(edge_of_motion[0], 0);
+  EXPECT_EQ(edge_of_motion[1], -1);  // contradicts its step: left out
+  EXPECT_GE(edge_of_motion[2], 0);
+  EXPECT_EQ(edge_of_motion[3], -1);  // not a chain step
+  EXPECT_EQ(sharpened.edges[static_cast<size_t>(edge_of_motion[0])].image_motion, 0);
+
+  // Stations 0 and 3 through the chain (the middle step from the scans
+  // alone: its shift along the facade still free) ...
+  const Rigid3d shifted_world_from_lidar_3 =
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(6.3, 0, 0)) *
+      street.world_from_lidar[3];
+  const Rigid3d shifted = LeftJFromLeftI(street.world_from_lidar[0], shifted_world_from_lidar_3);
+  EXPECT_FALSE(TestMotionAgainstBackbone(PredictMotion(sharpened, 0, 3), shifted,
+                                         ImageCovariance(), LidarFromRig(), options)
+                   .Decides());
+  // ... and with it sharpened too: the panel-spacing shift is many sigmas off
+  // the neighbours' motions, the correct motion is confirmed.
+  const std::vector<ImageMotion> good_neighbours = {motion(0, 1, off), motion(1, 2, off),
+                                                    motion(2, 3, off)};
+  sharpened = scans_only;
+  SharpenChainWithImageMotions(&sharpened, good_neighbours, LidarFromRig(), options);
+  const BackbonePrediction prediction = PredictMotion(sharpened, 0, 3);
+  const BackboneTest wrong =
+      TestMotionAgainstBackbone(prediction, shifted, ImageCovariance(), LidarFromRig(), options);
+  EXPECT_TRUE(wrong.contradicts);
+  EXPECT_GT(wrong.mahalanobis_sq, 100 * wrong.bound);
+  const BackboneTest correct = TestMotionAgainstBackbone(
+      prediction, LeftJFromLeftI(street.world_from_lidar[0], street.world_from_lidar[3]),
+      ImageCovariance(), LidarFromRig(), options);
+  EXPECT_TRUE(correct.confirms) << correct.mahalanobis_sq << " " << correct.unconstrained;
+  // Each sharpened step is no less certain than either measurement.
+  for (size_t e = 0; e < 3; ++e) {
+    EXPECT_LE(sharpened.edges[e].covariance.trace(), scans_only.edges[e].covariance.trace());
   }
 }
 

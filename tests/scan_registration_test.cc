@@ -149,6 +149,50 @@ TEST(ScanRegistration, AlongALoneWallTheShiftIsUnconstrained) {
   }
 }
 
+TEST(ScanRegistration, RestartsAlongALoneWallSpreadAlongItAndNowhereElse) {
+  const std::vector<Box> solids = {
+      {Eigen::Vector3d(-40, -30, -0.5), Eigen::Vector3d(50, 10, 0)},  // ground
+      {Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(50, 1, 8)}};       // the wall, face y = 0
+  const Rigid3d world_from_target = Pose(90, 0, 0, Eigen::Vector3d(0, -5, 1.6));
+  const Rigid3d world_from_source = Pose(90, 0, 0, Eigen::Vector3d(1.4, -5, 1.6));
+  const RegistrationRestarts restarts;
+  const ScanRegistration result = RegisterScansWithRestarts(
+      test::ScanOfSolids(solids, world_from_target, 32, 900, 25, 0.015, 1),
+      test::ScanOfSolids(solids, world_from_source, 32, 900, 25, 0.015, 2), Rigid3d(),
+      ScanRegistrationOptions(), restarts, 2);
+  ASSERT_TRUE(result.success) << result.failure;
+  EXPECT_EQ(result.num_restarts, 6);
+  EXPECT_EQ(result.num_restarts_registered, 6);
+  // The wall runs along the sensor's y: the restarts moved along it stop
+  // anywhere (the footprints' edges pull a little); those moved across it,
+  // and turned, come back.
+  EXPECT_GT(std::sqrt(result.restart_scatter(1, 1)), /*along_the_wall_m=*/0.3);
+  EXPECT_LT(std::sqrt(result.restart_scatter(0, 0)), /*across_the_wall_m=*/0.01);
+  EXPECT_LT(std::sqrt(result.restart_scatter(2, 2)), /*up_m=*/0.01);
+  for (int k = 3; k < 6; ++k) {
+    EXPECT_LT(std::sqrt(result.restart_scatter(k, k)) * 180 / M_PI, /*deg=*/0.5) << k;
+  }
+}
+
+TEST(ScanRegistration, InARoomEveryRestartComesBackAndTheResultIsTheGuesssOwn) {
+  const Rigid3d truth = Pose(10, 0, 0, Eigen::Vector3d(1.5, 0.2, 0));
+  const StationPair pair = TwoStations(RandomRoom(6), 0, truth, 6);
+  const ScanRegistrationOptions options;
+  const ScanRegistration plain = RegisterScans(pair.target, pair.source, Rigid3d(), options);
+  const ScanRegistration restarted = RegisterScansWithRestarts(
+      pair.target, pair.source, Rigid3d(), options, RegistrationRestarts(), 2);
+  ASSERT_TRUE(plain.success) << plain.failure;
+  ASSERT_TRUE(restarted.success) << restarted.failure;
+  EXPECT_EQ(restarted.num_restarts_registered, 6);
+  EXPECT_EQ(restarted.target_from_source.translation, plain.target_from_source.translation);
+  EXPECT_LT(TranslationError(restarted.target_from_source, truth), 0.01);
+  // Every restart within 2 mm and 0.05 degrees of the guess's result.
+  EXPECT_LT(std::sqrt(restarted.restart_scatter.topLeftCorner<3, 3>().trace()), 0.002);
+  EXPECT_LT(std::sqrt(restarted.restart_scatter.bottomRightCorner<3, 3>().trace()) * 180 / M_PI,
+            0.05);
+  EXPECT_TRUE(restarted.covariance.isApprox(plain.covariance + restarted.restart_scatter, 1e-9));
+}
+
 TEST(ScanRegistration, AScanRegisteredOntoItselfIsTheIdentityWithEveryPointAnInlier) {
   const StationPair pair = TwoStations(RandomRoom(4), 0, Rigid3d(), 4);
   const ScanRegistration result =
@@ -284,6 +328,24 @@ TEST(ScanRegistration, ANonFiniteGuessFailsAndIsReturnedAsItWas) {
   EXPECT_FALSE(result.success);
   EXPECT_EQ(result.failure, "the initial target_from_source is not finite");
   EXPECT_TRUE(std::isnan(result.target_from_source.translation.x()));
+}
+
+TEST(ScanRegistration, BadRestartsThrowNamingTheSetting) {
+  const std::vector<Eigen::Vector3d> points = PointsInSeparateVoxels(40);
+  for (const auto& [name, restarts] :
+       std::vector<std::pair<std::string, RegistrationRestarts>>{
+           {"translation_m", {-1, 20}},
+           {"translation_m", {std::numeric_limits<double>::infinity(), 20}},
+           {"rotation_deg", {1.5, 190}},
+           {"rotation_deg", {1.5, std::numeric_limits<double>::quiet_NaN()}}}) {
+    std::string error;
+    EXPECT_FALSE(restarts.Check(&error));
+    EXPECT_NE(error.find(name), std::string::npos) << error;
+    EXPECT_THROW(RegisterScansWithRestarts(points, points, Rigid3d(), ScanRegistrationOptions(),
+                                           restarts, 1),
+                 std::invalid_argument);
+  }
+  EXPECT_TRUE((RegistrationRestarts{0, 0}).Check(nullptr));
 }
 
 TEST(ScanRegistration, BadOptionsThrowNamingTheOption) {
