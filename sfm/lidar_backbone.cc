@@ -384,6 +384,29 @@ std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
       break;
     }
   }
+  // The direct edges against the sharpened chain: where the chain's steps
+  // were free, a wrong direct registration (a corner of a box building laid
+  // on another) passed the closure test; now the chain says where it is.
+  const auto chain_adjacent = Adjacency(*backbone);
+  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
+  std::vector<BackboneEdge> kept;
+  for (const BackboneEdge& edge : backbone->edges) {
+    if (!edge.chain) {
+      const std::vector<size_t> path =
+          BestPath(*backbone, chain_adjacent, edge.station_i, edge.station_j, true);
+      if (!path.empty()) {
+        const BackbonePrediction chain = Compose(*backbone, edge.station_i, path);
+        const Vector6d error =
+            Log(edge.lidar_j_from_lidar_i * chain.lidar_j_from_lidar_i.Inverse());
+        if (!(SquaredMahalanobis(error, chain.covariance + edge.covariance) <= bound)) {
+          ++backbone->num_direct_contradicted;
+          continue;
+        }
+      }
+    }
+    kept.push_back(edge);
+  }
+  backbone->edges = std::move(kept);
   return sharpened;
 }
 

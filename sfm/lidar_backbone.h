@@ -104,7 +104,8 @@ struct LidarBackbone {
   double variance_factor = 1;        // step 3, applied to `edges`
   size_t num_closures = 0;           // direct edges that closed a cycle with the chain
   size_t num_direct_failed = 0;      // direct registrations that did not register
-  size_t num_direct_contradicted = 0;  // left out: the chain contradicts them
+  // Left out: the chain (or the sharpened chain) contradicts them.
+  size_t num_direct_contradicted = 0;
   std::vector<std::string> warnings;  // one per unplaced station or broken chain
 };
 
@@ -172,7 +173,14 @@ struct ImageMotion {
 // information (a Gauss-Newton step from the scans' estimate). Returns, per
 // motion, the edge it sharpened or -1. A motion that sharpened a step must
 // be tested against the backbone as it was before (its own measurement
-// would otherwise confirm itself).
+// would otherwise confirm itself). Then each direct edge is tested again
+// against the sharpened chain, as step 2 tested it against the scans'
+// chain, and leaves where it is contradicted now (num_direct_contradicted
+// counts it): along a facade the scans' chain admits any shift, so a wrong
+// direct registration (a corner of a box building laid on another) passed,
+// and as the path of least variance it carried the predictions of far
+// pairs (on building_loop.py --seed 3, 9 of the 14 correct motions the
+// backbone rejected went through one such edge).
 std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
                                               const std::vector<ImageMotion>& motions,
                                               const Rigid3d& lidar_from_rig,

@@ -237,7 +237,9 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
         sharpened_steps += e.image_motion >= 0 ? 1 : 0;
       }
       *log << "LiDAR backbone: " << sharpened_steps << " of " << steps
-           << " chain steps sharpened by the image motion of their station pair\n";
+           << " chain steps sharpened by the image motion of their station pair; "
+           << sharpened.num_direct_contradicted - backbone->num_direct_contradicted
+           << " direct registrations the sharpened chain contradicts left out\n";
     }
     ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
       const MotionEdge& edge = motions[m];

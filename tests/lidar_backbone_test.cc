@@ -261,6 +261,45 @@ TEST(LidarBackbone, ImageOdometryAlongALoneWallRejectsTheShiftTheScansAloneLeave
   }
 }
 
+TEST(LidarBackbone, AWrongDirectEdgeTheScansAdmitLeavesOnceTheChainIsSharpened) {
+  const StreetStations street = Stations(true, 4, {0, 0, 0, 0});
+  const LidarBackboneOptions options;
+  LidarBackbone scans_only = BuildLidarBackbone(street.scans, street.names, {}, options, nullptr);
+  ASSERT_EQ(scans_only.edges.size(), 3u);
+  // A direct registration of stations 0 and 3 that slid one panel spacing
+  // (6.3 m) along the facade, claiming 1 cm: the scans' chain, free along
+  // the facade, does not contradict it.
+  const Rigid3d truth = street.world_from_lidar[3].Inverse() * street.world_from_lidar[0];
+  BackboneEdge wrong;
+  wrong.station_i = 0;
+  wrong.station_j = 3;
+  wrong.lidar_j_from_lidar_i =
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 6.3, 0)) * truth;
+  wrong.covariance = Matrix6d::Identity() * 1e-4;
+  scans_only.edges.push_back(wrong);
+  LidarBackbone unsharpened = scans_only;
+  SharpenChainWithImageMotions(&unsharpened, {}, LidarFromRig(), options);
+  EXPECT_EQ(unsharpened.edges.size(), 4u);
+  EXPECT_EQ(unsharpened.num_direct_contradicted, scans_only.num_direct_contradicted);
+
+  std::vector<ImageMotion> neighbours;
+  for (int i = 0; i < 3; ++i) {
+    neighbours.push_back({i, i + 1,
+                          LeftJFromLeftI(street.world_from_lidar[static_cast<size_t>(i)],
+                                         street.world_from_lidar[static_cast<size_t>(i + 1)]),
+                          ImageCovariance()});
+  }
+  LidarBackbone sharpened = scans_only;
+  SharpenChainWithImageMotions(&sharpened, neighbours, LidarFromRig(), options);
+  ASSERT_EQ(sharpened.edges.size(), 3u);  // the wrong edge left
+  EXPECT_EQ(sharpened.num_direct_contradicted, scans_only.num_direct_contradicted + 1);
+  const BackboneTest correct = TestMotionAgainstBackbone(
+      PredictMotion(sharpened, 0, 3),
+      LeftJFromLeftI(street.world_from_lidar[0], street.world_from_lidar[3]), ImageCovariance(),
+      LidarFromRig(), options);
+  EXPECT_TRUE(correct.confirms) << correct.mahalanobis_sq << " " << correct.unconstrained;
+}
+
 TEST(LidarBackbone, StationsWithoutAUsableScanAreInNoFrameAndPredictNothing) {
   StreetStations street = Stations(false, 3, {0, 0, 0});
   street.scans[1].clear();
