@@ -6,6 +6,7 @@
 #include <functional>
 #include <limits>
 #include <set>
+#include <optional>
 #include <ostream>
 #include <queue>
 #include <stdexcept>
@@ -114,6 +115,20 @@ std::vector<size_t> BestPath(const LidarBackbone& backbone,
   }
   std::reverse(path.begin(), path.end());
   return path;
+}
+
+// The squared Mahalanobis distance of a motion of station j from station i
+// (lidar_j_from_lidar_i with its covariance) to what the chain's steps alone
+// predict; nullopt where no chain path joins them.
+std::optional<double> SquaredDistanceToChain(
+    const LidarBackbone& backbone,
+    const std::vector<std::vector<std::pair<size_t, int>>>& chain_adjacent, int station_i,
+    int station_j, const Rigid3d& lidar_j_from_lidar_i, const Matrix6d& covariance) {
+  const std::vector<size_t> path = BestPath(backbone, chain_adjacent, station_i, station_j, true);
+  if (path.empty()) return std::nullopt;
+  const BackbonePrediction chain = Compose(backbone, station_i, path);
+  const Vector6d error = Log(lidar_j_from_lidar_i * chain.lidar_j_from_lidar_i.Inverse());
+  return SquaredMahalanobis(error, chain.covariance + covariance);
 }
 
 }  // namespace
@@ -271,11 +286,11 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
       ++backbone.num_direct_failed;
       continue;
     }
-    const std::vector<size_t> path =
-        BestPath(backbone, chain_adjacent, direct[d].first, direct[d].second, true);
-    const BackbonePrediction chain = Compose(backbone, direct[d].first, path);
-    const Vector6d error = Log(registered[d].target_from_source * chain.lidar_j_from_lidar_i.Inverse());
-    closures_sq[d] = SquaredMahalanobis(error, chain.covariance + registered[d].covariance);
+    // One frame is one chain: a path always joins the pair.
+    closures_sq[d] = SquaredDistanceToChain(backbone, chain_adjacent, direct[d].first,
+                                            direct[d].second, registered[d].target_from_source,
+                                            registered[d].covariance)
+                         .value_or(std::numeric_limits<double>::quiet_NaN());
   }
   std::vector<double> finite;
   for (double c : closures_sq) {
@@ -347,6 +362,7 @@ std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
                                               const std::vector<ImageMotion>& motions,
                                               const Rigid3d& lidar_from_rig,
                                               const LidarBackboneOptions& options) {
+  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
   std::vector<int> sharpened(motions.size(), -1);
   std::vector<bool> taken(backbone->edges.size(), false);
   for (size_t m = 0; m < motions.size(); ++m) {
@@ -366,10 +382,7 @@ std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
                                   options.lidar_from_rig_covariance);
       if (reversed) std::tie(image, image_covariance) = Inverted(image, image_covariance);
       const Vector6d difference = Log(image * step.lidar_j_from_lidar_i.Inverse());
-      if (!(SquaredMahalanobis(difference, step.covariance + image_covariance) <=
-            ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate))) {
-        break;
-      }
+      if (!(SquaredMahalanobis(difference, step.covariance + image_covariance) <= bound)) break;
       // Two independent measurements of one motion, combined by their
       // information about the step's own estimate.
       const Matrix6d scan_information = Symmetric(step.covariance).inverse();
@@ -388,21 +401,16 @@ std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
   // were free, a wrong direct registration (a corner of a box building laid
   // on another) passed the closure test; now the chain says where it is.
   const auto chain_adjacent = Adjacency(*backbone);
-  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
   std::vector<BackboneEdge> kept;
   for (const BackboneEdge& edge : backbone->edges) {
-    if (!edge.chain) {
-      const std::vector<size_t> path =
-          BestPath(*backbone, chain_adjacent, edge.station_i, edge.station_j, true);
-      if (!path.empty()) {
-        const BackbonePrediction chain = Compose(*backbone, edge.station_i, path);
-        const Vector6d error =
-            Log(edge.lidar_j_from_lidar_i * chain.lidar_j_from_lidar_i.Inverse());
-        if (!(SquaredMahalanobis(error, chain.covariance + edge.covariance) <= bound)) {
-          ++backbone->num_direct_contradicted;
-          continue;
-        }
-      }
+    const std::optional<double> closure_sq =
+        edge.chain ? std::nullopt
+                   : SquaredDistanceToChain(*backbone, chain_adjacent, edge.station_i,
+                                            edge.station_j, edge.lidar_j_from_lidar_i,
+                                            edge.covariance);
+    if (closure_sq && !(*closure_sq <= bound)) {
+      ++backbone->num_direct_contradicted;
+      continue;
     }
     kept.push_back(edge);
   }

@@ -42,6 +42,20 @@ StationPair TwoStations(const Scene& scene, double heading_deg, const Rigid3d& t
           target_from_source};
 }
 
+// A lone flat wall (face y = 0) and the ground outdoors; the target sensor
+// 5 m in front of the wall, the source 1.4 m along it, both heading 90
+// degrees (so the wall runs along the sensors' y), 1.6 m up.
+StationPair LoneWallStations() {
+  const std::vector<Box> solids = {
+      {Eigen::Vector3d(-40, -30, -0.5), Eigen::Vector3d(50, 10, 0)},  // ground
+      {Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(50, 1, 8)}};       // the wall
+  const Rigid3d world_from_target = Pose(90, 0, 0, Eigen::Vector3d(0, -5, 1.6));
+  const Rigid3d world_from_source = Pose(90, 0, 0, Eigen::Vector3d(1.4, -5, 1.6));
+  return {test::ScanOfSolids(solids, world_from_target, 32, 900, 25, 0.015, 1),
+          test::ScanOfSolids(solids, world_from_source, 32, 900, 25, 0.015, 2),
+          world_from_target.Inverse() * world_from_source};
+}
+
 double TranslationError(const Rigid3d& a, const Rigid3d& b) {
   return (a.translation - b.translation).norm();
 }
@@ -130,15 +144,9 @@ TEST(ScanRegistration, ThinnedScansRegisterAsTheRawOnes) {
 // wall: the covariance says so (kUnconstrainedVariance there), however the
 // normals' fitting noise tilts the local planes.
 TEST(ScanRegistration, AlongALoneWallTheShiftIsUnconstrained) {
-  const std::vector<Box> solids = {
-      {Eigen::Vector3d(-40, -30, -0.5), Eigen::Vector3d(50, 10, 0)},  // ground
-      {Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(50, 1, 8)}};       // the wall, face y = 0
-  const Rigid3d world_from_target = Pose(90, 0, 0, Eigen::Vector3d(0, -5, 1.6));
-  const Rigid3d world_from_source = Pose(90, 0, 0, Eigen::Vector3d(1.4, -5, 1.6));
-  const ScanRegistration result = RegisterScans(
-      test::ScanOfSolids(solids, world_from_target, 32, 900, 25, 0.015, 1),
-      test::ScanOfSolids(solids, world_from_source, 32, 900, 25, 0.015, 2), Rigid3d(),
-      ScanRegistrationOptions());
+  const StationPair pair = LoneWallStations();
+  const ScanRegistration result =
+      RegisterScans(pair.target, pair.source, Rigid3d(), ScanRegistrationOptions());
   ASSERT_TRUE(result.success) << result.failure;
   // The wall runs along the sensor's y at a heading of 90 degrees.
   EXPECT_NEAR(result.covariance(1, 1), kUnconstrainedVariance, 0.01 * kUnconstrainedVariance);
@@ -150,16 +158,9 @@ TEST(ScanRegistration, AlongALoneWallTheShiftIsUnconstrained) {
 }
 
 TEST(ScanRegistration, RestartsAlongALoneWallSpreadAlongItAndNowhereElse) {
-  const std::vector<Box> solids = {
-      {Eigen::Vector3d(-40, -30, -0.5), Eigen::Vector3d(50, 10, 0)},  // ground
-      {Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(50, 1, 8)}};       // the wall, face y = 0
-  const Rigid3d world_from_target = Pose(90, 0, 0, Eigen::Vector3d(0, -5, 1.6));
-  const Rigid3d world_from_source = Pose(90, 0, 0, Eigen::Vector3d(1.4, -5, 1.6));
-  const RegistrationRestarts restarts;
+  const StationPair pair = LoneWallStations();
   const ScanRegistration result = RegisterScansWithRestarts(
-      test::ScanOfSolids(solids, world_from_target, 32, 900, 25, 0.015, 1),
-      test::ScanOfSolids(solids, world_from_source, 32, 900, 25, 0.015, 2), Rigid3d(),
-      ScanRegistrationOptions(), restarts, 2);
+      pair.target, pair.source, Rigid3d(), ScanRegistrationOptions(), RegistrationRestarts(), 2);
   ASSERT_TRUE(result.success) << result.failure;
   EXPECT_EQ(result.num_restarts, 6);
   EXPECT_EQ(result.num_restarts_registered, 6);
