@@ -344,6 +344,21 @@ BackbonePrediction PredictMotion(const LidarBackbone& backbone, int station_i, i
   return Compose(backbone, station_i, path);
 }
 
+BackbonePrediction PredictImageMotion(const LidarBackbone& sharpened,
+                                      const LidarBackbone& scans_only, int own_step,
+                                      int station_i, int station_j) {
+  if (own_step < 0) return PredictMotion(sharpened, station_i, station_j);
+  const size_t e = static_cast<size_t>(own_step);
+  if (e >= sharpened.edges.size() || e >= scans_only.edges.size() ||
+      !sharpened.edges[e].chain || !scans_only.edges[e].chain) {
+    throw std::invalid_argument("PredictImageMotion: edge " + std::to_string(own_step) +
+                                " is not a chain step of both backbones");
+  }
+  LidarBackbone without_own = sharpened;
+  without_own.edges[e] = scans_only.edges[e];
+  return PredictMotion(without_own, station_i, station_j);
+}
+
 std::pair<Rigid3d, Matrix6d> ImageMotionInLidarFrame(const Rigid3d& left_j_from_left_i,
                                                      const Matrix6d& motion_covariance,
                                                      const Rigid3d& lidar_from_rig,
@@ -358,44 +373,100 @@ std::pair<Rigid3d, Matrix6d> ImageMotionInLidarFrame(const Rigid3d& left_j_from_
               through_extrinsic * lidar_from_rig_covariance * through_extrinsic.transpose()};
 }
 
-std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
-                                              const std::vector<ImageMotion>& motions,
-                                              const Rigid3d& lidar_from_rig,
-                                              const LidarBackboneOptions& options) {
-  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
-  std::vector<int> sharpened(motions.size(), -1);
-  std::vector<bool> taken(backbone->edges.size(), false);
+namespace {
+
+// Each chain step with the image motion of its own station pair (the first
+// motion naming the pair either way, with a finite covariance): (edge,
+// motion).
+std::vector<std::pair<size_t, size_t>> StepsWithImageMotions(
+    const LidarBackbone& backbone, const std::vector<ImageMotion>& motions) {
+  std::vector<std::pair<size_t, size_t>> matched;
+  std::vector<bool> taken(backbone.edges.size(), false);
   for (size_t m = 0; m < motions.size(); ++m) {
     const ImageMotion& motion = motions[m];
     if (!motion.covariance.allFinite()) continue;
-    for (size_t e = 0; e < backbone->edges.size(); ++e) {
-      BackboneEdge& edge = backbone->edges[e];
+    for (size_t e = 0; e < backbone.edges.size(); ++e) {
+      const BackboneEdge& edge = backbone.edges[e];
       if (!edge.chain || taken[e]) continue;
-      const bool same = edge.station_i == motion.station_i && edge.station_j == motion.station_j;
-      const bool reversed =
-          edge.station_i == motion.station_j && edge.station_j == motion.station_i;
-      if (!same && !reversed) continue;
-      // The step as its own prediction: a motion it contradicts stays out.
-      const BackbonePrediction step = Compose(*backbone, edge.station_i, {e});
-      auto [image, image_covariance] =
-          ImageMotionInLidarFrame(motion.left_j_from_left_i, motion.covariance, lidar_from_rig,
-                                  options.lidar_from_rig_covariance);
-      if (reversed) std::tie(image, image_covariance) = Inverted(image, image_covariance);
-      const Vector6d difference = Log(image * step.lidar_j_from_lidar_i.Inverse());
-      if (!(SquaredMahalanobis(difference, step.covariance + image_covariance) <= bound)) break;
-      // Two independent measurements of one motion, combined by their
-      // information about the step's own estimate.
-      const Matrix6d scan_information = Symmetric(step.covariance).inverse();
-      const Matrix6d image_information = Symmetric(image_covariance).inverse();
-      const Matrix6d covariance = Symmetric((scan_information + image_information).inverse());
-      edge.lidar_j_from_lidar_i =
-          Exp(covariance * image_information * difference) * edge.lidar_j_from_lidar_i;
-      edge.covariance = covariance;
-      edge.image_motion = static_cast<int>(m);
-      taken[e] = true;
-      sharpened[m] = static_cast<int>(e);
-      break;
+      if ((edge.station_i == motion.station_i && edge.station_j == motion.station_j) ||
+          (edge.station_i == motion.station_j && edge.station_j == motion.station_i)) {
+        taken[e] = true;
+        matched.push_back({e, m});
+        break;
+      }
     }
+  }
+  return matched;
+}
+
+// The image motion of a chain step's pair in the step's frame and direction,
+// its covariance scaled by `image_variance_factor`.
+std::pair<Rigid3d, Matrix6d> ImageMotionOfStep(const BackboneEdge& edge, const ImageMotion& motion,
+                                               const Rigid3d& lidar_from_rig,
+                                               const LidarBackboneOptions& options,
+                                               double image_variance_factor) {
+  auto measured = ImageMotionInLidarFrame(motion.left_j_from_left_i,
+                                          image_variance_factor * motion.covariance,
+                                          lidar_from_rig, options.lidar_from_rig_covariance);
+  if (edge.station_i != motion.station_i) measured = Inverted(measured.first, measured.second);
+  return measured;
+}
+
+}  // namespace
+
+double ImageMotionVarianceFactor(const LidarBackbone& backbone,
+                                 const std::vector<ImageMotion>& motions,
+                                 const Rigid3d& lidar_from_rig,
+                                 const LidarBackboneOptions& options) {
+  const std::vector<std::pair<size_t, size_t>> matched = StepsWithImageMotions(backbone, motions);
+  if (matched.empty()) return 1;
+  auto median_sq = [&](double factor) {
+    std::vector<double> sq;
+    for (const auto& [e, m] : matched) {
+      const BackboneEdge& edge = backbone.edges[e];
+      const auto [image, covariance] =
+          ImageMotionOfStep(edge, motions[m], lidar_from_rig, options, factor);
+      sq.push_back(SquaredMahalanobis(Log(image * edge.lidar_j_from_lidar_i.Inverse()),
+                                      edge.covariance + covariance));
+    }
+    std::nth_element(sq.begin(), sq.begin() + sq.size() / 2, sq.end());
+    return sq[sq.size() / 2];
+  };
+  if (!(median_sq(1) > kChiSquare6Median)) return 1;
+  // The squared distances fall as the factor grows; bisection on its log
+  // between 1 and 1e12 (a millimetre claimed, a kilometre held).
+  double lo = 0, hi = 12 * std::log(10.0);
+  for (int iteration = 0; iteration < 60; ++iteration) {
+    const double mid = (lo + hi) / 2;
+    (median_sq(std::exp(mid)) > kChiSquare6Median ? lo : hi) = mid;
+  }
+  return std::exp(hi);
+}
+
+std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
+                                              const std::vector<ImageMotion>& motions,
+                                              const Rigid3d& lidar_from_rig,
+                                              const LidarBackboneOptions& options,
+                                              double image_variance_factor) {
+  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
+  std::vector<int> sharpened(motions.size(), -1);
+  for (const auto& [e, m] : StepsWithImageMotions(*backbone, motions)) {
+    BackboneEdge& edge = backbone->edges[e];
+    // The step as its own prediction: a motion it contradicts stays out.
+    const auto [image, image_covariance] =
+        ImageMotionOfStep(edge, motions[m], lidar_from_rig, options, image_variance_factor);
+    const Vector6d difference = Log(image * edge.lidar_j_from_lidar_i.Inverse());
+    if (!(SquaredMahalanobis(difference, edge.covariance + image_covariance) <= bound)) continue;
+    // Two independent measurements of one motion, combined by their
+    // information about the step's own estimate.
+    const Matrix6d scan_information = Symmetric(edge.covariance).inverse();
+    const Matrix6d image_information = Symmetric(image_covariance).inverse();
+    const Matrix6d covariance = Symmetric((scan_information + image_information).inverse());
+    edge.lidar_j_from_lidar_i =
+        Exp(covariance * image_information * difference) * edge.lidar_j_from_lidar_i;
+    edge.covariance = covariance;
+    edge.image_motion = static_cast<int>(m);
+    sharpened[m] = static_cast<int>(e);
   }
   // The direct edges against the sharpened chain: where the chain's steps
   // were free, a wrong direct registration (a corner of a box building laid

@@ -172,8 +172,9 @@ struct ImageMotion {
 // the step alone) becomes the two measurements combined by their
 // information (a Gauss-Newton step from the scans' estimate). Returns, per
 // motion, the edge it sharpened or -1. A motion that sharpened a step must
-// be tested against the backbone as it was before (its own measurement
-// would otherwise confirm itself). Then each direct edge is tested again
+// be tested with that step as the scans alone measured it (its own
+// measurement would otherwise confirm itself; the chain's edges keep their
+// indices, the direct edges left out are after them). Then each direct edge is tested again
 // against the sharpened chain, as step 2 tested it against the scans'
 // chain, and leaves where it is contradicted now (num_direct_contradicted
 // counts it): along a facade the scans' chain admits any shift, so a wrong
@@ -181,10 +182,41 @@ struct ImageMotion {
 // and as the path of least variance it carried the predictions of far
 // pairs (on building_loop.py --seed 3, 9 of the 14 correct motions the
 // backbone rejected went through one such edge).
+// `image_variance_factor` scales every image motion's covariance
+// (ImageMotionVarianceFactor).
 std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
                                               const std::vector<ImageMotion>& motions,
                                               const Rigid3d& lidar_from_rig,
-                                              const LidarBackboneOptions& options);
+                                              const LidarBackboneOptions& options,
+                                              double image_variance_factor = 1);
+
+// The image motions' variance factor. A chain step and the image motion of
+// the same station pair measure one motion twice, independently; their
+// squared Mahalanobis distance under both covariances is chi-square with 6
+// degrees of freedom when the covariances are right. The scans' covariances
+// are already calibrated by their own closures (the backbone's variance
+// factor); what the image motions' covariances (from their reprojection
+// residuals alone) miss (a rig's scale, a calibration's bias, correlated
+// feature errors) shows as the steps' distances growing beyond that. The
+// factor k >= 1 that scales every image motion's covariance so that the
+// median distance over the steps is chi-square(6)'s median
+// (variance-component estimation, robust to the few image motions a repeat
+// fooled); 1 when no step has an image motion or the median is within it.
+double ImageMotionVarianceFactor(const LidarBackbone& backbone,
+                                 const std::vector<ImageMotion>& motions,
+                                 const Rigid3d& lidar_from_rig,
+                                 const LidarBackboneOptions& options);
+
+// What the sharpened backbone predicts of station j from station i for an
+// image motion that sharpened the chain step `own_step` (its index in both
+// backbones; -1 when it sharpened none): that step as the scans alone
+// measured it (`scans_only`'s), every other edge as sharpened. Not the
+// scans-only backbone: that still holds the direct edges the sharpened
+// chain left out, and one of them on the path of least variance would
+// judge a correct motion by a wrong registration.
+BackbonePrediction PredictImageMotion(const LidarBackbone& sharpened,
+                                      const LidarBackbone& scans_only, int own_step,
+                                      int station_i, int station_j);
 
 BackboneTest TestMotionAgainstBackbone(const BackbonePrediction& prediction,
                                        const Rigid3d& left_j_from_left_i,

@@ -220,16 +220,18 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
                                   " stations for " + std::to_string(grids.grids.size()));
     }
     // The chain's steps sharpened by the image motions of their own station
-    // pairs (image odometry); each of those motions is tested against the
-    // scans alone.
+    // pairs (image odometry); each of those motions is tested with its own
+    // step as the scans alone measured it.
     std::vector<ImageMotion> image_motions;
     for (const MotionEdge& edge : motions) {
       image_motions.push_back({edge.station_i, edge.station_j, edge.j_from_i,
                                edge.covariance ? *edge.covariance : Matrix6d::Constant(NAN)});
     }
+    const double image_variance_factor =
+        ImageMotionVarianceFactor(*backbone, image_motions, lidar_from_rig, options.backbone);
     LidarBackbone sharpened = *backbone;
-    const std::vector<int> sharpened_edge =
-        SharpenChainWithImageMotions(&sharpened, image_motions, lidar_from_rig, options.backbone);
+    const std::vector<int> sharpened_edge = SharpenChainWithImageMotions(
+        &sharpened, image_motions, lidar_from_rig, options.backbone, image_variance_factor);
     if (log) {
       size_t steps = 0, sharpened_steps = 0;
       for (const BackboneEdge& e : sharpened.edges) {
@@ -239,16 +241,20 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
       *log << "LiDAR backbone: " << sharpened_steps << " of " << steps
            << " chain steps sharpened by the image motion of their station pair; "
            << sharpened.num_direct_contradicted - backbone->num_direct_contradicted
-           << " direct registrations the sharpened chain contradicts left out\n";
+           << " direct registrations the sharpened chain contradicts left out; the image "
+              "motions' variance factor "
+           << image_variance_factor << "\n";
     }
     ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
       const MotionEdge& edge = motions[m];
       if (!edge.covariance) return;
-      const BackbonePrediction prediction = PredictMotion(
-          sharpened_edge[m] >= 0 ? *backbone : sharpened, edge.station_i, edge.station_j);
+      const BackbonePrediction prediction = PredictImageMotion(
+          sharpened, *backbone, sharpened_edge[m], edge.station_i, edge.station_j);
       results[m].backbone_path = prediction.path;
-      results[m].backbone = TestMotionAgainstBackbone(prediction, edge.j_from_i, *edge.covariance,
-                                                      lidar_from_rig, options.backbone);
+      results[m].backbone =
+          TestMotionAgainstBackbone(prediction, edge.j_from_i,
+                                    image_variance_factor * *edge.covariance, lidar_from_rig,
+                                    options.backbone);
     });
   }
   // What the checks below the backbone say, where it does not decide.

@@ -1,6 +1,7 @@
 #include "sfm/lidar_backbone.h"
 
 #include <cmath>
+#include <random>
 #include <regex>
 #include <string>
 #include <utility>
@@ -298,6 +299,127 @@ TEST(LidarBackbone, AWrongDirectEdgeTheScansAdmitLeavesOnceTheChainIsSharpened) 
       LeftJFromLeftI(street.world_from_lidar[0], street.world_from_lidar[3]), ImageCovariance(),
       LidarFromRig(), options);
   EXPECT_TRUE(correct.confirms) << correct.mahalanobis_sq << " " << correct.unconstrained;
+}
+
+// A straight chain of 41 steps of 1.4 m whose scans' steps err as their
+// covariance says (1 cm, 0.05 degree), and the image motions of the same
+// pairs erring `image_error_scale` times what theirs claims (2 cm, 0.2
+// degree); the first `num_fooled` image motions slid one panel spacing
+// (6.3 m). The extrinsic is the identity and known exactly.
+struct ChainAndImageMotions {
+  LidarBackbone backbone;
+  std::vector<ImageMotion> motions;
+};
+
+ChainAndImageMotions StepsMeasuredTwice(double image_error_scale, int num_fooled) {
+  ChainAndImageMotions out;
+  std::mt19937 random(5);
+  std::normal_distribution<double> normal;
+  Vector6d step_sigma;
+  const double step_rad = 0.05 * M_PI / 180;
+  step_sigma << 0.01, 0.01, 0.01, step_rad, step_rad, step_rad;
+  const Vector6d image_sigma = ImageCovariance().diagonal().cwiseSqrt();
+  auto draw = [&](const Vector6d& sigma) {
+    Vector6d error;
+    for (int k = 0; k < 6; ++k) error(k) = sigma(k) * normal(random);
+    return error;
+  };
+  const int num_steps = 41;
+  out.backbone.frame.assign(num_steps + 1, 0);
+  const Rigid3d truth(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-1.4, 0, 0));
+  for (int s = 0; s < num_steps; ++s) {
+    BackboneEdge step;
+    step.station_i = s;
+    step.station_j = s + 1;
+    step.chain = true;
+    step.lidar_j_from_lidar_i = Exp(draw(step_sigma)) * truth;
+    step.covariance = step_sigma.array().square().matrix().asDiagonal();
+    out.backbone.edges.push_back(step);
+    Rigid3d image = Exp(draw(image_error_scale * image_sigma)) * truth;
+    if (s < num_fooled) image = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(6.3, 0, 0)) * image;
+    out.motions.push_back({s, s + 1, image, ImageCovariance()});
+  }
+  return out;
+}
+
+TEST(LidarBackbone, ImageMotionsErringTwiceTheirClaimedSigmaGetAVarianceFactorOfFour) {
+  LidarBackboneOptions options;
+  options.lidar_from_rig_covariance.setZero();
+  const ChainAndImageMotions calibrated = StepsMeasuredTwice(1, 0);
+  const double calibrated_factor =
+      ImageMotionVarianceFactor(calibrated.backbone, calibrated.motions, Rigid3d(), options);
+  EXPECT_GE(calibrated_factor, 1);
+  EXPECT_LT(calibrated_factor, 1.3);
+  // The median of 41 squared distances: about 12% of relative scatter.
+  const ChainAndImageMotions optimistic = StepsMeasuredTwice(2, 0);
+  const double factor =
+      ImageMotionVarianceFactor(optimistic.backbone, optimistic.motions, Rigid3d(), options);
+  EXPECT_NEAR(factor, 4, 1.2);
+  // Eight image motions fooled by a repeat move the median, not the scale.
+  const ChainAndImageMotions fooled = StepsMeasuredTwice(2, 8);
+  const double fooled_factor =
+      ImageMotionVarianceFactor(fooled.backbone, fooled.motions, Rigid3d(), options);
+  EXPECT_NEAR(fooled_factor, 4, 1.6);
+  // With the factor the correct steps' image motions sharpen their steps and
+  // the fooled ones do not; without it some correct ones stay out.
+  auto num_sharpened = [&](double image_variance_factor) {
+    LidarBackbone sharpened = fooled.backbone;
+    const std::vector<int> edge = SharpenChainWithImageMotions(
+        &sharpened, fooled.motions, Rigid3d(), options, image_variance_factor);
+    int correct = 0, wrong = 0;
+    for (size_t m = 0; m < edge.size(); ++m) (m < 8 ? wrong : correct) += edge[m] >= 0 ? 1 : 0;
+    return std::make_pair(correct, wrong);
+  };
+  EXPECT_EQ(num_sharpened(fooled_factor), std::make_pair(33, 0));
+  EXPECT_LT(num_sharpened(1).first, 33);
+}
+
+TEST(LidarBackbone, AMotionThatSharpenedItsStepIsNotJudgedByADirectEdgeTheSharpenedChainLeftOut) {
+  // Three stations 1.4 m apart along x. The scans fix the step 1-2 but not
+  // the step 0-1 along x (10 m); a wrong direct registration 0-2, one panel
+  // spacing (6.3 m) off along x and claiming 1 cm, is the path of least
+  // variance from 0 to 1 until the image motions sharpen the chain.
+  auto edge = [](int i, int j, double x, double sigma_x, bool chain) {
+    BackboneEdge e;
+    e.station_i = i;
+    e.station_j = j;
+    e.chain = chain;
+    e.lidar_j_from_lidar_i = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(x, 0, 0));
+    Vector6d variance;
+    variance << sigma_x * sigma_x, 1e-4, 1e-4, 1e-8, 1e-8, 1e-8;
+    e.covariance = variance.asDiagonal();
+    return e;
+  };
+  LidarBackbone scans_only;
+  scans_only.frame.assign(3, 0);
+  scans_only.edges = {edge(0, 1, -1.4, 10, true), edge(1, 2, -1.4, 0.01, true),
+                      edge(0, 2, -2.8 + 6.3, 0.01, false)};
+  LidarBackboneOptions options;
+  options.lidar_from_rig_covariance.setZero();
+  const Rigid3d step(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-1.4, 0, 0));
+  const std::vector<ImageMotion> motions = {{0, 1, step, ImageCovariance()},
+                                            {1, 2, step, ImageCovariance()}};
+  LidarBackbone sharpened = scans_only;
+  const std::vector<int> own_step =
+      SharpenChainWithImageMotions(&sharpened, motions, Rigid3d(), options);
+  ASSERT_EQ(own_step, (std::vector<int>{0, 1}));
+  ASSERT_EQ(sharpened.edges.size(), 2u);  // the wrong direct edge left
+  // Judged by the scans-only backbone, the correct motion 0-1 would go
+  // through the wrong edge and be rejected.
+  const BackboneTest through_wrong_edge = TestMotionAgainstBackbone(
+      PredictMotion(scans_only, 0, 1), step, ImageCovariance(), Rigid3d(), options);
+  EXPECT_TRUE(through_wrong_edge.contradicts) << through_wrong_edge.mahalanobis_sq;
+  // Its own step as the scans measured it, the rest sharpened: not
+  // contradicted, and the shift along x the scans leave free is said.
+  const BackbonePrediction prediction = PredictImageMotion(sharpened, scans_only, own_step[0], 0, 1);
+  EXPECT_EQ(prediction.path, (std::vector<int>{0, 1}));
+  const BackboneTest test =
+      TestMotionAgainstBackbone(prediction, step, ImageCovariance(), Rigid3d(), options);
+  EXPECT_FALSE(test.contradicts) << test.mahalanobis_sq;
+  EXPECT_FALSE(test.confirms);
+  EXPECT_NE(test.unconstrained.find("translation along (1.00 0.00 0.00)"), std::string::npos)
+      << test.unconstrained;
+  EXPECT_THROW(PredictImageMotion(sharpened, scans_only, 5, 0, 1), std::invalid_argument);
 }
 
 TEST(LidarBackbone, StationsWithoutAUsableScanAreInNoFrameAndPredictNothing) {
