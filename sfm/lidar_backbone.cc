@@ -505,10 +505,12 @@ BackboneTest TestMotionAgainstBackbone(const BackbonePrediction& prediction,
                          covariance);
   test.bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
   test.contradicts = !(test.mahalanobis_sq <= test.bound);
-  // The prediction's widest directions, translation and rotation apart.
+  // The test's widest directions (the prediction's and the motion's
+  // covariance), translation and rotation apart: a motion known only to a
+  // metre passes a prediction of a centimetre as easily as the truth.
   const double max_sigma_rad = options.max_sigma_deg * M_PI / 180;
   for (const bool rotation : {false, true}) {
-    const Eigen::Matrix3d block = prediction.covariance.block<3, 3>(rotation ? 3 : 0, rotation ? 3 : 0);
+    const Eigen::Matrix3d block = covariance.block<3, 3>(rotation ? 3 : 0, rotation ? 3 : 0);
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(0.5 * (block + block.transpose()));
     const double sigma = std::sqrt(std::max(0.0, eigen.eigenvalues()(2)));
     if (sigma <= (rotation ? max_sigma_rad : options.max_sigma_m)) continue;

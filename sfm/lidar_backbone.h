@@ -28,10 +28,11 @@
 //   5. The test of an image motion: its squared Mahalanobis distance to the
 //      prediction under both covariances against the chi-square bound of
 //      `false_rejection_rate`. Beyond it the motion contradicts the scans.
-//      Within it the scans confirm the motion only where the prediction
-//      resolves every direction to max_sigma_m / max_sigma_deg; where it
-//      does not (a lone wall leaves the shift along it free) the test says
-//      which direction and decides nothing.
+//      Within it the scans confirm the motion only where the test (the
+//      prediction's and the motion's covariance) resolves every direction
+//      to max_sigma_m / max_sigma_deg; where it does not (a lone wall
+//      leaves the shift along it free; a far pair's image motion is known
+//      to a metre) the test says which direction and decides nothing.
 //
 // Frames: a backbone motion is lidar_j_from_lidar_i; an image motion
 // left_j_from_left_i is compared as lidar_from_rig * it * lidar_from_rig^-1.
@@ -67,8 +68,8 @@ struct LidarBackboneOptions {
   // rejected: the test's bound is the chi-square quantile of 1 - this, with
   // 6 degrees of freedom (22.46 at 0.001). In (0, 1).
   double false_rejection_rate = 0.001;
-  // A prediction confirms a motion only where its standard deviation in every
-  // direction is at most these: an error as large as the paper's cycle-check
+  // A prediction confirms a motion only where the test's standard deviation
+  // (the prediction's and the motion's) in every direction is at most these: an error as large as the paper's cycle-check
   // tolerance (2 degrees, 0.1 m) is then at least one sigma, and the
   // repeats that fool the images (metres, tens of degrees) are many. m and
   // degrees, positive.
@@ -140,7 +141,8 @@ struct BackboneTest {
   // the extrinsic's covariance.
   double mahalanobis_sq = 0;
   double bound = 0;           // its chi-square bound
-  // The prediction's directions wider than max_sigma_m / max_sigma_deg, in
+  // The test's directions (the prediction's and the motion's covariance)
+  // wider than max_sigma_m / max_sigma_deg, in
   // words ("translation along (0.00 0.99 0.05) of lidar_j: sigma 8.3 m"; no commas);
   // empty when it resolves every direction.
   std::string unconstrained;

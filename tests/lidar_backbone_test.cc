@@ -422,6 +422,43 @@ TEST(LidarBackbone, AMotionThatSharpenedItsStepIsNotJudgedByADirectEdgeTheSharpe
   EXPECT_THROW(PredictImageMotion(sharpened, scans_only, 5, 0, 1), std::invalid_argument);
 }
 
+TEST(LidarBackbone, AMotionKnownOnlyToMetresIsNotConfirmedByAPredictionOfCentimetres) {
+  // Two stations whose scans fix their motion to a centimetre and a tenth
+  // of a degree.
+  LidarBackbone backbone;
+  backbone.frame.assign(2, 0);
+  BackboneEdge step;
+  step.station_i = 0;
+  step.station_j = 1;
+  step.chain = true;
+  step.lidar_j_from_lidar_i = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-8, 0, 0));
+  Vector6d variance;
+  const double rad = 0.1 * M_PI / 180;
+  variance << 1e-4, 1e-4, 1e-4, rad * rad, rad * rad, rad * rad;
+  step.covariance = variance.asDiagonal();
+  backbone.edges.push_back(step);
+  LidarBackboneOptions options;
+  options.lidar_from_rig_covariance.setZero();
+  const BackbonePrediction prediction = PredictMotion(backbone, 0, 1);
+  // An image motion 11 m off that claims 5 m: within the bound, and the test
+  // cannot tell it from the truth.
+  const Rigid3d wrong(Eigen::Quaterniond::Identity(), Eigen::Vector3d(3, 0, 0));
+  const Matrix6d loose = 625 * ImageCovariance();  // 0.5 m, 5 degrees
+  const BackboneTest far_off = TestMotionAgainstBackbone(prediction, wrong, 100 * loose, Rigid3d(), options);
+  EXPECT_FALSE(far_off.contradicts) << far_off.mahalanobis_sq;
+  EXPECT_FALSE(far_off.confirms);
+  EXPECT_NE(far_off.unconstrained.find("translation along"), std::string::npos)
+      << far_off.unconstrained;
+  // The truth, measured as loosely, is not confirmed either; measured to 2 cm
+  // and 0.2 degree it is.
+  EXPECT_FALSE(
+      TestMotionAgainstBackbone(prediction, step.lidar_j_from_lidar_i, loose, Rigid3d(), options)
+          .confirms);
+  const BackboneTest tight = TestMotionAgainstBackbone(prediction, step.lidar_j_from_lidar_i,
+                                                       ImageCovariance(), Rigid3d(), options);
+  EXPECT_TRUE(tight.confirms) << tight.mahalanobis_sq << " " << tight.unconstrained;
+}
+
 TEST(LidarBackbone, StationsWithoutAUsableScanAreInNoFrameAndPredictNothing) {
   StreetStations street = Stations(false, 3, {0, 0, 0});
   street.scans[1].clear();
