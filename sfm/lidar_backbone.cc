@@ -446,15 +446,14 @@ double ImageMotionVarianceFactor(const LidarBackbone& backbone,
 std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
                                               const std::vector<ImageMotion>& motions,
                                               const Rigid3d& lidar_from_rig,
-                                              const LidarBackboneOptions& options,
-                                              double image_variance_factor) {
+                                              const LidarBackboneOptions& options) {
   const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
   std::vector<int> sharpened(motions.size(), -1);
   for (const auto& [e, m] : StepsWithImageMotions(*backbone, motions)) {
     BackboneEdge& edge = backbone->edges[e];
     // The step as its own prediction: a motion it contradicts stays out.
     const auto [image, image_covariance] =
-        ImageMotionOfStep(edge, motions[m], lidar_from_rig, options, image_variance_factor);
+        ImageMotionOfStep(edge, motions[m], lidar_from_rig, options, 1);
     const Vector6d difference = Log(image * edge.lidar_j_from_lidar_i.Inverse());
     if (!(SquaredMahalanobis(difference, edge.covariance + image_covariance) <= bound)) continue;
     // Two independent measurements of one motion, combined by their

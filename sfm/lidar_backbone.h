@@ -184,13 +184,12 @@ struct ImageMotion {
 // and as the path of least variance it carried the predictions of far
 // pairs (on building_loop.py --seed 3, 9 of the 14 correct motions the
 // backbone rejected went through one such edge).
-// `image_variance_factor` scales every image motion's covariance
-// (ImageMotionVarianceFactor).
+// The motions' covariances as the test takes them (scaled by
+// ImageMotionVarianceFactor).
 std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
                                               const std::vector<ImageMotion>& motions,
                                               const Rigid3d& lidar_from_rig,
-                                              const LidarBackboneOptions& options,
-                                              double image_variance_factor = 1);
+                                              const LidarBackboneOptions& options);
 
 // The image motions' variance factor. A chain step and the image motion of
 // the same station pair measure one motion twice, independently; their

@@ -229,9 +229,10 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
     }
     const double image_variance_factor =
         ImageMotionVarianceFactor(*backbone, image_motions, lidar_from_rig, options.backbone);
+    for (ImageMotion& motion : image_motions) motion.covariance *= image_variance_factor;
     LidarBackbone sharpened = *backbone;
-    const std::vector<int> sharpened_edge = SharpenChainWithImageMotions(
-        &sharpened, image_motions, lidar_from_rig, options.backbone, image_variance_factor);
+    const std::vector<int> sharpened_edge =
+        SharpenChainWithImageMotions(&sharpened, image_motions, lidar_from_rig, options.backbone);
     if (log) {
       size_t steps = 0, sharpened_steps = 0;
       for (const BackboneEdge& e : sharpened.edges) {
@@ -252,9 +253,8 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
           sharpened, *backbone, sharpened_edge[m], edge.station_i, edge.station_j);
       results[m].backbone_path = prediction.path;
       results[m].backbone =
-          TestMotionAgainstBackbone(prediction, edge.j_from_i,
-                                    image_variance_factor * *edge.covariance, lidar_from_rig,
-                                    options.backbone);
+          TestMotionAgainstBackbone(prediction, edge.j_from_i, image_motions[m].covariance,
+                                    lidar_from_rig, options.backbone);
     });
   }
   // What the checks below the backbone say, where it does not decide.

@@ -364,8 +364,10 @@ TEST(LidarBackbone, ImageMotionsErringTwiceTheirClaimedSigmaGetAVarianceFactorOf
   // the fooled ones do not; without it some correct ones stay out.
   auto num_sharpened = [&](double image_variance_factor) {
     LidarBackbone sharpened = fooled.backbone;
-    const std::vector<int> edge = SharpenChainWithImageMotions(
-        &sharpened, fooled.motions, Rigid3d(), options, image_variance_factor);
+    std::vector<ImageMotion> scaled = fooled.motions;
+    for (ImageMotion& motion : scaled) motion.covariance *= image_variance_factor;
+    const std::vector<int> edge =
+        SharpenChainWithImageMotions(&sharpened, scaled, Rigid3d(), options);
     int correct = 0, wrong = 0;
     for (size_t m = 0; m < edge.size(); ++m) (m < 8 ? wrong : correct) += edge[m] >= 0 ? 1 : 0;
     return std::make_pair(correct, wrong);
