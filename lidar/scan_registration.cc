@@ -11,18 +11,30 @@
 #include <vector>
 
 #include <Eigen/Eigenvalues>
-#include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/registration/gicp.h>
+#include <pcl/search/kdtree.h>
 
 #include "base/parallel.h"
 #include "lidar/cell_key.h"
 
 namespace colmap_lidar {
+
+struct PreparedScanData {
+  double voxel_size = 0, max_range = 0;  // the options it was thinned with
+  std::vector<Eigen::Vector3d> points;   // thinned
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
+  pcl::search::KdTree<pcl::PointXYZ>::Ptr tree;
+  // GICP's per-point covariances; null below kMinPoints points.
+  pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ>::MatricesVectorPtr
+      covariances;
+};
+
 namespace {
 
 using Cloud = pcl::PointCloud<pcl::PointXYZ>;
+using Tree = pcl::search::KdTree<pcl::PointXYZ>;
 
 // Fewer thinned points than this in either scan: no registration. GICP fits
 // each point's covariance to its 20 nearest neighbours (PCL's default) and
@@ -30,9 +42,16 @@ using Cloud = pcl::PointCloud<pcl::PointXYZ>;
 constexpr int kMinPoints = 30;
 
 // PCL's GICP, with its count of outer iterations (protected in PCL) exposed.
+// And its per-point covariances (the spread of each point's 20 nearest
+// neighbours), computed once per scan instead of once per registration.
 class Gicp : public pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> {
  public:
   int NumIterations() const { return nr_iterations_; }
+  MatricesVectorPtr CovariancesOf(const Cloud::ConstPtr& cloud, const Tree::Ptr& tree) {
+    auto covariances = std::make_shared<MatricesVector>();
+    computeCovariances<pcl::PointXYZ>(cloud, tree, *covariances);
+    return covariances;
+  }
 };
 
 // A number for a message: 0.123, 40, 1e+30.
@@ -87,7 +106,7 @@ Cloud::Ptr ToCloud(const std::vector<Eigen::Vector3d>& points) {
 // nearest thinned target point (found in float, measured in double).
 void MeasureInliers(const std::vector<Eigen::Vector3d>& target,
                     const std::vector<Eigen::Vector3d>& source,
-                    const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, double inlier_distance,
+                    const Tree& tree, double inlier_distance,
                     ScanRegistration* result) {
   pcl::Indices nearest(1);
   std::vector<float> squared_distance(1);
@@ -129,7 +148,7 @@ struct LocalPlane {
 };
 
 LocalPlane PlaneAround(const std::vector<Eigen::Vector3d>& target,
-                       const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, size_t index) {
+                       const Tree& tree, size_t index) {
   pcl::Indices neighbours(kPlaneNeighbours);
   std::vector<float> squared_distance(kPlaneNeighbours);
   LocalPlane plane;
@@ -170,7 +189,7 @@ struct PlaneProblem {
 PlaneProblem PlaneProblemAt(const Rigid3d& target_from_source,
                             const std::vector<Eigen::Vector3d>& target,
                             const std::vector<Eigen::Vector3d>& source,
-                            const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, double inlier_distance,
+                            const Tree& tree, double inlier_distance,
                             std::unordered_map<size_t, LocalPlane>* planes) {
   pcl::Indices nearest(1);
   std::vector<float> squared_distance(1);
@@ -211,7 +230,7 @@ PlaneProblem PlaneProblemAt(const Rigid3d& target_from_source,
 // plane_residual_sigma_m (see the header) at result->target_from_source.
 void MeasureUncertainty(const std::vector<Eigen::Vector3d>& target,
                         const std::vector<Eigen::Vector3d>& source,
-                        const pcl::KdTreeFLANN<pcl::PointXYZ>& tree, double inlier_distance,
+                        const Tree& tree, double inlier_distance,
                         ScanRegistration* result) {
   std::unordered_map<size_t, LocalPlane> planes;
   const PlaneProblem problem = PlaneProblemAt(result->target_from_source, target, source, tree,
@@ -277,14 +296,22 @@ namespace {
 
 // RegisterScans, with the uncertainty measured only when asked (restarts
 // measure it once, for the one they keep).
-ScanRegistration Register(const std::vector<Eigen::Vector3d>& target_points,
-                          const std::vector<Eigen::Vector3d>& source_points,
+ScanRegistration Register(const PreparedScan& prepared_target, const PreparedScan& prepared_source,
                           const Rigid3d& initial_target_from_source,
                           const ScanRegistrationOptions& options, bool measure_uncertainty) {
+  for (const PreparedScan* scan : {&prepared_target, &prepared_source}) {
+    if (!scan->data || scan->data->voxel_size != options.voxel_size ||
+        scan->data->max_range != options.max_range) {
+      throw std::invalid_argument(
+          "a scan prepared for registration with other voxel_size or max_range options");
+    }
+  }
+  const PreparedScanData& target_data = *prepared_target.data;
+  const PreparedScanData& source_data = *prepared_source.data;
+  const std::vector<Eigen::Vector3d>& target = target_data.points;
+  const std::vector<Eigen::Vector3d>& source = source_data.points;
   ScanRegistration result;
   result.target_from_source = initial_target_from_source;
-  const std::vector<Eigen::Vector3d> target = ThinnedPoints(target_points, options);
-  const std::vector<Eigen::Vector3d> source = ThinnedPoints(source_points, options);
   result.num_target_points = static_cast<int>(target.size());
   result.num_source_points = static_cast<int>(source.size());
   if (result.num_target_points < kMinPoints || result.num_source_points < kMinPoints) {
@@ -306,10 +333,13 @@ ScanRegistration Register(const std::vector<Eigen::Vector3d>& target_points,
   // in the last iteration, or max_iterations were done. Coarse to fine: each
   // pass starts from the last one's result; the second reuses the first's
   // KD-trees and covariances.
-  const Cloud::Ptr target_cloud = ToCloud(target);
   Gicp gicp;
-  gicp.setInputTarget(target_cloud);
-  gicp.setInputSource(ToCloud(source));
+  gicp.setInputTarget(target_data.cloud);
+  gicp.setSearchMethodTarget(target_data.tree, /*force_no_recompute=*/true);
+  gicp.setTargetCovariances(target_data.covariances);
+  gicp.setInputSource(source_data.cloud);
+  gicp.setSearchMethodSource(source_data.tree, /*force_no_recompute=*/true);
+  gicp.setSourceCovariances(source_data.covariances);
   gicp.setMaximumIterations(options.max_iterations);
   std::vector<double> radii = {options.max_correspondence_distance};
   if (options.coarse_correspondence_distance > 0) {
@@ -340,8 +370,7 @@ ScanRegistration Register(const std::vector<Eigen::Vector3d>& target_points,
   if (result.failure.empty()) {
     result.target_from_source = Rigid3d::FromMatrix(solved.cast<double>().topRows<3>());
   }
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-  tree.setInputCloud(target_cloud);
+  const Tree& tree = *target_data.tree;
   MeasureInliers(target, source, tree, options.inlier_distance, &result);
   if (result.failure.empty() && result.inlier_fraction < options.min_inlier_fraction) {
     result.failure = "inlier fraction " + Num(result.inlier_fraction) +
@@ -356,26 +385,46 @@ ScanRegistration Register(const std::vector<Eigen::Vector3d>& target_points,
   return result;
 }
 
-// MeasureUncertainty at result->target_from_source, from the raw scans.
-void MeasureUncertaintyOf(const std::vector<Eigen::Vector3d>& target_points,
-                          const std::vector<Eigen::Vector3d>& source_points,
-                          const ScanRegistrationOptions& options, ScanRegistration* result) {
-  const std::vector<Eigen::Vector3d> target = ThinnedPoints(target_points, options);
-  const std::vector<Eigen::Vector3d> source = ThinnedPoints(source_points, options);
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-  tree.setInputCloud(ToCloud(target));
-  MeasureUncertainty(target, source, tree, options.inlier_distance, result);
+}  // namespace
+
+PreparedScan PrepareScanForRegistration(const std::vector<Eigen::Vector3d>& points,
+                                        const ScanRegistrationOptions& options) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  auto data = std::make_shared<PreparedScanData>();
+  data->voxel_size = options.voxel_size;
+  data->max_range = options.max_range;
+  data->points = ThinnedPoints(points, options);
+  data->cloud = ToCloud(data->points);
+  data->tree = std::make_shared<Tree>();
+  if (!data->points.empty()) data->tree->setInputCloud(data->cloud);
+  // GICP refuses a cloud of fewer points than its neighbours; Register
+  // refuses such a scan before GICP sees it.
+  if (data->points.size() >= static_cast<size_t>(kMinPoints)) {
+    data->covariances = Gicp().CovariancesOf(data->cloud, data->tree);
+  }
+  PreparedScan prepared;
+  prepared.data = std::move(data);
+  return prepared;
 }
 
-}  // namespace
+size_t PreparedScan::num_points() const { return data ? data->points.size() : 0; }
+
+ScanRegistration RegisterScans(const PreparedScan& target, const PreparedScan& source,
+                               const Rigid3d& initial_target_from_source,
+                               const ScanRegistrationOptions& options) {
+  std::string error;
+  if (!options.Check(&error)) throw std::invalid_argument(error);
+  return Register(target, source, initial_target_from_source, options, true);
+}
 
 ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points,
                                const std::vector<Eigen::Vector3d>& source_points,
                                const Rigid3d& initial_target_from_source,
                                const ScanRegistrationOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw std::invalid_argument(error);
-  return Register(target_points, source_points, initial_target_from_source, options, true);
+  return RegisterScans(PrepareScanForRegistration(target_points, options),
+                       PrepareScanForRegistration(source_points, options),
+                       initial_target_from_source, options);
 }
 
 bool RegistrationRestarts::Check(std::string* error) const {
@@ -397,6 +446,19 @@ bool RegistrationRestarts::Check(std::string* error) const {
 
 ScanRegistration RegisterScansWithRestarts(const std::vector<Eigen::Vector3d>& target_points,
                                            const std::vector<Eigen::Vector3d>& source_points,
+                                           const Rigid3d& initial_target_from_source,
+                                           const ScanRegistrationOptions& options,
+                                           const RegistrationRestarts& restarts,
+                                           int num_threads) {
+  std::string error;
+  if (!restarts.Check(&error)) throw std::invalid_argument(error);
+  return RegisterScansWithRestarts(PrepareScanForRegistration(target_points, options),
+                                   PrepareScanForRegistration(source_points, options),
+                                   initial_target_from_source, options, restarts, num_threads);
+}
+
+ScanRegistration RegisterScansWithRestarts(const PreparedScan& target_points,
+                                           const PreparedScan& source_points,
                                            const Rigid3d& initial_target_from_source,
                                            const ScanRegistrationOptions& options,
                                            const RegistrationRestarts& restarts,
@@ -431,16 +493,17 @@ ScanRegistration RegisterScansWithRestarts(const std::vector<Eigen::Vector3d>& t
   result.num_restarts = static_cast<int>(results.size()) - 1;
   if (!result.success) return result;
   Matrix6d scatter = Matrix6d::Zero();
-  int registered = 0;
   for (size_t k = 0; k < results.size(); ++k) {
     if (k == kept || !results[k].success) continue;
     const Vector6d d = Log(results[k].target_from_source * result.target_from_source.Inverse());
     scatter += d * d.transpose();
-    ++registered;
+    result.restart_offsets.push_back(d);
   }
+  const int registered = static_cast<int>(result.restart_offsets.size());
   result.num_restarts_registered = registered;
   result.restart_scatter = scatter / (registered + 1);
-  MeasureUncertaintyOf(target_points, source_points, options, &result);
+  MeasureUncertainty(target_points.data->points, source_points.data->points,
+                     *target_points.data->tree, options.inlier_distance, &result);
   result.covariance += result.restart_scatter;
   return result;
 }

@@ -7,6 +7,7 @@
 // metres. PCL stays inside the .cc.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -84,6 +85,9 @@ struct ScanRegistration {
   // about the kept one (included in `covariance`).
   int num_restarts = 0, num_restarts_registered = 0;
   Matrix6d restart_scatter = Matrix6d::Zero();
+  // Where each restart that registered stopped, as the left perturbation
+  // Log(restart * kept^-1) of the kept result (twist order as `covariance`).
+  std::vector<Vector6d> restart_offsets;
 };
 
 // m^2 or rad^2: the variance given to a direction of no information, 10 m
@@ -106,6 +110,21 @@ Matrix6d CovarianceFromInformation(const Matrix6d& information);
 std::vector<Eigen::Vector3d> ThinnedForRegistration(const std::vector<Eigen::Vector3d>& points,
                                                     const ScanRegistrationOptions& options);
 
+// A scan prepared once for many registrations (a backbone's chain, its
+// direct pairs, and each one's restarts): its thinned points (as
+// ThinnedForRegistration), their search tree and GICP's per-point
+// covariances. Shared and read-only: cheap to copy, safe to use from
+// several threads. A registration gives the same result from prepared scans
+// as from the points they were prepared from, with the same options (other
+// voxel_size or max_range: std::invalid_argument).
+struct PreparedScanData;
+struct PreparedScan {
+  std::shared_ptr<const PreparedScanData> data;
+  size_t num_points() const;  // thinned
+};
+PreparedScan PrepareScanForRegistration(const std::vector<Eigen::Vector3d>& points,
+                                        const ScanRegistrationOptions& options);
+
 // Registers `source_points` (in the source sensor's frame) onto
 // `target_points` (target frame), GICP from initial_target_from_source.
 // Non-finite points and points beyond max_range are ignored. Fewer than 30
@@ -117,6 +136,9 @@ std::vector<Eigen::Vector3d> ThinnedForRegistration(const std::vector<Eigen::Vec
 // gives the same result.
 ScanRegistration RegisterScans(const std::vector<Eigen::Vector3d>& target_points,
                                const std::vector<Eigen::Vector3d>& source_points,
+                               const Rigid3d& initial_target_from_source,
+                               const ScanRegistrationOptions& options);
+ScanRegistration RegisterScans(const PreparedScan& target, const PreparedScan& source,
                                const Rigid3d& initial_target_from_source,
                                const ScanRegistrationOptions& options);
 
@@ -152,6 +174,11 @@ struct RegistrationRestarts {
 // seeds run on num_threads (-1 = all cores).
 ScanRegistration RegisterScansWithRestarts(const std::vector<Eigen::Vector3d>& target_points,
                                            const std::vector<Eigen::Vector3d>& source_points,
+                                           const Rigid3d& initial_target_from_source,
+                                           const ScanRegistrationOptions& options,
+                                           const RegistrationRestarts& restarts,
+                                           int num_threads);
+ScanRegistration RegisterScansWithRestarts(const PreparedScan& target, const PreparedScan& source,
                                            const Rigid3d& initial_target_from_source,
                                            const ScanRegistrationOptions& options,
                                            const RegistrationRestarts& restarts,

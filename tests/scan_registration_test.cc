@@ -173,6 +173,25 @@ TEST(ScanRegistration, RestartsAlongALoneWallSpreadAlongItAndNowhereElse) {
   for (int k = 3; k < 6; ++k) {
     EXPECT_LT(std::sqrt(result.restart_scatter(k, k)) * 180 / M_PI, /*deg=*/0.5) << k;
   }
+  EXPECT_EQ(result.restart_offsets.size(), 6u);
+}
+
+// 60 degrees and 4 m from identity: beyond the coarse pass's reach, GICP
+// stops at one of several optima (the walls of a room matched to the wrong
+// walls), and the restarts at others, metres and degrees apart: each is
+// reported, for the caller to judge against the Hessian.
+TEST(ScanRegistration, OutOfReachTheRestartsStopAtOtherOptimaAndSaySo) {
+  const Rigid3d truth = Pose(60, 0, 0, Eigen::Vector3d(3, -2.6, 0));
+  const StationPair pair = TwoStations(RandomRoom(5), 20, truth, 5);
+  const ScanRegistration result = RegisterScansWithRestarts(
+      pair.target, pair.source, Rigid3d(), ScanRegistrationOptions(), RegistrationRestarts(), 2);
+  ASSERT_TRUE(result.success) << result.failure;
+  EXPECT_GT(TranslationError(result.target_from_source, truth), 0.5);
+  ASSERT_EQ(static_cast<int>(result.restart_offsets.size()), result.num_restarts_registered);
+  double farthest_m = 0;
+  for (const Vector6d& d : result.restart_offsets) farthest_m = std::max(farthest_m, d.head<3>().norm());
+  std::cout << "farthest restart: " << farthest_m << " m\n";
+  EXPECT_GT(farthest_m, 1.0);
 }
 
 TEST(ScanRegistration, InARoomEveryRestartComesBackAndTheResultIsTheGuesssOwn) {
