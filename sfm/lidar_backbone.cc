@@ -120,12 +120,19 @@ std::vector<size_t> BestPath(const LidarBackbone& backbone,
 // The squared Mahalanobis distance of a motion of station j from station i
 // (lidar_j_from_lidar_i with its covariance) to what the chain's steps alone
 // predict; nullopt where no chain path joins them.
+// `through_ambiguous`, when not null, says whether the chain's path holds an
+// ambiguous step (whose covariance makes the distance say nothing).
 std::optional<double> SquaredDistanceToChain(
     const LidarBackbone& backbone,
     const std::vector<std::vector<std::pair<size_t, int>>>& chain_adjacent, int station_i,
-    int station_j, const Rigid3d& lidar_j_from_lidar_i, const Matrix6d& covariance) {
+    int station_j, const Rigid3d& lidar_j_from_lidar_i, const Matrix6d& covariance,
+    bool* through_ambiguous = nullptr) {
   const std::vector<size_t> path = BestPath(backbone, chain_adjacent, station_i, station_j, true);
   if (path.empty()) return std::nullopt;
+  if (through_ambiguous) {
+    *through_ambiguous = std::any_of(path.begin(), path.end(),
+                                     [&](size_t e) { return backbone.edges[e].ambiguous; });
+  }
   const BackbonePrediction chain = Compose(backbone, station_i, path);
   const Vector6d error = Log(lidar_j_from_lidar_i * chain.lidar_j_from_lidar_i.Inverse());
   return SquaredMahalanobis(error, chain.covariance + covariance);
@@ -210,9 +217,33 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
                                   " stations");
     }
   }
+  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
+  // Ambiguous: a restart stopped farther from the kept result than its own
+  // Hessian allows, with the backbone's resolution (max_sigma_m,
+  // max_sigma_deg) added to that covariance: optima closer together than
+  // the backbone resolves (GICP's convergence, millimetres) change no
+  // decision, and along a direction the Hessian does not constrain (a lone
+  // wall) the restarts may stop anywhere.
+  Vector6d resolution_variance;
+  resolution_variance.head<3>().setConstant(options.max_sigma_m * options.max_sigma_m);
+  resolution_variance.tail<3>().setConstant(std::pow(options.max_sigma_deg * M_PI / 180, 2));
+  auto ambiguous = [&](const ScanRegistration& r) {
+    const Matrix6d information =
+        (CovarianceFromInformation(r.information) + Matrix6d(resolution_variance.asDiagonal()))
+            .inverse();
+    return std::any_of(r.restart_offsets.begin(), r.restart_offsets.end(),
+                       [&](const Vector6d& d) { return !(d.dot(information * d) <= bound); });
+  };
   LidarBackbone backbone;
   backbone.frame.assign(n, -1);
   backbone.lidar_from_world.assign(n, std::nullopt);
+
+  // Each scan thinned, searched and its GICP covariances computed once, for
+  // every registration it is in.
+  std::vector<PreparedScan> prepared(n);
+  ParallelFor(n, options.num_threads, [&](size_t s) {
+    if (!scans[s].empty()) prepared[s] = PrepareScanForRegistration(scans[s], options.registration);
+  });
 
   // 1. The chain, in name order.
   std::optional<size_t> previous;
@@ -226,14 +257,16 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     if (previous) {
       // target = the previous scan: target_from_source = previous_from_current.
       const ScanRegistration registered =
-          RegisterScansWithRestarts(scans[*previous], scans[s], previous_motion,
+          RegisterScansWithRestarts(prepared[*previous], prepared[s], previous_motion,
                                     options.registration, options.restarts, options.num_threads);
       if (registered.success) {
         BackboneEdge edge;
         edge.station_i = static_cast<int>(s);
         edge.station_j = static_cast<int>(*previous);
         edge.lidar_j_from_lidar_i = registered.target_from_source;
-        edge.covariance = registered.covariance;
+        edge.ambiguous = ambiguous(registered);
+        edge.covariance = edge.ambiguous ? Matrix6d(kUnconstrainedVariance * Matrix6d::Identity())
+                                         : registered.covariance;
         edge.inlier_fraction = registered.inlier_fraction;
         edge.chain = true;
         backbone.edges.push_back(edge);
@@ -274,37 +307,40 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     const size_t i = static_cast<size_t>(direct[d].first), j = static_cast<size_t>(direct[d].second);
     const Rigid3d guess = *backbone.lidar_from_world[j] * backbone.lidar_from_world[i]->Inverse();
     registered[d] =
-        RegisterScansWithRestarts(scans[j], scans[i], guess, options.registration,
+        RegisterScansWithRestarts(prepared[j], prepared[i], guess, options.registration,
                                   options.restarts, /*num_threads=*/1);
   });
 
   // 3. The closures against the chain, the variance factor, the edges kept.
   const auto chain_adjacent = Adjacency(backbone);
   std::vector<double> closures_sq(direct.size(), std::numeric_limits<double>::quiet_NaN());
+  std::vector<double> finite;  // the closures that measure the registrations
   for (size_t d = 0; d < direct.size(); ++d) {
     if (!registered[d].success) {
       ++backbone.num_direct_failed;
       continue;
     }
+    if (ambiguous(registered[d])) {
+      ++backbone.num_direct_ambiguous;
+      continue;
+    }
     // One frame is one chain: a path always joins the pair.
+    bool through_ambiguous = false;
     closures_sq[d] = SquaredDistanceToChain(backbone, chain_adjacent, direct[d].first,
                                             direct[d].second, registered[d].target_from_source,
-                                            registered[d].covariance)
+                                            registered[d].covariance, &through_ambiguous)
                          .value_or(std::numeric_limits<double>::quiet_NaN());
-  }
-  std::vector<double> finite;
-  for (double c : closures_sq) {
-    if (std::isfinite(c)) finite.push_back(c);
+    // A closure through an ambiguous step measures nothing of the others.
+    if (std::isfinite(closures_sq[d]) && !through_ambiguous) finite.push_back(closures_sq[d]);
   }
   backbone.num_closures = finite.size();
   if (!finite.empty()) {
     std::nth_element(finite.begin(), finite.begin() + finite.size() / 2, finite.end());
     backbone.variance_factor = std::max(1.0, finite[finite.size() / 2] / kChiSquare6Median);
   }
-  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
   for (BackboneEdge& edge : backbone.edges) edge.covariance *= backbone.variance_factor;
   for (size_t d = 0; d < direct.size(); ++d) {
-    if (!registered[d].success) continue;
+    if (!registered[d].success || ambiguous(registered[d])) continue;
     if (!(closures_sq[d] / backbone.variance_factor <= bound)) {
       ++backbone.num_direct_contradicted;
       continue;
@@ -318,12 +354,15 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     backbone.edges.push_back(edge);
   }
   if (log) {
-    size_t placed = 0;
+    size_t placed = 0, ambiguous_steps = 0;
     for (const auto& pose : backbone.lidar_from_world) placed += pose ? 1 : 0;
+    for (const BackboneEdge& edge : backbone.edges) ambiguous_steps += edge.ambiguous ? 1 : 0;
     *log << "LiDAR backbone: " << placed << " of " << n << " stations in " << num_frames
-         << " frame(s), " << num_chain << " chain steps, " << backbone.edges.size() - num_chain
-         << " of " << direct.size() << " direct registrations kept (" << backbone.num_direct_failed
-         << " did not register, " << backbone.num_direct_contradicted
+         << " frame(s), " << num_chain << " chain steps (" << ambiguous_steps
+         << " ambiguous), " << backbone.edges.size() - num_chain << " of " << direct.size()
+         << " direct registrations kept (" << backbone.num_direct_failed
+         << " did not register, " << backbone.num_direct_ambiguous << " ambiguous, "
+         << backbone.num_direct_contradicted
          << " contradicted by the chain); variance factor " << Num(backbone.variance_factor)
          << " from " << backbone.num_closures << " closures\n";
   }

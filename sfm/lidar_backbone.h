@@ -10,6 +10,10 @@
 //      is not a chain step, GICP from what the chain predicts. A direct
 //      registration the chain contradicts (below) is left out: the chain's
 //      steps are short and within GICP's reach, a far pair's may not be.
+//      A registration whose restarts stopped at optima its own Hessian
+//      tells apart (several optima, and the scans do not say which is the
+//      motion) is ambiguous: a chain step then carries no information, a
+//      direct registration is left out.
 //   3. The variance factor: each registration's covariance is the inverse
 //      Hessian of its own alignment plus the scatter of where its restarts
 //      stopped (RegisterScansWithRestarts, lidar/scan_registration.h); the
@@ -92,6 +96,14 @@ struct BackboneEdge {
   Matrix6d covariance = Matrix6d::Zero();  // scaled by the variance factor
   double inlier_fraction = 0;
   bool chain = false;  // a chain step (else a direct registration)
+  // A chain step whose registration's restarts stopped at optima its own
+  // Hessian tells apart (one beyond the chi-square bound of
+  // false_rejection_rate under the Hessian's covariance plus the backbone's
+  // resolution, max_sigma_m / max_sigma_deg): the scans do not say which
+  // holds the motion, nor whether a better one lies beyond the restarts'
+  // reach, so its covariance is kUnconstrainedVariance in every direction.
+  // It still places the stations of its frame.
+  bool ambiguous = false;
   // A chain step sharpened by the image motion of its own station pair
   // (SharpenChainWithImageMotions): that motion's index, else -1.
   int image_motion = -1;
@@ -103,8 +115,10 @@ struct LidarBackbone {
   // By station: the lidar in its frame's world, from the chain's steps.
   std::vector<std::optional<Rigid3d>> lidar_from_world;
   double variance_factor = 1;        // step 3, applied to `edges`
-  size_t num_closures = 0;           // direct edges that closed a cycle with the chain
+  // Direct edges that closed a cycle with the chain (through no ambiguous step).
+  size_t num_closures = 0;
   size_t num_direct_failed = 0;      // direct registrations that did not register
+  size_t num_direct_ambiguous = 0;   // left out: ambiguous (as BackboneEdge::ambiguous)
   // Left out: the chain (or the sharpened chain) contradicts them.
   size_t num_direct_contradicted = 0;
   std::vector<std::string> warnings;  // one per unplaced station or broken chain

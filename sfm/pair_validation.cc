@@ -221,18 +221,28 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
     }
     // The chain's steps sharpened by the image motions of their own station
     // pairs (image odometry); each of those motions is tested with its own
-    // step as the scans alone measured it.
-    std::vector<ImageMotion> image_motions;
-    for (const MotionEdge& edge : motions) {
+    // step as the scans alone measured it. Only a motion that the scans' and
+    // the images' own checks pass may sharpen (and calibrate) a step: where a
+    // step leaves a direction free (a wall seen alone), a motion off by the
+    // scene's repeat along it agrees with the step, and every motion
+    // predicted through that step would then be judged by the wrong one.
+    std::vector<ImageMotion> image_motions, sharpening_motions;
+    for (size_t m = 0; m < motions.size(); ++m) {
+      const MotionEdge& edge = motions[m];
       image_motions.push_back({edge.station_i, edge.station_j, edge.j_from_i,
                                edge.covariance ? *edge.covariance : Matrix6d::Constant(NAN)});
+      sharpening_motions.push_back(image_motions.back());
+      if (!results[m].grid_valid || !results[m].image_valid) {
+        sharpening_motions.back().covariance = Matrix6d::Constant(NAN);
+      }
     }
-    const double image_variance_factor =
-        ImageMotionVarianceFactor(*backbone, image_motions, lidar_from_rig, options.backbone);
+    const double image_variance_factor = ImageMotionVarianceFactor(
+        *backbone, sharpening_motions, lidar_from_rig, options.backbone);
     for (ImageMotion& motion : image_motions) motion.covariance *= image_variance_factor;
+    for (ImageMotion& motion : sharpening_motions) motion.covariance *= image_variance_factor;
     LidarBackbone sharpened = *backbone;
-    const std::vector<int> sharpened_edge =
-        SharpenChainWithImageMotions(&sharpened, image_motions, lidar_from_rig, options.backbone);
+    const std::vector<int> sharpened_edge = SharpenChainWithImageMotions(
+        &sharpened, sharpening_motions, lidar_from_rig, options.backbone);
     if (log) {
       size_t steps = 0, sharpened_steps = 0;
       for (const BackboneEdge& e : sharpened.edges) {

@@ -116,6 +116,7 @@ TEST(LidarBackbone, APathOfRegisteredScansPredictsACorrectMotionAndRejectsAPanel
   const LidarBackbone backbone = BuildLidarBackbone(street.scans, street.names, {}, options, nullptr);
   ASSERT_EQ(backbone.edges.size(), 4u);  // the chain, one frame
   for (int s = 0; s < 5; ++s) EXPECT_EQ(backbone.frame[static_cast<size_t>(s)], 0);
+  for (const BackboneEdge& edge : backbone.edges) EXPECT_FALSE(edge.ambiguous);
 
   // Stations 0 and 4 (5.6 m apart) through the chain's four steps.
   const BackbonePrediction prediction = PredictMotion(backbone, 0, 4);
@@ -159,14 +160,22 @@ TEST(LidarBackbone, APathOfRegisteredScansPredictsACorrectMotionAndRejectsAPanel
   EXPECT_GT(turned.mahalanobis_sq, 100 * turned.bound);
 }
 
+// In the street the pillars stand 4-5 m apart: the chain's first step,
+// from the identity, has restarts stopping at the next pillars (1-2 m
+// away) and is ambiguous; the far pair's registration is not, and it
+// carries the prediction. Its closure runs through that step and measures
+// nothing of the registrations' variance.
 TEST(LidarBackbone, ADirectRegistrationOfAFarPairJoinsTheBackboneWhenTheChainAgrees) {
   const StreetStations street = Stations(false, 5, {0, 3, -2, 4, -3});
   const LidarBackbone backbone =
       BuildLidarBackbone(street.scans, street.names, {{0, 4}, {1, 2}}, LidarBackboneOptions(), nullptr);
   // (1, 2) is a chain step already; (0, 4) registers directly and agrees.
+  EXPECT_EQ(backbone.num_direct_ambiguous, 0u);
   ASSERT_EQ(backbone.edges.size(), 5u);
+  EXPECT_TRUE(backbone.edges[0].ambiguous);
+  EXPECT_FALSE(backbone.edges[4].ambiguous);
   EXPECT_FALSE(backbone.edges.back().chain);
-  EXPECT_EQ(backbone.num_closures, 1u);
+  EXPECT_EQ(backbone.num_closures, 0u);
   EXPECT_EQ(backbone.num_direct_contradicted, 0u);
   EXPECT_GE(backbone.variance_factor, 1.0);
   const BackbonePrediction prediction = PredictMotion(backbone, 0, 4);
@@ -179,6 +188,9 @@ TEST(LidarBackbone, AlongALoneWallTheShiftIsReportedUnconstrainedNotPassed) {
   const StreetStations street = Stations(true, 3, {0, 0, 0});
   const LidarBackboneOptions options;
   const LidarBackbone backbone = BuildLidarBackbone(street.scans, street.names, {}, options, nullptr);
+  // Where the restarts stopped along the facade the Hessian knows nothing
+  // of: not ambiguous, only unconstrained along it.
+  for (const BackboneEdge& edge : backbone.edges) EXPECT_FALSE(edge.ambiguous);
   const BackbonePrediction prediction = PredictMotion(backbone, 0, 2);
   ASSERT_TRUE(prediction.has_path);
   // The facade and the ground fix everything but the shift along the facade.
@@ -459,6 +471,40 @@ TEST(LidarBackbone, AMotionKnownOnlyToMetresIsNotConfirmedByAPredictionOfCentime
   const BackboneTest tight = TestMotionAgainstBackbone(prediction, step.lidar_j_from_lidar_i,
                                                        ImageCovariance(), Rigid3d(), options);
   EXPECT_TRUE(tight.confirms) << tight.mahalanobis_sq << " " << tight.unconstrained;
+}
+
+// Two stations of a room 60 degrees and 4 m apart: beyond GICP's reach from
+// the chain's first guess (the identity), so the step stops at one of
+// several optima (walls matched to the wrong walls) and its restarts at
+// others. The step is ambiguous: it places station 1, and decides nothing,
+// neither for the correct image motion nor against a wrong one.
+
+TEST(LidarBackbone, AStepBeyondTheRegistrationsReachIsAmbiguousAndDecidesNothing) {
+  const test::Scene scene = test::RandomRoom(5);
+  const Rigid3d world_from_lidar_0 = Pose(20, 0, 0, Eigen::Vector3d(0, 0, 1.6));
+  const Rigid3d world_from_lidar_1 = world_from_lidar_0 * Pose(60, 0, 0, {3, -2.6, 0});
+  const std::vector<std::vector<Eigen::Vector3d>> scans = {
+      test::ScanOf(scene, world_from_lidar_0, 32, 900, 25, 0.015, 5),
+      test::ScanOf(scene, world_from_lidar_1, 32, 900, 25, 0.015, 1005)};
+  const LidarBackboneOptions options;
+  const LidarBackbone backbone = BuildLidarBackbone(scans, {"s0", "s1"}, {}, options, nullptr);
+  ASSERT_EQ(backbone.edges.size(), 1u);
+  EXPECT_TRUE(backbone.edges[0].ambiguous);
+  EXPECT_EQ(backbone.frame[1], 0);
+  EXPECT_TRUE(backbone.edges[0].covariance.isApprox(
+      kUnconstrainedVariance * Matrix6d::Identity(), 1e-12));
+  const BackbonePrediction prediction = PredictMotion(backbone, 0, 1);
+  ASSERT_TRUE(prediction.has_path);
+  const Rigid3d shifted_world_from_lidar_1 =
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(6.3, 0, 0)) * world_from_lidar_1;
+  for (const Rigid3d& world_from_lidar : {world_from_lidar_1, shifted_world_from_lidar_1}) {
+    const BackboneTest test =
+        TestMotionAgainstBackbone(prediction, LeftJFromLeftI(world_from_lidar_0, world_from_lidar),
+                                  ImageCovariance(), LidarFromRig(), options);
+    EXPECT_TRUE(test.tested);
+    EXPECT_FALSE(test.Decides()) << test.mahalanobis_sq;
+    EXPECT_NE(test.unconstrained.find("rotation"), std::string::npos) << test.unconstrained;
+  }
 }
 
 TEST(LidarBackbone, StationsWithoutAUsableScanAreInNoFrameAndPredictNothing) {
