@@ -302,20 +302,45 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     if (std::find(direct.begin(), direct.end(), std::make_pair(i, j)) != direct.end()) continue;
     direct.push_back({i, j});
   }
+  // A pair whose guess the chain knows only beyond the restarts' reach (a
+  // standard deviation above translation_m or rotation_deg in some
+  // direction: a step along a lone wall, an ambiguous one) is not
+  // registered: from such a guess GICP stops wherever the guess happens to
+  // be, and along a repeating facade that is a wrong panel with a sharp
+  // Hessian, which no restart questions and no closure through the free
+  // chain contradicts.
+  const auto chain_adjacent = Adjacency(backbone);
+  const double reach_rad = options.restarts.rotation_deg * M_PI / 180;
   std::vector<ScanRegistration> registered(direct.size());
+  std::vector<bool> within_reach(direct.size(), false);
   ParallelFor(direct.size(), options.num_threads, [&](size_t d) {
-    const size_t i = static_cast<size_t>(direct[d].first), j = static_cast<size_t>(direct[d].second);
-    const Rigid3d guess = *backbone.lidar_from_world[j] * backbone.lidar_from_world[i]->Inverse();
+    const int i = direct[d].first, j = direct[d].second;
+    const BackbonePrediction chain =
+        Compose(backbone, i, BestPath(backbone, chain_adjacent, i, j, true));
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> translation(
+        chain.covariance.topLeftCorner<3, 3>()),
+        rotation(chain.covariance.bottomRightCorner<3, 3>());
+    if (!(translation.eigenvalues().maxCoeff() <= std::pow(options.restarts.translation_m, 2) &&
+          rotation.eigenvalues().maxCoeff() <= reach_rad * reach_rad)) {
+      return;
+    }
+    within_reach[d] = true;
+    const Rigid3d guess = *backbone.lidar_from_world[static_cast<size_t>(j)] *
+                          backbone.lidar_from_world[static_cast<size_t>(i)]->Inverse();
     registered[d] =
-        RegisterScansWithRestarts(prepared[j], prepared[i], guess, options.registration,
-                                  options.restarts, /*num_threads=*/1);
+        RegisterScansWithRestarts(prepared[static_cast<size_t>(j)], prepared[static_cast<size_t>(i)],
+                                  guess, options.registration, options.restarts,
+                                  /*num_threads=*/1);
   });
 
   // 3. The closures against the chain, the variance factor, the edges kept.
-  const auto chain_adjacent = Adjacency(backbone);
   std::vector<double> closures_sq(direct.size(), std::numeric_limits<double>::quiet_NaN());
   std::vector<double> finite;  // the closures that measure the registrations
   for (size_t d = 0; d < direct.size(); ++d) {
+    if (!within_reach[d]) {
+      ++backbone.num_direct_beyond_reach;
+      continue;
+    }
     if (!registered[d].success) {
       ++backbone.num_direct_failed;
       continue;
@@ -340,7 +365,7 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
   }
   for (BackboneEdge& edge : backbone.edges) edge.covariance *= backbone.variance_factor;
   for (size_t d = 0; d < direct.size(); ++d) {
-    if (!registered[d].success || ambiguous(registered[d])) continue;
+    if (!within_reach[d] || !registered[d].success || ambiguous(registered[d])) continue;
     if (!(closures_sq[d] / backbone.variance_factor <= bound)) {
       ++backbone.num_direct_contradicted;
       continue;
@@ -360,7 +385,8 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     *log << "LiDAR backbone: " << placed << " of " << n << " stations in " << num_frames
          << " frame(s), " << num_chain << " chain steps (" << ambiguous_steps
          << " ambiguous), " << backbone.edges.size() - num_chain << " of " << direct.size()
-         << " direct registrations kept (" << backbone.num_direct_failed
+         << " direct registrations kept (" << backbone.num_direct_beyond_reach
+         << " beyond the chain's reach, " << backbone.num_direct_failed
          << " did not register, " << backbone.num_direct_ambiguous << " ambiguous, "
          << backbone.num_direct_contradicted
          << " contradicted by the chain); variance factor " << Num(backbone.variance_factor)

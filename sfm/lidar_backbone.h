@@ -7,7 +7,8 @@
 //      selection chains them); a scan that does not register starts a new
 //      frame.
 //   2. Direct registrations: every requested station pair of one frame that
-//      is not a chain step, GICP from what the chain predicts. A direct
+//      is not a chain step, GICP from what the chain predicts, where the
+//      chain knows that within the restarts' reach. A direct
 //      registration the chain contradicts (below) is left out: the chain's
 //      steps are short and within GICP's reach, a far pair's may not be.
 //      A registration whose restarts stopped at optima its own Hessian
@@ -117,6 +118,9 @@ struct LidarBackbone {
   double variance_factor = 1;        // step 3, applied to `edges`
   // Direct edges that closed a cycle with the chain (through no ambiguous step).
   size_t num_closures = 0;
+  // Direct pairs not registered: the chain's guess for them is known only
+  // beyond the restarts' reach.
+  size_t num_direct_beyond_reach = 0;
   size_t num_direct_failed = 0;      // direct registrations that did not register
   size_t num_direct_ambiguous = 0;   // left out: ambiguous (as BackboneEdge::ambiguous)
   // Left out: the chain (or the sharpened chain) contradicts them.

@@ -100,6 +100,7 @@ Json BackboneToJson(const LidarBackbone& backbone, const StationSet& stations) {
   for (size_t s = 0; s < backbone.frame.size(); ++s) frames[name(static_cast<int>(s))] = backbone.frame[s];
   return {{"variance_factor", backbone.variance_factor},
           {"num_closures", backbone.num_closures},
+          {"num_direct_beyond_reach", backbone.num_direct_beyond_reach},
           {"num_direct_failed", backbone.num_direct_failed},
           {"num_direct_ambiguous", backbone.num_direct_ambiguous},
           {"num_direct_contradicted", backbone.num_direct_contradicted},

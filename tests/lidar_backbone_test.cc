@@ -160,28 +160,35 @@ TEST(LidarBackbone, APathOfRegisteredScansPredictsACorrectMotionAndRejectsAPanel
   EXPECT_GT(turned.mahalanobis_sq, 100 * turned.bound);
 }
 
-// In the street the pillars stand 4-5 m apart: the chain's first step,
-// from the identity, has restarts stopping at the next pillars (1-2 m
-// away) and is ambiguous; the far pair's registration is not, and it
-// carries the prediction. Its closure runs through that step and measures
-// nothing of the registrations' variance.
 TEST(LidarBackbone, ADirectRegistrationOfAFarPairJoinsTheBackboneWhenTheChainAgrees) {
-  const StreetStations street = Stations(false, 5, {0, 3, -2, 4, -3});
+  const StreetStations room = RoomStations(5, {0, 3, -2, 4, -3});
   const LidarBackbone backbone =
-      BuildLidarBackbone(street.scans, street.names, {{0, 4}, {1, 2}}, LidarBackboneOptions(), nullptr);
+      BuildLidarBackbone(room.scans, room.names, {{0, 4}, {1, 2}}, LidarBackboneOptions(), nullptr);
   // (1, 2) is a chain step already; (0, 4) registers directly and agrees.
-  EXPECT_EQ(backbone.num_direct_ambiguous, 0u);
   ASSERT_EQ(backbone.edges.size(), 5u);
-  EXPECT_TRUE(backbone.edges[0].ambiguous);
-  EXPECT_FALSE(backbone.edges[4].ambiguous);
   EXPECT_FALSE(backbone.edges.back().chain);
-  EXPECT_EQ(backbone.num_closures, 0u);
+  EXPECT_FALSE(backbone.edges.back().ambiguous);
+  EXPECT_EQ(backbone.num_closures, 1u);
   EXPECT_EQ(backbone.num_direct_contradicted, 0u);
   EXPECT_GE(backbone.variance_factor, 1.0);
-  const BackbonePrediction prediction = PredictMotion(backbone, 0, 4);
-  EXPECT_EQ(prediction.path, (std::vector<int>{0, 4}));
-  const Rigid3d truth = street.world_from_lidar[4].Inverse() * street.world_from_lidar[0];
-  EXPECT_LT((truth * prediction.lidar_j_from_lidar_i.Inverse()).translation.norm(), 0.05);
+  const Rigid3d truth = room.world_from_lidar[4].Inverse() * room.world_from_lidar[0];
+  const BackboneEdge& direct = backbone.edges.back();
+  EXPECT_LT((truth * direct.lidar_j_from_lidar_i.Inverse()).translation.norm(), 0.05);
+}
+
+// In the street the pillars stand 4-5 m apart: the chain's first step, from
+// the identity, has restarts stopping at the next pillars (1-2 m away) and
+// is ambiguous. A far pair across it has no guess within the restarts'
+// reach, so it is not registered: from anywhere GICP would stop at some
+// pillars, sharply, and nothing would say which.
+TEST(LidarBackbone, AFarPairAcrossAnAmbiguousStepIsNotRegistered) {
+  const StreetStations street = Stations(false, 5, {0, 3, -2, 4, -3});
+  const LidarBackbone backbone =
+      BuildLidarBackbone(street.scans, street.names, {{0, 4}}, LidarBackboneOptions(), nullptr);
+  ASSERT_EQ(backbone.edges.size(), 4u);
+  EXPECT_TRUE(backbone.edges[0].ambiguous);
+  EXPECT_EQ(backbone.num_direct_beyond_reach, 1u);
+  EXPECT_EQ(backbone.num_closures, 0u);
 }
 
 TEST(LidarBackbone, AlongALoneWallTheShiftIsReportedUnconstrainedNotPassed) {
