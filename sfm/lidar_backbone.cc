@@ -138,6 +138,26 @@ std::optional<double> SquaredDistanceToChain(
   return SquaredMahalanobis(error, chain.covariance + covariance);
 }
 
+// Ambiguous: a restart stopped farther from the kept result than its own
+// Hessian allows, with the backbone's resolution (max_sigma_m,
+// max_sigma_deg) added to that covariance: optima closer together than the
+// backbone resolves (GICP's convergence, millimetres) change no decision,
+// and along a direction the Hessian does not constrain (a lone wall) the
+// restarts may stop anywhere.
+bool Ambiguous(const ScanRegistration& r, const LidarBackboneOptions& options);
+
+// Whether a guess with this covariance is within the restarts' reach: a
+// standard deviation of at most translation_m and rotation_deg in every
+// direction.
+bool WithinReach(const Matrix6d& covariance, const RegistrationRestarts& restarts) {
+  const double reach_rad = restarts.rotation_deg * M_PI / 180;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> translation(
+      covariance.topLeftCorner<3, 3>()),
+      rotation(covariance.bottomRightCorner<3, 3>());
+  return translation.eigenvalues().maxCoeff() <= restarts.translation_m * restarts.translation_m &&
+         rotation.eigenvalues().maxCoeff() <= reach_rad * reach_rad;
+}
+
 }  // namespace
 
 Matrix6d LidarFromRigCovariance(const Rigid3d& lidar_from_rig,
@@ -218,22 +238,7 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     }
   }
   const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
-  // Ambiguous: a restart stopped farther from the kept result than its own
-  // Hessian allows, with the backbone's resolution (max_sigma_m,
-  // max_sigma_deg) added to that covariance: optima closer together than
-  // the backbone resolves (GICP's convergence, millimetres) change no
-  // decision, and along a direction the Hessian does not constrain (a lone
-  // wall) the restarts may stop anywhere.
-  Vector6d resolution_variance;
-  resolution_variance.head<3>().setConstant(options.max_sigma_m * options.max_sigma_m);
-  resolution_variance.tail<3>().setConstant(std::pow(options.max_sigma_deg * M_PI / 180, 2));
-  auto ambiguous = [&](const ScanRegistration& r) {
-    const Matrix6d information =
-        (CovarianceFromInformation(r.information) + Matrix6d(resolution_variance.asDiagonal()))
-            .inverse();
-    return std::any_of(r.restart_offsets.begin(), r.restart_offsets.end(),
-                       [&](const Vector6d& d) { return !(d.dot(information * d) <= bound); });
-  };
+  auto ambiguous = [&](const ScanRegistration& r) { return Ambiguous(r, options); };
   LidarBackbone backbone;
   backbone.frame.assign(n, -1);
   backbone.lidar_from_world.assign(n, std::nullopt);
@@ -310,20 +315,13 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
   // Hessian, which no restart questions and no closure through the free
   // chain contradicts.
   const auto chain_adjacent = Adjacency(backbone);
-  const double reach_rad = options.restarts.rotation_deg * M_PI / 180;
   std::vector<ScanRegistration> registered(direct.size());
   std::vector<bool> within_reach(direct.size(), false);
   ParallelFor(direct.size(), options.num_threads, [&](size_t d) {
     const int i = direct[d].first, j = direct[d].second;
     const BackbonePrediction chain =
         Compose(backbone, i, BestPath(backbone, chain_adjacent, i, j, true));
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> translation(
-        chain.covariance.topLeftCorner<3, 3>()),
-        rotation(chain.covariance.bottomRightCorner<3, 3>());
-    if (!(translation.eigenvalues().maxCoeff() <= std::pow(options.restarts.translation_m, 2) &&
-          rotation.eigenvalues().maxCoeff() <= reach_rad * reach_rad)) {
-      return;
-    }
+    if (!WithinReach(chain.covariance, options.restarts)) return;
     within_reach[d] = true;
     const Rigid3d guess = *backbone.lidar_from_world[static_cast<size_t>(j)] *
                           backbone.lidar_from_world[static_cast<size_t>(i)]->Inverse();
@@ -339,6 +337,7 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
   for (size_t d = 0; d < direct.size(); ++d) {
     if (!within_reach[d]) {
       ++backbone.num_direct_beyond_reach;
+      backbone.pairs_beyond_reach.push_back(direct[d]);
       continue;
     }
     if (!registered[d].success) {
@@ -378,6 +377,7 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     edge.inlier_fraction = registered[d].inlier_fraction;
     backbone.edges.push_back(edge);
   }
+  backbone.scans = std::move(prepared);
   if (log) {
     size_t placed = 0, ambiguous_steps = 0;
     for (const auto& pose : backbone.lidar_from_world) placed += pose ? 1 : 0;
@@ -478,6 +478,64 @@ std::pair<Rigid3d, Matrix6d> ImageMotionOfStep(const BackboneEdge& edge, const I
 }
 
 }  // namespace
+
+namespace {
+
+bool Ambiguous(const ScanRegistration& r, const LidarBackboneOptions& options) {
+  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
+  Vector6d resolution_variance;
+  resolution_variance.head<3>().setConstant(options.max_sigma_m * options.max_sigma_m);
+  resolution_variance.tail<3>().setConstant(std::pow(options.max_sigma_deg * M_PI / 180, 2));
+  const Matrix6d information =
+      (CovarianceFromInformation(r.information) + Matrix6d(resolution_variance.asDiagonal()))
+          .inverse();
+  return std::any_of(r.restart_offsets.begin(), r.restart_offsets.end(),
+                     [&](const Vector6d& d) { return !(d.dot(information * d) <= bound); });
+}
+
+}  // namespace
+
+size_t RegisterPairsBeyondReach(LidarBackbone* backbone, const LidarBackbone& sharpened,
+                                const std::vector<std::pair<int, int>>& wanted,
+                                const LidarBackboneOptions& options) {
+  std::set<std::pair<int, int>> wanted_pairs;
+  for (const auto& [a, b] : wanted) wanted_pairs.insert({std::min(a, b), std::max(a, b)});
+  std::vector<std::pair<int, int>> tried, left;
+  for (const auto& pair : backbone->pairs_beyond_reach) {
+    (wanted_pairs.count(pair) != 0 ? tried : left).push_back(pair);
+  }
+  if (tried.empty()) return 0;
+  const auto sharpened_chain = Adjacency(sharpened);
+  std::vector<std::optional<ScanRegistration>> registered(tried.size());
+  ParallelFor(tried.size(), options.num_threads, [&](size_t d) {
+    const auto [i, j] = tried[d];
+    const std::vector<size_t> path = BestPath(sharpened, sharpened_chain, i, j, true);
+    if (path.empty()) return;
+    const BackbonePrediction chain = Compose(sharpened, i, path);
+    if (!WithinReach(chain.covariance, options.restarts)) return;
+    const PreparedScan& scan_i = backbone->scans[static_cast<size_t>(i)];
+    const PreparedScan& scan_j = backbone->scans[static_cast<size_t>(j)];
+    if (!scan_i.data || !scan_j.data) return;
+    registered[d] = RegisterScansWithRestarts(scan_j, scan_i, chain.lidar_j_from_lidar_i,
+                                              options.registration, options.restarts,
+                                              /*num_threads=*/1);
+  });
+  size_t joined = 0;
+  for (size_t d = 0; d < tried.size(); ++d) {
+    if (!registered[d] || !registered[d]->success || Ambiguous(*registered[d], options)) continue;
+    BackboneEdge edge;
+    edge.station_i = tried[d].first;
+    edge.station_j = tried[d].second;
+    edge.lidar_j_from_lidar_i = registered[d]->target_from_source;
+    edge.covariance = registered[d]->covariance * backbone->variance_factor;
+    edge.inlier_fraction = registered[d]->inlier_fraction;
+    backbone->edges.push_back(edge);
+    ++joined;
+  }
+  backbone->pairs_beyond_reach = std::move(left);
+  backbone->num_direct_from_image_odometry += joined;
+  return joined;
+}
 
 double ImageMotionVarianceFactor(const LidarBackbone& backbone,
                                  const std::vector<ImageMotion>& motions,

@@ -126,6 +126,13 @@ struct LidarBackbone {
   // Left out: the chain (or the sharpened chain) contradicts them.
   size_t num_direct_contradicted = 0;
   std::vector<std::string> warnings;  // one per unplaced station or broken chain
+  // By station: its scan prepared for registration (empty where unusable),
+  // kept for RegisterPairsBeyondReach.
+  std::vector<PreparedScan> scans;
+  // The direct pairs not registered because the chain's guess for them was
+  // beyond the restarts' reach (step 2), and not yet tried since.
+  std::vector<std::pair<int, int>> pairs_beyond_reach;
+  size_t num_direct_from_image_odometry = 0;  // of those, registered and kept since
 };
 
 // The chi-square quantile: x with P(X <= x) = probability for X chi-square
@@ -208,6 +215,19 @@ std::vector<int> SharpenChainWithImageMotions(LidarBackbone* backbone,
                                               const std::vector<ImageMotion>& motions,
                                               const Rigid3d& lidar_from_rig,
                                               const LidarBackboneOptions& options);
+
+// Registers the pairs of `wanted` that are in backbone->pairs_beyond_reach
+// from what `sharpened` (the chain sharpened by image odometry) predicts of
+// them, where that prediction is within the restarts' reach: the guess from
+// the images, the motion from the scans, and the restarts judging whether
+// the scans fix it there (an ambiguous registration is left out, as in step
+// 2). Each registration kept joins `backbone` as a direct edge (covariance
+// times its variance factor); every pair tried leaves pairs_beyond_reach,
+// so a second validation does not register it again. Returns how many
+// joined.
+size_t RegisterPairsBeyondReach(LidarBackbone* backbone, const LidarBackbone& sharpened,
+                                const std::vector<std::pair<int, int>>& wanted,
+                                const LidarBackboneOptions& options);
 
 // The image motions' variance factor. A chain step and the image motion of
 // the same station pair measure one motion twice, independently; their

@@ -44,7 +44,7 @@ struct LidarMapperPaths {
 
 struct LidarMapperOptions {
   RelativeMotionsOptions motions;
-  PairValidationOptions validation = PairValidationOptions::WithCycleCheck();
+  PairValidationOptions validation = PairValidationOptions::ForTheMapper();
   PoseGraphOptions pose_graph;
   TriangulationOptions triangulation;
   bool joint_bundle_adjustment = true;  // stage 5; off: poses of the pose graph

@@ -161,7 +161,7 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
                                                  const PairValidationOptions& options,
                                                  std::ostream* log,
                                                  const StationImageEvidence* images,
-                                                 const LidarBackbone* backbone) {
+                                                 LidarBackbone* backbone) {
   std::string error;
   if (!options.Check(&error)) throw std::invalid_argument(error);
   std::vector<PairValidation> results(motions.size());
@@ -241,8 +241,38 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
     for (ImageMotion& motion : image_motions) motion.covariance *= image_variance_factor;
     for (ImageMotion& motion : sharpening_motions) motion.covariance *= image_variance_factor;
     LidarBackbone sharpened = *backbone;
-    const std::vector<int> sharpened_edge = SharpenChainWithImageMotions(
+    std::vector<int> sharpened_edge = SharpenChainWithImageMotions(
         &sharpened, sharpening_motions, lidar_from_rig, options.backbone);
+    auto test_motions = [&] {
+      ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
+        const MotionEdge& edge = motions[m];
+        if (!edge.covariance) return;
+        const BackbonePrediction prediction = PredictImageMotion(
+            sharpened, *backbone, sharpened_edge[m], edge.station_i, edge.station_j);
+        results[m].backbone_path = prediction.path;
+        results[m].backbone =
+            TestMotionAgainstBackbone(prediction, edge.j_from_i, image_motions[m].covariance,
+                                      lidar_from_rig, options.backbone);
+      });
+    };
+    test_motions();
+    // The pairs the scans' chain could not guess, and whose motions the
+    // backbone cannot yet decide: registered from the sharpened chain's
+    // guess (once; the backbone keeps them for the next validation).
+    std::vector<std::pair<int, int>> undecided;
+    for (const PairValidation& r : results) {
+      if (r.backbone.tested && !r.backbone.Decides()) undecided.push_back({r.station_i, r.station_j});
+    }
+    LidarBackboneOptions registration_options = options.backbone;
+    registration_options.num_threads = options.num_threads;
+    const size_t joined =
+        RegisterPairsBeyondReach(backbone, sharpened, undecided, registration_options);
+    if (joined > 0) {
+      sharpened = *backbone;
+      sharpened_edge = SharpenChainWithImageMotions(&sharpened, sharpening_motions, lidar_from_rig,
+                                                    options.backbone);
+      test_motions();
+    }
     if (log) {
       size_t steps = 0, sharpened_steps = 0;
       for (const BackboneEdge& e : sharpened.edges) {
@@ -252,20 +282,11 @@ std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& 
       *log << "LiDAR backbone: " << sharpened_steps << " of " << steps
            << " chain steps sharpened by the image motion of their station pair; "
            << sharpened.num_direct_contradicted - backbone->num_direct_contradicted
-           << " direct registrations the sharpened chain contradicts left out; the image "
+           << " direct registrations left out where the sharpened chain disagrees; the image "
               "motions' variance factor "
-           << image_variance_factor << "\n";
+           << image_variance_factor << "; " << joined
+           << " pairs registered from the sharpened chain's guess\n";
     }
-    ParallelFor(motions.size(), options.num_threads, [&](size_t m) {
-      const MotionEdge& edge = motions[m];
-      if (!edge.covariance) return;
-      const BackbonePrediction prediction = PredictImageMotion(
-          sharpened, *backbone, sharpened_edge[m], edge.station_i, edge.station_j);
-      results[m].backbone_path = prediction.path;
-      results[m].backbone =
-          TestMotionAgainstBackbone(prediction, edge.j_from_i, image_motions[m].covariance,
-                                    lidar_from_rig, options.backbone);
-    });
   }
   // What the checks below the backbone say, where it does not decide.
   auto checks_pass = [&](const PairValidation& r) {

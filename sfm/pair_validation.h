@@ -36,9 +36,8 @@ struct PairValidationOptions {
   // what the scans' own registrations predict; where that prediction decides
   // (it contradicts the motion, or confirms it in every direction), the other
   // checks do not judge the motion. Needs the scans and lidar_from_rig.
-  // Off by default for now: on building_loop.py's 46-station loop the
-  // registrations' covariances are still too narrow and it rejects correct
-  // motions (docs/VALIDATION.md, "The LiDAR backbone").
+  // Off by default for now (docs/VALIDATION.md, "The LiDAR backbone");
+  // filter_pairs reads motions without covariances and refuses it.
   bool backbone_check = false;
   LidarBackboneOptions backbone;
   bool grid_check = true;
@@ -50,14 +49,14 @@ struct PairValidationOptions {
   bool image_check = true;
   ImageConsistencyOptions image;
   // Off for a check on its own (filter_pairs, Table I); the pipeline's
-  // validation is WithCycleCheck(). Runs on the pairs that passed the grid
+  // validation is ForTheMapper(). Runs on the pairs that passed the grid
   // and image checks (all pairs without them).
   bool cycle_check = false;
   CycleCheckOptions cycle;
   int num_threads = -1;  // -1 = all cores
   bool Check(std::string* error) const;
-  // The defaults with the triplet cycle check on: the mapper's validation.
-  static PairValidationOptions WithCycleCheck() {
+  // The mapper's validation: the defaults with the triplet cycle check on.
+  static PairValidationOptions ForTheMapper() {
     PairValidationOptions options;
     options.cycle_check = true;
     return options;
@@ -127,14 +126,17 @@ void CheckGridConsistency(const ScanOccupancyGrid& grid_i, const ScanOccupancyGr
 // both the grid and the image check. With `backbone` (not null,
 // options.backbone_check on) every motion with a covariance is tested
 // against it first; a motion it decides enters the cycle check by that
-// verdict and keeps it.
+// verdict and keeps it. The backbone is completed on the way: the pairs of
+// undecided motions that its chain could not guess within reach are
+// registered from the image-sharpened chain's guess and join it
+// (RegisterPairsBeyondReach), so a second validation reuses them.
 std::vector<PairValidation> ValidateStationPairs(const std::vector<MotionEdge>& motions,
                                                  const StationGrids& grids,
                                                  const Rigid3d& lidar_from_rig,
                                                  const PairValidationOptions& options,
                                                  std::ostream* log,
                                                  const StationImageEvidence* images = nullptr,
-                                                 const LidarBackbone* backbone = nullptr);
+                                                 LidarBackbone* backbone = nullptr);
 
 // The LiDAR backbone of `stations`' scans with direct registrations of the
 // motions' station pairs (BuildLidarBackbone); unreadable scans leave their
