@@ -144,7 +144,11 @@ std::optional<double> SquaredDistanceToChain(
 // backbone resolves (GICP's convergence, millimetres) change no decision,
 // and along a direction the Hessian does not constrain (a lone wall) the
 // restarts may stop anywhere.
-bool Ambiguous(const ScanRegistration& r, const LidarBackboneOptions& options);
+std::vector<Vector6d> AmbiguousOffsets(const ScanRegistration& r,
+                                       const LidarBackboneOptions& options);
+bool Ambiguous(const ScanRegistration& r, const LidarBackboneOptions& options) {
+  return !AmbiguousOffsets(r, options).empty();
+}
 
 // Whether a guess with this covariance is within the restarts' reach: a
 // standard deviation of at most translation_m and rotation_deg in every
@@ -269,9 +273,12 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
         edge.station_i = static_cast<int>(s);
         edge.station_j = static_cast<int>(*previous);
         edge.lidar_j_from_lidar_i = registered.target_from_source;
-        edge.ambiguous = ambiguous(registered);
-        edge.covariance = edge.ambiguous ? Matrix6d(kUnconstrainedVariance * Matrix6d::Identity())
-                                         : registered.covariance;
+        // Along each offset to another optimum, nothing is known.
+        edge.covariance = registered.covariance;
+        for (const Vector6d& d : AmbiguousOffsets(registered, options)) {
+          edge.ambiguous = true;
+          edge.covariance += kUnconstrainedVariance * d * d.transpose() / d.squaredNorm();
+        }
         edge.inlier_fraction = registered.inlier_fraction;
         edge.chain = true;
         backbone.edges.push_back(edge);
@@ -481,7 +488,8 @@ std::pair<Rigid3d, Matrix6d> ImageMotionOfStep(const BackboneEdge& edge, const I
 
 namespace {
 
-bool Ambiguous(const ScanRegistration& r, const LidarBackboneOptions& options) {
+std::vector<Vector6d> AmbiguousOffsets(const ScanRegistration& r,
+                                       const LidarBackboneOptions& options) {
   const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
   Vector6d resolution_variance;
   resolution_variance.head<3>().setConstant(options.max_sigma_m * options.max_sigma_m);
@@ -489,8 +497,11 @@ bool Ambiguous(const ScanRegistration& r, const LidarBackboneOptions& options) {
   const Matrix6d information =
       (CovarianceFromInformation(r.information) + Matrix6d(resolution_variance.asDiagonal()))
           .inverse();
-  return std::any_of(r.restart_offsets.begin(), r.restart_offsets.end(),
-                     [&](const Vector6d& d) { return !(d.dot(information * d) <= bound); });
+  std::vector<Vector6d> offsets;
+  for (const Vector6d& d : r.restart_offsets) {
+    if (!(d.dot(information * d) <= bound)) offsets.push_back(d);
+  }
+  return offsets;
 }
 
 }  // namespace

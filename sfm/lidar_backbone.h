@@ -13,8 +13,8 @@
 //      steps are short and within GICP's reach, a far pair's may not be.
 //      A registration whose restarts stopped at optima its own Hessian
 //      tells apart (several optima, and the scans do not say which is the
-//      motion) is ambiguous: a chain step then carries no information, a
-//      direct registration is left out.
+//      motion) is ambiguous: a chain step then carries no information along
+//      the offsets to them, a direct registration is left out.
 //   3. The variance factor: each registration's covariance is the inverse
 //      Hessian of its own alignment plus the scatter of where its restarts
 //      stopped (RegisterScansWithRestarts, lidar/scan_registration.h); the
@@ -101,9 +101,9 @@ struct BackboneEdge {
   // Hessian tells apart (one beyond the chi-square bound of
   // false_rejection_rate under the Hessian's covariance plus the backbone's
   // resolution, max_sigma_m / max_sigma_deg): the scans do not say which
-  // holds the motion, nor whether a better one lies beyond the restarts'
-  // reach, so its covariance is kUnconstrainedVariance in every direction.
-  // It still places the stations of its frame.
+  // holds the motion, so along each offset to another optimum its
+  // covariance carries kUnconstrainedVariance (10 m, 10 rad along the
+  // offset's line). It still places the stations of its frame.
   bool ambiguous = false;
   // A chain step sharpened by the image motion of its own station pair
   // (SharpenChainWithImageMotions): that motion's index, else -1.

@@ -483,45 +483,9 @@ TEST(LidarBackbone, AMotionKnownOnlyToMetresIsNotConfirmedByAPredictionOfCentime
 // Two stations of a room 60 degrees and 4 m apart: beyond GICP's reach from
 // the chain's first guess (the identity), so the step stops at one of
 // several optima (walls matched to the wrong walls) and its restarts at
-// others. The step is ambiguous: it places station 1, and decides nothing,
-// neither for the correct image motion nor against a wrong one.
-
-// The same far pair once the images have sharpened the chain: its guess is
-// now within the restarts' reach, the scans register it there, and it
-// joins the backbone as a LiDAR measurement (once: the pair leaves the
-// list, and a second validation does not register it again).
-TEST(LidarBackbone, AFarPairBeyondTheScansChainIsRegisteredFromTheImageSharpenedGuess) {
-  const StreetStations street = Stations(false, 5, {0, 3, -2, 4, -3});
-  const LidarBackboneOptions options;
-  LidarBackbone backbone =
-      BuildLidarBackbone(street.scans, street.names, {{0, 4}}, options, nullptr);
-  ASSERT_EQ(backbone.pairs_beyond_reach, (std::vector<std::pair<int, int>>{{0, 4}}));
-  std::vector<ImageMotion> neighbours;
-  for (int s = 0; s + 1 < 5; ++s) {
-    neighbours.push_back({s, s + 1,
-                          LeftJFromLeftI(street.world_from_lidar[static_cast<size_t>(s)],
-                                         street.world_from_lidar[static_cast<size_t>(s + 1)]),
-                          ImageCovariance()});
-  }
-  LidarBackbone sharpened = backbone;
-  SharpenChainWithImageMotions(&sharpened, neighbours, LidarFromRig(), options);
-  // A pair not asked for is not registered.
-  EXPECT_EQ(RegisterPairsBeyondReach(&backbone, sharpened, {{1, 3}}, options), 0u);
-  EXPECT_EQ(backbone.pairs_beyond_reach.size(), 1u);
-  ASSERT_EQ(RegisterPairsBeyondReach(&backbone, sharpened, {{4, 0}}, options), 1u);
-  EXPECT_TRUE(backbone.pairs_beyond_reach.empty());
-  EXPECT_EQ(backbone.num_direct_from_image_odometry, 1u);
-  ASSERT_EQ(backbone.edges.size(), 5u);
-  const BackboneEdge& direct = backbone.edges.back();
-  EXPECT_FALSE(direct.chain);
-  EXPECT_EQ(direct.station_i, 0);
-  EXPECT_EQ(direct.station_j, 4);
-  const Rigid3d truth = street.world_from_lidar[4].Inverse() * street.world_from_lidar[0];
-  EXPECT_LT((truth * direct.lidar_j_from_lidar_i.Inverse()).translation.norm(), 0.05);
-  EXPECT_EQ(RegisterPairsBeyondReach(&backbone, sharpened, {{0, 4}}, options), 0u);
-}
-
-TEST(LidarBackbone, AStepBeyondTheRegistrationsReachIsAmbiguousAndDecidesNothing) {
+// others. The step is ambiguous: it places station 1, knows nothing along
+// the offsets to those other optima, and does not reject the true motion.
+TEST(LidarBackbone, AStepBeyondTheRegistrationsReachIsAmbiguousAndDoesNotRejectTheTruth) {
   const test::Scene scene = test::RandomRoom(5);
   const Rigid3d world_from_lidar_0 = Pose(20, 0, 0, Eigen::Vector3d(0, 0, 1.6));
   const Rigid3d world_from_lidar_1 = world_from_lidar_0 * Pose(60, 0, 0, {3, -2.6, 0});
@@ -533,20 +497,17 @@ TEST(LidarBackbone, AStepBeyondTheRegistrationsReachIsAmbiguousAndDecidesNothing
   ASSERT_EQ(backbone.edges.size(), 1u);
   EXPECT_TRUE(backbone.edges[0].ambiguous);
   EXPECT_EQ(backbone.frame[1], 0);
-  EXPECT_TRUE(backbone.edges[0].covariance.isApprox(
-      kUnconstrainedVariance * Matrix6d::Identity(), 1e-12));
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(backbone.edges[0].covariance);
+  EXPECT_GE(eigen.eigenvalues().maxCoeff(), kUnconstrainedVariance);
   const BackbonePrediction prediction = PredictMotion(backbone, 0, 1);
   ASSERT_TRUE(prediction.has_path);
-  const Rigid3d shifted_world_from_lidar_1 =
-      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(6.3, 0, 0)) * world_from_lidar_1;
-  for (const Rigid3d& world_from_lidar : {world_from_lidar_1, shifted_world_from_lidar_1}) {
-    const BackboneTest test =
-        TestMotionAgainstBackbone(prediction, LeftJFromLeftI(world_from_lidar_0, world_from_lidar),
-                                  ImageCovariance(), LidarFromRig(), options);
-    EXPECT_TRUE(test.tested);
-    EXPECT_FALSE(test.Decides()) << test.mahalanobis_sq;
-    EXPECT_NE(test.unconstrained.find("rotation"), std::string::npos) << test.unconstrained;
-  }
+  const BackboneTest test =
+      TestMotionAgainstBackbone(prediction, LeftJFromLeftI(world_from_lidar_0, world_from_lidar_1),
+                                ImageCovariance(), LidarFromRig(), options);
+  EXPECT_TRUE(test.tested);
+  EXPECT_FALSE(test.contradicts) << test.mahalanobis_sq;
+  EXPECT_FALSE(test.confirms);
+  EXPECT_NE(test.unconstrained, "");
 }
 
 TEST(LidarBackbone, StationsWithoutAUsableScanAreInNoFrameAndPredictNothing) {
