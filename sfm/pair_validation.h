@@ -36,8 +36,8 @@ struct PairValidationOptions {
   // what the scans' own registrations predict; where that prediction decides
   // (it contradicts the motion, or confirms it in every direction), the other
   // checks do not judge the motion. Needs the scans and lidar_from_rig.
-  // Off by default for now (docs/VALIDATION.md, "The LiDAR backbone");
-  // filter_pairs reads motions without covariances and refuses it.
+  // Off here, on in the mapper (ForTheMapper): filter_pairs reads motions
+  // without covariances and refuses it (docs/VALIDATION.md).
   bool backbone_check = false;
   LidarBackboneOptions backbone;
   bool grid_check = true;
@@ -55,10 +55,13 @@ struct PairValidationOptions {
   CycleCheckOptions cycle;
   int num_threads = -1;  // -1 = all cores
   bool Check(std::string* error) const;
-  // The mapper's validation: the defaults with the triplet cycle check on.
+  // The mapper's validation: the defaults with the triplet cycle check and
+  // the LiDAR backbone on (the backbone needs the motions' covariances,
+  // which only the mapper solves).
   static PairValidationOptions ForTheMapper() {
     PairValidationOptions options;
     options.cycle_check = true;
+    options.backbone_check = true;
     return options;
   }
 };

@@ -93,9 +93,10 @@ inline FlagTable ExtractAndMatchFlags(ColmapMatchingOptions& o, std::string& pai
 inline FlagTable ValidationFlags(PairValidationOptions& v, MapperFlagValues& values) {
   return {
       {"--Validation.backbone_check", &v.backbone_check,
-       "the mapper only (filter_pairs' motions carry no covariances): 1: each motion tested "
-       "against the LiDAR backbone (the scans' own registrations, with their covariances); "
-       "where it decides, the other checks do not judge; 0 (the default): skip it"},
+       "the mapper only (filter_pairs' motions carry no covariances): 1 (the mapper's "
+       "default): each motion tested against the LiDAR backbone (the scans' own "
+       "registrations, with their covariances); where it decides, the other checks do not "
+       "judge; 0: skip it"},
       {"--Validation.backbone_false_rejection_rate", &v.backbone.false_rejection_rate,
        "backbone test: the chance that a correct motion is rejected (its chi-square bound)"},
       {"--Validation.backbone_max_sigma_m", &v.backbone.max_sigma_m,
