@@ -101,6 +101,7 @@ Json BackboneToJson(const LidarBackbone& backbone, const StationSet& stations) {
   return {{"variance_factor", backbone.variance_factor},
           {"num_closures", backbone.num_closures},
           {"num_direct_beyond_reach", backbone.num_direct_beyond_reach},
+          {"num_direct_from_image_odometry", backbone.num_direct_from_image_odometry},
           {"num_direct_failed", backbone.num_direct_failed},
           {"num_direct_ambiguous", backbone.num_direct_ambiguous},
           {"num_direct_contradicted", backbone.num_direct_contradicted},
