@@ -408,8 +408,6 @@ PreparedScan PrepareScanForRegistration(const std::vector<Eigen::Vector3d>& poin
   return prepared;
 }
 
-size_t PreparedScan::num_points() const { return data ? data->points.size() : 0; }
-
 ScanRegistration RegisterScans(const PreparedScan& target, const PreparedScan& source,
                                const Rigid3d& initial_target_from_source,
                                const ScanRegistrationOptions& options) {

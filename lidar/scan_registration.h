@@ -119,8 +119,7 @@ std::vector<Eigen::Vector3d> ThinnedForRegistration(const std::vector<Eigen::Vec
 // voxel_size or max_range: std::invalid_argument).
 struct PreparedScanData;
 struct PreparedScan {
-  std::shared_ptr<const PreparedScanData> data;
-  size_t num_points() const;  // thinned
+  std::shared_ptr<const PreparedScanData> data;  // null: not prepared
 };
 PreparedScan PrepareScanForRegistration(const std::vector<Eigen::Vector3d>& points,
                                         const ScanRegistrationOptions& options);

@@ -145,9 +145,36 @@ std::optional<double> SquaredDistanceToChain(
 // and along a direction the Hessian does not constrain (a lone wall) the
 // restarts may stop anywhere.
 std::vector<Vector6d> AmbiguousOffsets(const ScanRegistration& r,
-                                       const LidarBackboneOptions& options);
+                                       const LidarBackboneOptions& options) {
+  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
+  Vector6d resolution_variance;
+  resolution_variance.head<3>().setConstant(options.max_sigma_m * options.max_sigma_m);
+  resolution_variance.tail<3>().setConstant(std::pow(options.max_sigma_deg * M_PI / 180, 2));
+  const Matrix6d information =
+      (CovarianceFromInformation(r.information) + Matrix6d(resolution_variance.asDiagonal()))
+          .inverse();
+  std::vector<Vector6d> offsets;
+  for (const Vector6d& d : r.restart_offsets) {
+    if (!(d.dot(information * d) <= bound)) offsets.push_back(d);
+  }
+  return offsets;
+}
+
 bool Ambiguous(const ScanRegistration& r, const LidarBackboneOptions& options) {
   return !AmbiguousOffsets(r, options).empty();
+}
+
+// The direct edge of stations i < j from a registration of j's scan (target)
+// with i's (source), its covariance scaled by the backbone's variance factor.
+BackboneEdge DirectEdge(int station_i, int station_j, const ScanRegistration& registered,
+                        double variance_factor) {
+  BackboneEdge edge;
+  edge.station_i = station_i;
+  edge.station_j = station_j;
+  edge.lidar_j_from_lidar_i = registered.target_from_source;
+  edge.covariance = registered.covariance * variance_factor;
+  edge.inlier_fraction = registered.inlier_fraction;
+  return edge;
 }
 
 // Whether a guess with this covariance is within the restarts' reach: a
@@ -242,7 +269,6 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
     }
   }
   const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
-  auto ambiguous = [&](const ScanRegistration& r) { return Ambiguous(r, options); };
   LidarBackbone backbone;
   backbone.frame.assign(n, -1);
   backbone.lidar_from_world.assign(n, std::nullopt);
@@ -341,6 +367,7 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
   // 3. The closures against the chain, the variance factor, the edges kept.
   std::vector<double> closures_sq(direct.size(), std::numeric_limits<double>::quiet_NaN());
   std::vector<double> finite;  // the closures that measure the registrations
+  std::vector<bool> usable(direct.size(), false);  // registered, within reach, not ambiguous
   for (size_t d = 0; d < direct.size(); ++d) {
     if (!within_reach[d]) {
       ++backbone.num_direct_beyond_reach;
@@ -351,10 +378,11 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
       ++backbone.num_direct_failed;
       continue;
     }
-    if (ambiguous(registered[d])) {
+    if (Ambiguous(registered[d], options)) {
       ++backbone.num_direct_ambiguous;
       continue;
     }
+    usable[d] = true;
     // One frame is one chain: a path always joins the pair.
     bool through_ambiguous = false;
     closures_sq[d] = SquaredDistanceToChain(backbone, chain_adjacent, direct[d].first,
@@ -371,18 +399,13 @@ LidarBackbone BuildLidarBackbone(const std::vector<std::vector<Eigen::Vector3d>>
   }
   for (BackboneEdge& edge : backbone.edges) edge.covariance *= backbone.variance_factor;
   for (size_t d = 0; d < direct.size(); ++d) {
-    if (!within_reach[d] || !registered[d].success || ambiguous(registered[d])) continue;
+    if (!usable[d]) continue;
     if (!(closures_sq[d] / backbone.variance_factor <= bound)) {
       ++backbone.num_direct_contradicted;
       continue;
     }
-    BackboneEdge edge;
-    edge.station_i = direct[d].first;
-    edge.station_j = direct[d].second;
-    edge.lidar_j_from_lidar_i = registered[d].target_from_source;
-    edge.covariance = registered[d].covariance * backbone.variance_factor;
-    edge.inlier_fraction = registered[d].inlier_fraction;
-    backbone.edges.push_back(edge);
+    backbone.edges.push_back(
+        DirectEdge(direct[d].first, direct[d].second, registered[d], backbone.variance_factor));
   }
   backbone.scans = std::move(prepared);
   if (log) {
@@ -486,26 +509,6 @@ std::pair<Rigid3d, Matrix6d> ImageMotionOfStep(const BackboneEdge& edge, const I
 
 }  // namespace
 
-namespace {
-
-std::vector<Vector6d> AmbiguousOffsets(const ScanRegistration& r,
-                                       const LidarBackboneOptions& options) {
-  const double bound = ChiSquareQuantileEvenDof(6, 1 - options.false_rejection_rate);
-  Vector6d resolution_variance;
-  resolution_variance.head<3>().setConstant(options.max_sigma_m * options.max_sigma_m);
-  resolution_variance.tail<3>().setConstant(std::pow(options.max_sigma_deg * M_PI / 180, 2));
-  const Matrix6d information =
-      (CovarianceFromInformation(r.information) + Matrix6d(resolution_variance.asDiagonal()))
-          .inverse();
-  std::vector<Vector6d> offsets;
-  for (const Vector6d& d : r.restart_offsets) {
-    if (!(d.dot(information * d) <= bound)) offsets.push_back(d);
-  }
-  return offsets;
-}
-
-}  // namespace
-
 size_t RegisterPairsBeyondReach(LidarBackbone* backbone, const LidarBackbone& sharpened,
                                 const std::vector<std::pair<int, int>>& wanted,
                                 const LidarBackboneOptions& options) {
@@ -534,13 +537,8 @@ size_t RegisterPairsBeyondReach(LidarBackbone* backbone, const LidarBackbone& sh
   size_t joined = 0;
   for (size_t d = 0; d < tried.size(); ++d) {
     if (!registered[d] || !registered[d]->success || Ambiguous(*registered[d], options)) continue;
-    BackboneEdge edge;
-    edge.station_i = tried[d].first;
-    edge.station_j = tried[d].second;
-    edge.lidar_j_from_lidar_i = registered[d]->target_from_source;
-    edge.covariance = registered[d]->covariance * backbone->variance_factor;
-    edge.inlier_fraction = registered[d]->inlier_fraction;
-    backbone->edges.push_back(edge);
+    backbone->edges.push_back(DirectEdge(tried[d].first, tried[d].second, *registered[d],
+                                         backbone->variance_factor));
     ++joined;
   }
   backbone->pairs_beyond_reach = std::move(left);
